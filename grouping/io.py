@@ -1,0 +1,222 @@
+"""Reading and writing the files a user keeps: groupings, ground truths, results.
+
+Writes are atomic (a temporary file in the destination folder, then ``os.replace``), so a
+crash or a bad input never leaves a half-written file behind.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "GroupingFileError",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "atomic_write_json",
+    "atomic_savez",
+    "load_truth_json",
+    "load_result_json",
+    "best_trial_index",
+    "load_groups",
+    "validate_groups",
+]
+
+
+class GroupingFileError(ValueError):
+    """A grouping/truth/result file or mapping is malformed; the message names file and field."""
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; creates the parent folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"cannot write {type(obj).__name__} to JSON")
+
+
+def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
+    """Serialise first (so a bad object leaves no file), then write atomically."""
+    text = json.dumps(obj, indent=2, default=_json_default) + "\n"
+    return atomic_write_text(path, text)
+
+
+def atomic_savez(path: str | os.PathLike, **arrays: Any) -> Path:
+    """``np.savez_compressed`` to ``path`` atomically (``path`` should end in ``.npz``)."""
+    import io
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def _read_json(path: str | os.PathLike) -> Any:
+    path = Path(path)
+    if not path.is_file():
+        raise GroupingFileError(f"{path}: no such file")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise GroupingFileError(f"{path}: not valid JSON ({err.msg} at line {err.lineno} column {err.colno})") from None
+    except UnicodeDecodeError:
+        raise GroupingFileError(f"{path}: not a text JSON file") from None
+
+
+def _check_group_mapping(groups: Any, where: str) -> dict[str, list[str]]:
+    if not isinstance(groups, Mapping) or not groups:
+        raise GroupingFileError(f"{where}: 'groups' must be a non-empty mapping of group name to muscle names")
+    out: dict[str, list[str]] = {}
+    for name, muscles in groups.items():
+        if not isinstance(muscles, Sequence) or isinstance(muscles, (str, bytes)) or not muscles:
+            raise GroupingFileError(f"{where}: group {name!r} must be a non-empty list of muscle names")
+        if not all(isinstance(m, str) for m in muscles):
+            raise GroupingFileError(f"{where}: group {name!r} holds a non-string muscle name")
+        if len(set(muscles)) != len(muscles):
+            dup = sorted({m for m in muscles if list(muscles).count(m) > 1})
+            raise GroupingFileError(f"{where}: group {name!r} lists {', '.join(dup)} more than once")
+        out[str(name)] = list(muscles)
+    return out
+
+
+def load_truth_json(path: str | os.PathLike) -> dict[str, list[str]]:
+    """Read a ``groups.json`` ground truth: ``{"groups": {name: [muscles]}}``."""
+    data = _read_json(path)
+    if not isinstance(data, Mapping) or "groups" not in data or "trials" in data:
+        raise GroupingFileError(f"{path}: not a ground-truth groups file (expected an object with a 'groups' key)")
+    return _check_group_mapping(data["groups"], str(path))
+
+
+def load_result_json(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a ``musclegym group`` result and check its shape."""
+    data = _read_json(path)
+    if not isinstance(data, Mapping):
+        raise GroupingFileError(f"{path}: not a musclegym grouping result (top level is not an object)")
+    for key in ("muscles", "trials"):
+        if key not in data:
+            raise GroupingFileError(f"{path}: not a musclegym grouping result (no {key!r} key)")
+    muscles = data["muscles"]
+    if not isinstance(muscles, list) or not all(isinstance(m, str) for m in muscles):
+        raise GroupingFileError(f"{path}: 'muscles' must be a list of muscle names")
+    if not isinstance(data["trials"], list) or not data["trials"]:
+        raise GroupingFileError(f"{path}: 'trials' must be a non-empty list")
+    for i, trial in enumerate(data["trials"]):
+        if not isinstance(trial, Mapping) or not isinstance(trial.get("groups"), list):
+            raise GroupingFileError(f"{path}: trial {i} has no 'groups' list")
+    return dict(data)
+
+
+def best_trial_index(result: Mapping[str, Any]) -> int:
+    """The trial with the highest A0, then A1, A2, ARI (first on ties); trial 0 without metrics."""
+
+    def key(i: int) -> tuple:
+        metrics = result["trials"][i].get("metrics") or {}
+        return tuple(float(metrics.get(k, float("-inf"))) for k in ("A0", "A1", "A2", "ARI"))
+
+    return max(range(len(result["trials"])), key=lambda i: (key(i), -i))
+
+
+def validate_groups(
+    groups: Mapping[str, Sequence[str]],
+    muscle_names: Sequence[str],
+    *,
+    allow_overlap: bool = False,
+    where: str = "grouping",
+) -> dict[str, list[str]]:
+    """Check that ``groups`` covers exactly ``muscle_names``.
+
+    Raises:
+        GroupingFileError: a muscle missing from every group, a muscle the model does not have,
+            or (unless ``allow_overlap``) a muscle in two groups — naming the muscle and groups.
+    """
+    groups = _check_group_mapping(groups, where)
+    known = set(muscle_names)
+    seen: dict[str, list[str]] = {}
+    for name, muscles in groups.items():
+        for m in muscles:
+            if m not in known:
+                raise GroupingFileError(f"{where}: group {name!r} names muscle {m!r}, which the model does not have")
+            seen.setdefault(m, []).append(name)
+    missing = [m for m in muscle_names if m not in seen]
+    if missing:
+        raise GroupingFileError(
+            f"{where}: {len(missing)} muscle(s) in no group: {', '.join(missing[:10])}"
+            + (" ..." if len(missing) > 10 else "")
+        )
+    if not allow_overlap:
+        for m, names in seen.items():
+            if len(names) > 1:
+                raise GroupingFileError(f"{where}: muscle {m!r} is in more than one group: {', '.join(names)}")
+    return groups
+
+
+def load_groups(
+    source: str | os.PathLike | Mapping[str, Sequence[str]],
+    trial: int | None = None,
+    muscle_names: Sequence[str] | None = None,
+) -> dict[str, list[str]]:
+    """Groups (name → muscle names) from a result JSON, a ``groups.json`` or a mapping.
+
+    Args:
+        source: a ``musclegym group`` result file (trial ``trial``, default the best one; its
+            groups are named ``group0``, ``group1``, ...), a ground-truth ``groups.json``
+            (polyarticular muscles may appear in two groups), or a plain mapping.
+        trial: which trial of a result file; ``None`` picks :func:`best_trial_index`.
+        muscle_names: if given, validate coverage against them (see :func:`validate_groups`);
+            overlap is allowed only for ground-truth files.
+    """
+    allow_overlap = False
+    if isinstance(source, Mapping):
+        where = "grouping mapping"
+        groups = _check_group_mapping(source, where)
+    else:
+        where = str(source)
+        data = _read_json(source)
+        if isinstance(data, Mapping) and "trials" in data:
+            result = load_result_json(source)
+            n = len(result["trials"])
+            if trial is None:
+                trial = best_trial_index(result)
+            if not -n <= trial < n:
+                raise GroupingFileError(f"{source}: trial {trial} requested, file has {n} trial(s)")
+            lists = result["trials"][trial]["groups"]
+            groups = _check_group_mapping({f"group{i}": g for i, g in enumerate(lists)}, f"{source} trial {trial}")
+        elif isinstance(data, Mapping) and "groups" in data:
+            groups = load_truth_json(source)
+            allow_overlap = True
+        else:
+            raise GroupingFileError(
+                f"{source}: neither a musclegym grouping result (with 'trials') nor a groups.json (with 'groups')"
+            )
+    if muscle_names is not None:
+        groups = validate_groups(groups, muscle_names, allow_overlap=allow_overlap, where=where)
+    return groups

@@ -1,0 +1,437 @@
+"""Per-group policies for stable-baselines3: one small network per muscle group, run as one batch.
+
+Each group's sub-network sees its own muscles' observations plus the task-level ("shared")
+observations and outputs only its own muscles' action means; there are no weights between
+groups. All groups are computed together: a layer of G sub-networks is one
+:class:`GroupedLinear` (a block-diagonal weight held as a flat parameter of exactly
+``sum_g in_g * out_g`` numbers, expanded into a zero-padded ``(G, in_max, out_max)`` tensor and
+applied with one ``torch.bmm``), so ``sum(p.numel())`` counts only real weights.
+
+The policies run on the *flat* env (no wrapper); the grouping enters through ``policy_kwargs``,
+built by :func:`grouped_policy_kwargs` from the env's observation description::
+
+    from stable_baselines3 import PPO, SAC
+    kwargs = grouped_policy_kwargs(env, "envs_assets/musashi/groups.json")
+    PPO(GroupedActorCriticPolicy, env, policy_kwargs=kwargs)
+    SAC(GroupedSACPolicy, env, policy_kwargs=kwargs)
+
+Critics: by default (``critic="grouped"``) the critic is per group too, and the value (PPO) or
+Q-value (SAC) is the *sum* of the groups' values — matching rewards that are sums of per-muscle
+terms (``info["muscle_reward"]``). ``critic="full"`` uses SB3's ordinary dense critic over the
+whole observation (``vf_arch`` / ``qf_arch`` layers) instead; the actor stays grouped.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy, ContinuousCritic
+from stable_baselines3.common.torch_layers import create_mlp
+from stable_baselines3.sac.policies import Actor, SACPolicy
+from torch import nn
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "GroupedLinear",
+    "GroupedMLP",
+    "GroupedHead",
+    "GroupedSum",
+    "GroupedActorCriticPolicy",
+    "GroupedSACPolicy",
+    "grouped_policy_kwargs",
+    "count_parameters",
+]
+
+
+def count_parameters(module: nn.Module) -> int:
+    """``sum(p.numel())`` over the module's parameters."""
+    return int(sum(p.numel() for p in module.parameters()))
+
+
+class GroupedLinear(nn.Module):
+    """G independent linear layers (``in_sizes[g] → out_sizes[g]``) applied in one ``bmm``.
+
+    Input ``(B, G, max(in_sizes))`` (entries past ``in_sizes[g]`` must be zero), output
+    ``(B, G, max(out_sizes))`` with zeros past ``out_sizes[g]``.
+    """
+
+    def __init__(self, in_sizes: Sequence[int], out_sizes: Sequence[int]):
+        super().__init__()
+        if len(in_sizes) != len(out_sizes) or not in_sizes:
+            raise ValueError("in_sizes and out_sizes must be non-empty and of equal length")
+        self.in_sizes = [int(s) for s in in_sizes]
+        self.out_sizes = [int(s) for s in out_sizes]
+        if min(self.in_sizes) < 1 or min(self.out_sizes) < 1:
+            raise ValueError(f"every group needs at least one input and output, got {self.in_sizes} → {self.out_sizes}")
+        g, i_max, o_max = len(self.in_sizes), max(self.in_sizes), max(self.out_sizes)
+        mask = th.zeros(g, i_max, o_max, dtype=th.bool)
+        bmask = th.zeros(g, 1, o_max, dtype=th.bool)
+        for k, (i, o) in enumerate(zip(self.in_sizes, self.out_sizes)):
+            mask[k, :i, :o] = True
+            bmask[k, 0, :o] = True
+        self.register_buffer("mask", mask, persistent=False)
+        self.register_buffer("bias_mask", bmask, persistent=False)
+        self.weight = nn.Parameter(th.empty(int(mask.sum())))
+        self.bias = nn.Parameter(th.empty(int(bmask.sum())))
+        self.reset_parameters()
+
+    def reset_parameters(self, gain: float | None = None) -> None:
+        """Per group: orthogonal weights with ``gain`` (default: PyTorch's Linear init), zero bias."""
+        chunks = []
+        for i, o in zip(self.in_sizes, self.out_sizes):
+            w = th.empty(o, i)
+            if gain is None:
+                nn.init.kaiming_uniform_(w, a=math.sqrt(5))
+            else:
+                nn.init.orthogonal_(w, gain=gain)
+            chunks.append(w.t().reshape(-1))  # (in, out) row-major = masked_scatter order
+        with th.no_grad():
+            self.weight.copy_(th.cat(chunks))
+            self.bias.zero_()
+
+    def padded_weight(self) -> th.Tensor:
+        return th.zeros(self.mask.shape, dtype=self.weight.dtype, device=self.weight.device).masked_scatter(
+            self.mask, self.weight
+        )
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        w = self.padded_weight()
+        b = th.zeros(self.bias_mask.shape, dtype=self.bias.dtype, device=self.bias.device).masked_scatter(
+            self.bias_mask, self.bias
+        )
+        # (G, B, in) @ (G, in, out) -> (G, B, out)
+        return (th.bmm(x.transpose(0, 1), w) + b).transpose(0, 1)
+
+
+class GroupedMLP(nn.Module):
+    """G MLPs: group ``g`` reads ``x[:, in_indices[g]]`` and has hidden layers ``hidden``.
+
+    ``forward(x)`` maps ``(B, D)`` to ``(B, G, hidden[-1])`` (or the gathered ``(B, G, in_max)``
+    input when ``hidden`` is empty).
+    """
+
+    def __init__(self, in_indices: Sequence[Sequence[int]], hidden: Sequence[int], activation_fn: type[nn.Module] = nn.Tanh):
+        super().__init__()
+        sizes = [len(ix) for ix in in_indices]
+        if not sizes or min(sizes) < 1:
+            raise ValueError("every group needs at least one input index")
+        pad = max(max(ix) for ix in in_indices) + 1  # index of an appended zero column
+        gather = th.full((len(sizes), max(sizes)), pad, dtype=th.long)
+        for g, ix in enumerate(in_indices):
+            gather[g, : len(ix)] = th.as_tensor(list(ix), dtype=th.long)
+        self.register_buffer("gather", gather, persistent=False)
+        self.input_dim = pad
+        layers: list[nn.Module] = []
+        last = sizes
+        for width in hidden:
+            layers += [GroupedLinear(last, [int(width)] * len(sizes)), activation_fn()]
+            last = [int(width)] * len(sizes)
+        self.net = nn.Sequential(*layers)
+        self.out_dim = int(hidden[-1]) if hidden else max(sizes)
+        self.out_sizes = last
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        x = x[:, : self.input_dim]
+        x = th.nn.functional.pad(x, (0, 1))
+        return self.net(x[:, self.gather])
+
+
+class GroupedHead(nn.Module):
+    """Per-group linear outputs scattered into one vector: group ``g`` writes ``out_indices[g]``.
+
+    ``out_indices`` must partition ``range(n_out)``. Maps ``(B, G, in_dim)`` to ``(B, n_out)``.
+    """
+
+    def __init__(self, in_sizes: Sequence[int], out_indices: Sequence[Sequence[int]]):
+        super().__init__()
+        flat = [int(i) for ix in out_indices for i in ix]
+        n_out = len(flat)
+        if sorted(flat) != list(range(n_out)):
+            raise ValueError("out_indices must cover every output exactly once")
+        self.linear = GroupedLinear(in_sizes, [len(ix) for ix in out_indices])
+        o_max = max(len(ix) for ix in out_indices)
+        pos = th.empty(n_out, dtype=th.long)
+        for g, ix in enumerate(out_indices):
+            for k, i in enumerate(ix):
+                pos[int(i)] = g * o_max + k
+        self.register_buffer("position", pos, persistent=False)
+
+    def reset_parameters(self, gain: float | None = None) -> None:
+        self.linear.reset_parameters(gain)
+
+    def forward(self, latent: th.Tensor) -> th.Tensor:
+        y = self.linear(latent)
+        return y.reshape(y.shape[0], -1)[:, self.position]
+
+
+class GroupedSum(nn.Module):
+    """Per-group scalar outputs summed: ``(B, G, in_dim)`` → ``(B, 1)`` (a value decomposition)."""
+
+    def __init__(self, in_sizes: Sequence[int]):
+        super().__init__()
+        self.linear = GroupedLinear(in_sizes, [1] * len(in_sizes))
+
+    def reset_parameters(self, gain: float | None = None) -> None:
+        self.linear.reset_parameters(gain)
+
+    def forward(self, latent: th.Tensor) -> th.Tensor:
+        return self.linear(latent).sum(dim=1)
+
+
+def _init(module: nn.Module, gain: float) -> None:
+    for m in module.modules():
+        if isinstance(m, GroupedLinear):
+            m.reset_parameters(gain)
+        elif isinstance(m, nn.Linear):
+            nn.init.orthogonal_(m.weight, gain=gain)
+            m.bias.data.fill_(0.0)
+
+
+def _check_indices(obs_indices: Any, action_indices: Any, obs_dim: int, act_dim: int) -> tuple[list[list[int]], list[list[int]]]:
+    if obs_indices is None or action_indices is None:
+        raise ValueError("grouped policies need obs_indices and action_indices: use grouped_policy_kwargs(env, groups)")
+    obs_indices = [[int(i) for i in ix] for ix in obs_indices]
+    action_indices = [[int(i) for i in ix] for ix in action_indices]
+    if len(obs_indices) != len(action_indices):
+        raise ValueError(f"{len(obs_indices)} observation groups but {len(action_indices)} action groups")
+    for g, ix in enumerate(obs_indices):
+        if not ix or min(ix) < 0 or max(ix) >= obs_dim:
+            raise ValueError(f"group {g}: observation indices must be non-empty and within [0, {obs_dim})")
+    flat = sorted(i for ix in action_indices for i in ix)
+    if flat != list(range(act_dim)):
+        raise ValueError(f"action_indices must cover each of the {act_dim} actions exactly once")
+    return obs_indices, action_indices
+
+
+class _GroupedMlpExtractor(nn.Module):
+    """SB3 ``mlp_extractor`` interface: latents of shape ``(B, G, width)``."""
+
+    def __init__(self, obs_indices, pi_arch, vf_arch, activation_fn, critic: str, obs_dim: int):
+        super().__init__()
+        self.policy_net = GroupedMLP(obs_indices, pi_arch, activation_fn)
+        if critic == "grouped":
+            self.value_net = GroupedMLP(obs_indices, vf_arch, activation_fn)
+            self.latent_dim_vf = self.value_net.out_dim
+        else:
+            self.value_net = nn.Sequential(*create_mlp(obs_dim, -1, list(vf_arch), activation_fn)) if vf_arch else nn.Identity()
+            self.latent_dim_vf = int(vf_arch[-1]) if vf_arch else obs_dim
+        self.latent_dim_pi = self.policy_net.out_dim
+
+    def forward(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+    def forward_actor(self, features: th.Tensor) -> th.Tensor:
+        return self.policy_net(features)
+
+    def forward_critic(self, features: th.Tensor) -> th.Tensor:
+        return self.value_net(features)
+
+
+def _split_arch(net_arch: Any, default: list[int]) -> tuple[list[int], list[int]]:
+    if net_arch is None:
+        return list(default), list(default)
+    if isinstance(net_arch, Mapping):
+        return list(net_arch.get("pi", default)), list(net_arch.get("vf", net_arch.get("qf", default)))
+    return list(net_arch), list(net_arch)
+
+
+class GroupedActorCriticPolicy(ActorCriticPolicy):
+    """PPO/A2C policy with one actor sub-network (and by default one critic) per muscle group.
+
+    Args:
+        obs_indices: per group, the flat-observation indices its sub-network reads.
+        action_indices: per group, the action indices it outputs (a partition of the actions).
+        group_names: optional names, for logs and saved models.
+        net_arch: hidden widths of *each group's* sub-network: a list (actor and critic) or
+            ``dict(pi=[...], vf=[...])``. Default ``[32, 32]``.
+        critic: ``"grouped"`` (value = sum of per-group values) or ``"full"`` (a dense critic
+            over the whole observation with the ``vf`` widths).
+        Other arguments as :class:`stable_baselines3.common.policies.ActorCriticPolicy`
+        (``use_sde`` is not supported).
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule,
+        net_arch: Any = None,
+        activation_fn: type[nn.Module] = nn.Tanh,
+        *args: Any,
+        obs_indices: Sequence[Sequence[int]] | None = None,
+        action_indices: Sequence[Sequence[int]] | None = None,
+        group_names: Sequence[str] | None = None,
+        critic: Literal["grouped", "full"] = "grouped",
+        **kwargs: Any,
+    ):
+        if not isinstance(action_space, spaces.Box) or not isinstance(observation_space, spaces.Box):
+            raise TypeError("GroupedActorCriticPolicy needs a flat Box observation and a Box action space")
+        if kwargs.get("use_sde"):
+            raise ValueError("GroupedActorCriticPolicy does not support use_sde")
+        if critic not in ("grouped", "full"):
+            raise ValueError(f"critic must be 'grouped' or 'full', not {critic!r}")
+        self.obs_indices, self.action_indices = _check_indices(
+            obs_indices, action_indices, int(np.prod(observation_space.shape)), int(action_space.shape[0])
+        )
+        self.group_names = list(group_names) if group_names is not None else [f"group{g}" for g in range(len(self.obs_indices))]
+        self.critic_kind = critic
+        self.pi_arch, self.vf_arch = _split_arch(net_arch, [32, 32])
+        super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, vf=self.vf_arch), activation_fn, *args, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = _GroupedMlpExtractor(
+            self.obs_indices, self.pi_arch, self.vf_arch, self.activation_fn, self.critic_kind, self.features_dim
+        )
+
+    def _build(self, lr_schedule) -> None:
+        self._build_mlp_extractor()
+        if not isinstance(self.action_dist, DiagGaussianDistribution):
+            raise NotImplementedError(f"GroupedActorCriticPolicy supports Box actions only, got {self.action_dist}")
+        g = len(self.obs_indices)
+        pi_in = self.mlp_extractor.policy_net.out_sizes
+        self.action_net = GroupedHead(pi_in, self.action_indices)
+        self.log_std = nn.Parameter(th.ones(self.action_space.shape[0]) * self.log_std_init, requires_grad=True)
+        if self.critic_kind == "grouped":
+            self.value_net = GroupedSum(self.mlp_extractor.value_net.out_sizes)
+        else:
+            self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)
+        if self.ortho_init:
+            _init(self.mlp_extractor, np.sqrt(2))
+            _init(self.action_net, 0.01)
+            _init(self.value_net, 1.0)
+        logger.debug("grouped actor-critic: %d groups, %d parameters", g, count_parameters(self))
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=dict(pi=self.pi_arch, vf=self.vf_arch),
+            obs_indices=self.obs_indices,
+            action_indices=self.action_indices,
+            group_names=self.group_names,
+            critic=self.critic_kind,
+        )
+        return data
+
+
+class _GroupedActor(Actor):
+    """SAC actor whose trunk, mean and log-std heads are per group."""
+
+    def __init__(self, *args: Any, obs_indices, action_indices, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        arch = list(self.net_arch)
+        if not arch:
+            raise ValueError("GroupedSACPolicy needs at least one hidden layer per group")
+        self.latent_pi = GroupedMLP(obs_indices, arch, self.activation_fn)
+        sizes = self.latent_pi.out_sizes
+        self.mu = GroupedHead(sizes, action_indices)
+        self.log_std = GroupedHead(sizes, action_indices)
+
+
+class _GroupedCritic(ContinuousCritic):
+    """SAC critic: each Q-network is a sum of per-group Q_g(obs_g + shared, a_g)."""
+
+    def __init__(self, *args: Any, obs_indices, action_indices, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        if args:
+            raise TypeError("_GroupedCritic takes keyword arguments only (as SACPolicy passes them)")
+        obs_dim = int(kwargs["features_dim"])
+        q_indices = [list(o) + [obs_dim + a for a in acts] for o, acts in zip(obs_indices, action_indices)]
+        arch = list(kwargs["net_arch"])
+        if not arch:
+            raise ValueError("GroupedSACPolicy needs at least one hidden critic layer per group")
+        self.q_networks = []
+        for idx in range(self.n_critics):
+            trunk = GroupedMLP(q_indices, arch, kwargs.get("activation_fn", nn.ReLU))
+            q_net = nn.Sequential(trunk, GroupedSum(trunk.out_sizes))
+            self.add_module(f"qf{idx}", q_net)
+            self.q_networks.append(q_net)
+
+
+class GroupedSACPolicy(SACPolicy):
+    """SAC policy whose actor is one sub-network per muscle group (and by default the critics too).
+
+    Args:
+        obs_indices, action_indices, group_names: as :class:`GroupedActorCriticPolicy`.
+        net_arch: hidden widths of each group's sub-network, a list or ``dict(pi=..., qf=...)``.
+            Default ``[64, 64]``.
+        critic: ``"grouped"`` (each Q = sum of per-group Q_g) or ``"full"`` (SB3's dense critic
+            with the ``qf`` widths).
+        Other arguments as :class:`stable_baselines3.sac.policies.SACPolicy` (no ``use_sde``).
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule,
+        net_arch: Any = None,
+        *args: Any,
+        obs_indices: Sequence[Sequence[int]] | None = None,
+        action_indices: Sequence[Sequence[int]] | None = None,
+        group_names: Sequence[str] | None = None,
+        critic: Literal["grouped", "full"] = "grouped",
+        **kwargs: Any,
+    ):
+        if not isinstance(action_space, spaces.Box) or not isinstance(observation_space, spaces.Box):
+            raise TypeError("GroupedSACPolicy needs a flat Box observation and a Box action space")
+        if kwargs.get("use_sde"):
+            raise ValueError("GroupedSACPolicy does not support use_sde")
+        if critic not in ("grouped", "full"):
+            raise ValueError(f"critic must be 'grouped' or 'full', not {critic!r}")
+        self.obs_indices, self.action_indices = _check_indices(
+            obs_indices, action_indices, int(np.prod(observation_space.shape)), int(action_space.shape[0])
+        )
+        self.group_names = list(group_names) if group_names is not None else [f"group{g}" for g in range(len(self.obs_indices))]
+        self.critic_kind = critic
+        self.pi_arch, self.qf_arch = _split_arch(net_arch, [64, 64])
+        super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, qf=self.qf_arch), *args, **kwargs)
+
+    def make_actor(self, features_extractor=None) -> Actor:
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
+        return _GroupedActor(**actor_kwargs, obs_indices=self.obs_indices, action_indices=self.action_indices).to(self.device)
+
+    def make_critic(self, features_extractor=None) -> ContinuousCritic:
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        if self.critic_kind == "full":
+            return ContinuousCritic(**critic_kwargs).to(self.device)
+        return _GroupedCritic(**critic_kwargs, obs_indices=self.obs_indices, action_indices=self.action_indices).to(self.device)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=dict(pi=self.pi_arch, qf=self.qf_arch),
+            obs_indices=self.obs_indices,
+            action_indices=self.action_indices,
+            group_names=self.group_names,
+            critic=self.critic_kind,
+        )
+        return data
+
+
+def grouped_policy_kwargs(
+    env: gym.Env,
+    groups: Mapping[str, Sequence[str]] | str | os.PathLike,
+    *,
+    overlap: str = "first",
+    **extra: Any,
+) -> dict[str, Any]:
+    """``policy_kwargs`` for :class:`GroupedActorCriticPolicy` / :class:`GroupedSACPolicy`.
+
+    ``groups`` is a mapping or a grouping file; ``overlap`` resolves muscles listed in two
+    groups (see :mod:`grouping.wrappers`); ``extra`` (e.g. ``net_arch``, ``critic``) is added.
+    """
+    from grouping.wrappers import GroupLayout
+
+    kwargs = GroupLayout.from_env(env, groups, overlap=overlap).policy_kwargs()
+    kwargs.update(extra)
+    return kwargs

@@ -1,0 +1,339 @@
+"""Gymnasium wrappers that split a musclegym env's observation and action by muscle group.
+
+A musclegym env describes its observation with ``observation_structure`` (ordered block name →
+size) and ``per_muscle_observations`` (the blocks holding one value per muscle in model order).
+:class:`GroupLayout` turns that description and a grouping (group name → muscle names) into
+index arrays; the wrappers and :mod:`grouping.policies` only use those arrays.
+
+Overlapping groups (a ground truth lists a polyarticular muscle in both of its groups) are
+resolved by the ``overlap`` rule:
+
+``"first"`` (default)
+    the muscle belongs to the first group (in the grouping's order) that lists it, for both
+    observations and actions; the later groups lose it.
+``"duplicate"``
+    the muscle's observations go to every group that lists it; its action still belongs to the
+    first group (each muscle is actuated exactly once).
+``"error"``
+    a muscle in two groups raises :class:`ValueError`.
+
+Muscles inside a group are always ordered as in the model, so the layout does not depend on the
+order in which a grouping file lists them.
+"""
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "OverlapRule",
+    "SHARED_KEY",
+    "GroupLayout",
+    "resolve_groups",
+    "GroupedObservation",
+    "GroupedAction",
+]
+
+OverlapRule = Literal["first", "duplicate", "error"]
+SHARED_KEY = "shared"
+_OVERLAP_RULES = ("first", "duplicate", "error")
+
+
+def _as_mapping(groups: Any, muscle_names: Sequence[str]) -> dict[str, list[str]]:
+    """A plain mapping from a mapping or a grouping file (result JSON or groups.json)."""
+    if isinstance(groups, Mapping):
+        return {str(k): list(v) for k, v in groups.items()}
+    if isinstance(groups, (str, os.PathLike)):
+        from grouping.io import load_groups
+
+        return load_groups(groups, muscle_names=muscle_names)
+    raise TypeError(f"groups must be a mapping of group name to muscle names or a file path, not {type(groups).__name__}")
+
+
+def resolve_groups(
+    groups: Mapping[str, Sequence[str]] | str | os.PathLike,
+    muscle_names: Sequence[str],
+    *,
+    overlap: OverlapRule = "first",
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Validate ``groups`` against ``muscle_names`` and return (observation, action) indices.
+
+    Returns:
+        Two dicts group name → muscle indices (sorted, model order). The first says which
+        muscles each group *observes* (overlapping under ``overlap="duplicate"``); the second
+        which muscles each group *actuates* (a partition of all muscles).
+
+    Raises:
+        ValueError: an unknown muscle, a muscle in no group, a muscle listed twice in a group, a
+            group named ``"shared"``, or (``overlap="error"``) a muscle in two groups; the
+            message names the muscle and group(s).
+    """
+    if overlap not in _OVERLAP_RULES:
+        raise ValueError(f"overlap must be one of {', '.join(_OVERLAP_RULES)}, not {overlap!r}")
+    mapping = _as_mapping(groups, muscle_names)
+    if not mapping:
+        raise ValueError("grouping is empty: it names no group")
+    index = {name: i for i, name in enumerate(muscle_names)}
+    if len(index) != len(muscle_names):
+        raise ValueError("the env's muscle names are not unique")
+    owners: dict[str, list[str]] = {}
+    for group, muscles in mapping.items():
+        if group == SHARED_KEY:
+            raise ValueError(f"a group may not be named {SHARED_KEY!r}: that key holds the task observations")
+        if isinstance(muscles, (str, bytes)):
+            raise ValueError(f"group {group!r} must be a list of muscle names, not a string")
+        for m in muscles:
+            if m not in index:
+                raise ValueError(f"group {group!r} names muscle {m!r}, which the env does not have")
+            if group in owners.get(m, []):
+                raise ValueError(f"group {group!r} lists muscle {m!r} twice")
+            owners.setdefault(m, []).append(group)
+    missing = [m for m in muscle_names if m not in owners]
+    if missing:
+        raise ValueError(
+            f"{len(missing)} muscle(s) in no group: {', '.join(missing[:10])}" + (" ..." if len(missing) > 10 else "")
+        )
+    shared = {m: g for m, g in owners.items() if len(g) > 1}
+    if shared and overlap == "error":
+        m, g = next(iter(shared.items()))
+        raise ValueError(f"muscle {m!r} is in more than one group: {', '.join(g)} (pass overlap='first' or 'duplicate')")
+    if shared:
+        logger.info("%d muscle(s) in two groups; rule %r: %s", len(shared), overlap, ", ".join(sorted(shared)))
+
+    obs_idx: dict[str, list[int]] = {g: [] for g in mapping}
+    act_idx: dict[str, list[int]] = {g: [] for g in mapping}
+    for m, gs in owners.items():
+        act_idx[gs[0]].append(index[m])
+        for g in gs if overlap == "duplicate" else gs[:1]:
+            obs_idx[g].append(index[m])
+    empty = [g for g in mapping if not act_idx[g]]
+    if empty:
+        logger.warning("group(s) %s lose all their muscles to earlier groups and are dropped", ", ".join(empty))
+    keep = [g for g in mapping if act_idx[g]]
+    return (
+        {g: np.asarray(sorted(obs_idx[g]), dtype=np.int64) for g in keep},
+        {g: np.asarray(sorted(act_idx[g]), dtype=np.int64) for g in keep},
+    )
+
+
+@dataclass(frozen=True)
+class GroupLayout:
+    """Where each group's values sit in an env's flat observation and action vectors.
+
+    Attributes:
+        group_names: groups in grouping order.
+        muscle_names: the env's muscles in model order.
+        group_indices: group → indices of the muscles it observes.
+        action_indices: group → indices of the muscles it actuates (a partition).
+        obs_indices: group → flat-observation indices of its per-muscle entries, block by block
+            (all of block 1's muscles, then block 2's, ... in ``observation_structure`` order).
+        shared_indices: flat-observation indices of the task-level (non per-muscle) blocks.
+        obs_size: length of the flat observation.
+    """
+
+    group_names: tuple[str, ...]
+    muscle_names: tuple[str, ...]
+    group_indices: dict[str, np.ndarray]
+    action_indices: dict[str, np.ndarray]
+    obs_indices: dict[str, np.ndarray]
+    shared_indices: np.ndarray
+    obs_size: int
+
+    @classmethod
+    def from_structure(
+        cls,
+        groups: Mapping[str, Sequence[str]] | str | os.PathLike,
+        muscle_names: Sequence[str],
+        observation_structure: Mapping[str, int],
+        per_muscle_observations: Sequence[str],
+        *,
+        overlap: OverlapRule = "first",
+    ) -> "GroupLayout":
+        muscle_names = tuple(muscle_names)
+        n = len(muscle_names)
+        group_idx, act_idx = resolve_groups(groups, muscle_names, overlap=overlap)
+        per_muscle = set(per_muscle_observations)
+        unknown = per_muscle - set(observation_structure)
+        if unknown:
+            raise ValueError(f"per_muscle_observations names block(s) {sorted(unknown)} absent from observation_structure")
+        obs_parts: dict[str, list[np.ndarray]] = {g: [] for g in group_idx}
+        shared: list[np.ndarray] = []
+        offset = 0
+        for block, size in observation_structure.items():
+            size = int(size)
+            if block in per_muscle:
+                if size != n:
+                    raise ValueError(f"per-muscle observation block {block!r} has size {size}, the env has {n} muscles")
+                for g, idx in group_idx.items():
+                    obs_parts[g].append(offset + idx)
+            else:
+                shared.append(np.arange(offset, offset + size, dtype=np.int64))
+            offset += size
+        empty = np.zeros(0, dtype=np.int64)
+        return cls(
+            group_names=tuple(group_idx),
+            muscle_names=muscle_names,
+            group_indices=group_idx,
+            action_indices=act_idx,
+            obs_indices={g: np.concatenate(p) if p else empty for g, p in obs_parts.items()},
+            shared_indices=np.concatenate(shared) if shared else empty,
+            obs_size=offset,
+        )
+
+    @classmethod
+    def from_env(
+        cls,
+        env: gym.Env,
+        groups: Mapping[str, Sequence[str]] | str | os.PathLike,
+        *,
+        overlap: OverlapRule = "first",
+        check_observation: bool = True,
+        check_action: bool = True,
+    ) -> "GroupLayout":
+        """The layout of a musclegym env (anything with the env contract's attributes).
+
+        ``check_observation`` / ``check_action``: verify that ``env``'s (possibly already
+        wrapped) observation / action space is the flat one the layout describes.
+        """
+        base = env.unwrapped
+        for attr in ("muscle_names", "observation_structure", "per_muscle_observations"):
+            if not hasattr(base, attr):
+                raise TypeError(f"{type(base).__name__} has no {attr!r}: not a musclegym env")
+        layout = cls.from_structure(
+            groups, base.muscle_names, base.observation_structure, base.per_muscle_observations, overlap=overlap
+        )
+        obs_space = env.observation_space
+        if check_observation and (not isinstance(obs_space, spaces.Box) or obs_space.shape != (layout.obs_size,)):
+            raise ValueError(
+                f"observation_structure sums to {layout.obs_size} but the observation space is {obs_space}"
+            )
+        act_space = env.action_space
+        if check_action and (
+            not isinstance(act_space, spaces.Box) or act_space.shape != (len(layout.muscle_names),)
+        ):
+            raise ValueError(f"action space {act_space} is not one value per muscle ({len(layout.muscle_names)})")
+        return layout
+
+    @property
+    def n_groups(self) -> int:
+        return len(self.group_names)
+
+    def agent_obs_indices(self, group: str) -> np.ndarray:
+        """Flat-observation indices a group's agent/sub-network sees: its muscles, then shared."""
+        return np.concatenate([self.obs_indices[group], self.shared_indices])
+
+    def policy_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for :mod:`grouping.policies` (plain lists, so models pickle)."""
+        return dict(
+            group_names=list(self.group_names),
+            obs_indices=[self.agent_obs_indices(g).tolist() for g in self.group_names],
+            action_indices=[self.action_indices[g].tolist() for g in self.group_names],
+        )
+
+    def groups_by_name(self) -> dict[str, list[str]]:
+        """The resolved grouping (action ownership) as group → muscle names."""
+        return {g: [self.muscle_names[i] for i in self.action_indices[g]] for g in self.group_names}
+
+
+def _box_part(box: spaces.Box, idx: np.ndarray) -> spaces.Box:
+    return spaces.Box(low=box.low[idx], high=box.high[idx], dtype=box.dtype)
+
+
+class GroupedObservation(gym.ObservationWrapper):
+    """Observation as a ``Dict``: one entry per group plus ``"shared"`` for task observations.
+
+    A group's entry is its slice of every per-muscle block (e.g. lengths, velocities, targets),
+    concatenated in ``observation_structure`` order; ``"shared"`` concatenates every other block
+    (absent when the env has none). :meth:`ungroup_observation` is the exact inverse.
+
+    Args:
+        env: a musclegym env (flat ``Box`` observation following the env contract).
+        groups: group name → muscle names, or a grouping file (see :func:`grouping.io.load_groups`).
+        overlap: rule for muscles listed in two groups (module docstring).
+    """
+
+    def __init__(self, env: gym.Env, groups: Any, *, overlap: OverlapRule = "first"):
+        super().__init__(env)
+        self.layout = GroupLayout.from_env(env, groups, overlap=overlap, check_action=False)
+        self.group_indices = self.layout.group_indices
+        box = env.observation_space
+        parts = {g: _box_part(box, self.layout.obs_indices[g]) for g in self.layout.group_names}
+        if self.layout.shared_indices.size:
+            parts[SHARED_KEY] = _box_part(box, self.layout.shared_indices)
+        self.observation_space = spaces.Dict(parts)
+        self._dtype = box.dtype
+
+    def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
+        obs = np.asarray(observation)
+        out = {g: obs[self.layout.obs_indices[g]] for g in self.layout.group_names}
+        if self.layout.shared_indices.size:
+            out[SHARED_KEY] = obs[self.layout.shared_indices]
+        return out
+
+    def ungroup_observation(self, grouped: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The flat observation back from a grouped one (exact inverse of :meth:`observation`)."""
+        flat = np.empty(self.layout.obs_size, dtype=self._dtype)
+        filled = np.zeros(self.layout.obs_size, dtype=bool)
+        keys = list(self.layout.group_names) + ([SHARED_KEY] if self.layout.shared_indices.size else [])
+        for key in keys:
+            idx = self.layout.shared_indices if key == SHARED_KEY else self.layout.obs_indices[key]
+            value = np.asarray(grouped[key])
+            if value.shape != idx.shape:
+                raise ValueError(f"grouped observation {key!r} has shape {value.shape}, expected {idx.shape}")
+            flat[idx] = value
+            filled[idx] = True
+        assert filled.all(), "grouping does not cover the observation"  # guaranteed by GroupLayout
+        return flat
+
+
+class GroupedAction(gym.ActionWrapper):
+    """Action as a ``Dict``: one ``Box`` of activations per group, scattered into the muscle vector.
+
+    Every muscle is actuated by exactly one group (overlaps are resolved by ``overlap``; with
+    ``overlap="error"`` a muscle in two groups raises). :meth:`group_action` and
+    :meth:`ungroup_action` convert between the two forms exactly.
+    """
+
+    def __init__(self, env: gym.Env, groups: Any, *, overlap: OverlapRule = "first"):
+        super().__init__(env)
+        self.layout = GroupLayout.from_env(env, groups, overlap=overlap, check_observation=False)
+        self.group_indices = self.layout.action_indices
+        box = env.action_space
+        self.action_space = spaces.Dict({g: _box_part(box, self.layout.action_indices[g]) for g in self.layout.group_names})
+        self._dtype = box.dtype
+        self._n = box.shape[0]
+
+    def action(self, action: Mapping[str, np.ndarray]) -> np.ndarray:
+        return self.ungroup_action(action)
+
+    def ungroup_action(self, grouped: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The muscle activation vector (model order) from one array per group."""
+        unknown = set(grouped) - set(self.layout.group_names)
+        if unknown:
+            raise ValueError(f"action for unknown group(s) {sorted(unknown)}; groups are {list(self.layout.group_names)}")
+        vec = np.empty(self._n, dtype=self._dtype)
+        for g in self.layout.group_names:
+            if g not in grouped:
+                raise ValueError(f"action for group {g!r} missing")
+            idx = self.layout.action_indices[g]
+            value = np.asarray(grouped[g])
+            if value.shape != idx.shape:
+                raise ValueError(f"action for group {g!r} has shape {value.shape}, expected {idx.shape}")
+            vec[idx] = value
+        return vec
+
+    def group_action(self, vector: np.ndarray) -> dict[str, np.ndarray]:
+        """Split a muscle activation vector (model order) into one array per group."""
+        vector = np.asarray(vector)
+        if vector.shape != (self._n,):
+            raise ValueError(f"action vector has shape {vector.shape}, expected ({self._n},)")
+        return {g: vector[self.layout.action_indices[g]] for g in self.layout.group_names}

@@ -1,0 +1,77 @@
+"""musclegym: Gymnasium environments of MuJoCo tendon-driven bodies that observe raw muscle lengths.
+
+Importing ``musclegym`` registers the environment ids (cheap: entry-point strings only)::
+
+    import gymnasium as gym
+    import musclegym  # noqa: F401
+    env = gym.make("musclegym/ArmPose-v0")
+
+Ids: ``musclegym/{Arm,Musashi,Kengoro}{Babble,Pose,Reach}-v0`` and the generic
+``musclegym/{Babble,Pose,Reach}-v0``, which take ``body=`` (a bundled body or an MJCF path).
+The main classes and functions are importable from here; they are loaded on first use.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+#: Bundled bodies with their registered name prefix.
+BODIES = {"arm": "Arm", "musashi": "Musashi", "kengoro": "Kengoro"}
+#: Task name → (entry point, max_episode_steps for arm, for the humanoids / generic id).
+TASKS = {
+    "Babble": ("musclegym.envs.babble:BabbleEnv", 1000, 1000),
+    "Pose": ("musclegym.envs.pose:PoseEnv", 100, 200),
+    "Reach": ("musclegym.envs.reach:ReachEnv", 100, 200),
+}
+
+
+def _register_all() -> None:
+    for task, (entry_point, arm_steps, other_steps) in TASKS.items():
+        for body, prefix in BODIES.items():
+            env_id = f"musclegym/{prefix}{task}-v0"
+            if env_id not in registry:
+                register(
+                    id=env_id,
+                    entry_point=entry_point,
+                    max_episode_steps=arm_steps if body == "arm" else other_steps,
+                    kwargs={"body": body},
+                )
+        env_id = f"musclegym/{task}-v0"
+        if env_id not in registry:
+            register(id=env_id, entry_point=entry_point, max_episode_steps=other_steps)
+
+
+_register_all()
+
+_LAZY = {
+    "MuscleEnv": "musclegym.envs.base",
+    "BabbleEnv": "musclegym.envs.babble",
+    "PoseEnv": "musclegym.envs.pose",
+    "ReachEnv": "musclegym.envs.reach",
+    "ModelLoadError": "musclegym.model",
+    "NoMusclesError": "musclegym.model",
+    "available_bodies": "musclegym.model",
+    "load_model": "musclegym.model",
+    "load_spec": "musclegym.model",
+    "muscle_names": "musclegym.model",
+    "MuscleInfo": "musclegym.model",
+}
+
+__all__ = ["__version__", "BODIES", "TASKS", "registered_ids", *_LAZY]
+
+
+def registered_ids() -> list[str]:
+    """Every environment id musclegym registers."""
+    return sorted(i for i in registry if i.startswith("musclegym/"))
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'musclegym' has no attribute {name!r}")

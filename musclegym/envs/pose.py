@@ -1,0 +1,135 @@
+"""``PoseEnv``: reach a target posture given as target muscle lengths."""
+from __future__ import annotations
+
+import math
+import os
+from collections import OrderedDict
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import utils
+
+from musclegym.envs.base import MuscleEnv
+from musclegym.kinematics import muscle_lengths_at, sample_postures
+
+__all__ = ["PoseEnv"]
+
+
+class PoseEnv(MuscleEnv):
+    """
+    ## Description
+    The body must take a target posture that is given the way a tendon-driven robot would
+    know it: as the muscle lengths of that posture. At every reset a posture is drawn
+    uniformly within the joint ranges (joint couplings enforced) and its muscle lengths
+    become the targets. The reward is per muscle, so policies that act per muscle group can be
+    credited per group (``info["muscle_reward"]``).
+
+    ## Action Space
+    ``Box(0, 1, (n_muscles,), float32)``: one activation per muscle, model order; clipped to
+    ``[0, 1]``; wrong shape or NaN/inf raise ``ValueError``.
+
+    ## Observation Space
+    The blocks of :class:`~musclegym.envs.babble.BabbleEnv` (``muscle_length``, and optionally
+    ``muscle_velocity``, ``muscle_force``, ``muscle_activation``), then, when
+    ``observe_task=True``:
+
+    | block | size | unit | description |
+    |---|---|---|---|
+    | `target_length` | n_muscles | m | the target posture's muscle lengths (per muscle) |
+
+    ## Rewards
+    Per muscle ``i`` with normalised error ``e_i = (l_i - l*_i) / (lengthrange_i span)``
+    (``l`` without sensor noise) and clipped activation ``a_i``:
+
+    ``muscle_reward_i = -tracking_weight · e_i² / n - ctrl_cost_weight · a_i² / n``
+
+    so the scale does not depend on the number of muscles. ``info`` holds
+    ``reward_tracking`` (sum of the first terms), ``reward_ctrl`` (sum of the second),
+    ``muscle_reward`` (shape ``(n_muscles,)``); both sum to the reward. It also holds
+    ``length_error`` (mean ``|e_i|``) and ``success`` (``length_error < success_threshold``).
+
+    ## Starting State
+    As :class:`~musclegym.envs.babble.BabbleEnv`; the target posture is drawn with the env's
+    ``np_random`` (so ``reset(seed=...)`` fixes it) and kept in ``env.unwrapped.target_qpos``.
+
+    ## Episode End
+    Never terminates; truncated by the registered ``TimeLimit`` (100 steps for ``arm``,
+    200 for the humanoids and the generic id).
+
+    ## Arguments
+    The base arguments of :class:`~musclegym.envs.base.MuscleEnv`, and:
+
+    | Parameter | Type | Default | Description |
+    |---|---|---|---|
+    | `tracking_weight` | float | `1.0` | weight of the squared normalised length error |
+    | `ctrl_cost_weight` | float | `0.01` | weight of the squared activation |
+    | `success_threshold` | float | `0.05` | mean normalised error under which `info["success"]` |
+
+    ## Version History
+    * v0: initial version (musclegym 0.1.0).
+    """
+
+    def __init__(
+        self,
+        body: str | os.PathLike = "arm",
+        tracking_weight: float = 1.0,
+        ctrl_cost_weight: float = 0.01,
+        success_threshold: float = 0.05,
+        **kwargs: Any,
+    ):
+        utils.EzPickle.__init__(
+            self, body=body, tracking_weight=tracking_weight, ctrl_cost_weight=ctrl_cost_weight,
+            success_threshold=success_threshold, **kwargs,
+        )
+        for name, value in (("tracking_weight", tracking_weight), ("ctrl_cost_weight", ctrl_cost_weight),
+                            ("success_threshold", success_threshold)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        self._tracking_weight = float(tracking_weight)
+        self._ctrl_cost_weight = float(ctrl_cost_weight)
+        self._success_threshold = float(success_threshold)
+        MuscleEnv.__init__(self, body=body, **kwargs)
+        n = self.n_muscles
+        self._scratch = mujoco.MjData(self.model)
+        self.target_qpos = self.model.qpos0.copy()
+        self.target_length = muscle_lengths_at(self.model, self.target_qpos[None], self._muscle_ids,
+                                               data=self._scratch)[0]
+        self._inv_range = 1.0 / self._length_range
+        self._w_track = self._tracking_weight / n
+        self._w_ctrl = self._ctrl_cost_weight / n
+
+    def _task_blocks(self):
+        return OrderedDict(target_length=self._length_bounds()), ("target_length",)
+
+    def _reset_task(self) -> None:
+        self.target_qpos = sample_postures(self.model, 1, self.np_random)[0]
+        self.target_length = muscle_lengths_at(self.model, self.target_qpos[None], self._muscle_ids,
+                                               data=self._scratch)[0]
+
+    def _write_task_obs(self, views):
+        views["target_length"][:] = self.target_length
+
+    def _reward(self, action):
+        e = (self.data.actuator_length[self._sel] - self.target_length) * self._inv_range
+        tracking = -self._w_track * (e * e)
+        ctrl = -self._w_ctrl * (action * action)
+        muscle_reward = tracking + ctrl
+        reward_tracking = float(tracking.sum())
+        reward_ctrl = float(ctrl.sum())
+        error = float(np.abs(e).mean())
+        info = {
+            "reward_tracking": reward_tracking,
+            "reward_ctrl": reward_ctrl,
+            "muscle_reward": muscle_reward,
+            "length_error": error,
+            "success": error < self._success_threshold,
+        }
+        return reward_tracking + reward_ctrl, info
+
+    def _get_task_state(self):
+        return {"target_qpos": self.target_qpos.copy(), "target_length": self.target_length.copy()}
+
+    def _set_task_state(self, state):
+        self.target_qpos = state["target_qpos"].copy()
+        self.target_length = state["target_length"].copy()

@@ -1,0 +1,183 @@
+"""``ReachEnv``: bring the hand site(s) to target points."""
+from __future__ import annotations
+
+import math
+import os
+from collections import OrderedDict
+from typing import Any, Sequence
+
+import mujoco
+import numpy as np
+from gymnasium import utils
+
+from musclegym.envs.base import MuscleEnv
+from musclegym.kinematics import sample_postures
+from musclegym.model import ModelLoadError
+
+__all__ = ["ReachEnv", "DEFAULT_HAND_SITES"]
+
+#: Site names tried, in order, when ``hand_sites`` is not given.
+DEFAULT_HAND_SITES = (("left_hand", "right_hand"), ("hand",))
+
+
+class ReachEnv(MuscleEnv):
+    """
+    ## Description
+    Bring the hand site(s) of the body to target points: both hands (sites ``left_hand`` and
+    ``right_hand``) for the humanoids, the site ``hand`` for ``arm``, or any sites of a user
+    model (``hand_sites=("fingertip",)``). Targets are drawn at every reset as the hand
+    positions at a random posture within the joint ranges, so every target is reachable.
+    Targets are drawn in the scene as translucent spheres whose radius is ``success_threshold``.
+
+    ## Action Space
+    ``Box(0, 1, (n_muscles,), float32)``: one activation per muscle, model order; clipped to
+    ``[0, 1]``; wrong shape or NaN/inf raise ``ValueError``.
+
+    ## Observation Space
+    The muscle blocks of :class:`~musclegym.envs.babble.BabbleEnv`, then, when
+    ``observe_task=True`` (shared, task-level blocks, world frame, metres):
+
+    | block | size | description |
+    |---|---|---|
+    | `target_pos` | 3 · n_hands | target points, hand after hand |
+    | `hand_pos` | 3 · n_hands | hand site positions |
+
+    ## Rewards
+    With ``d_h`` the distance of hand ``h`` to its target and ``a`` the clipped activations:
+
+    * ``reward_distance = -distance_weight · mean_h(d_h)``
+    * ``reward_ctrl = -ctrl_cost_weight · mean_i(a_i²)``
+    * ``reward_success = success_bonus`` when every ``d_h < success_threshold``, else 0
+
+    The reward is their sum; each is in ``info`` with ``distance`` (mean ``d_h``) and
+    ``success``.
+
+    ## Starting State
+    As :class:`~musclegym.envs.babble.BabbleEnv`; targets drawn with the env's ``np_random``.
+
+    ## Episode End
+    Never terminates; truncated by the registered ``TimeLimit`` (100 steps for ``arm``, 200
+    otherwise).
+
+    ## Arguments
+    The base arguments of :class:`~musclegym.envs.base.MuscleEnv`, and:
+
+    | Parameter | Type | Default | Description |
+    |---|---|---|---|
+    | `hand_sites` | sequence of str or None | `None` | sites to bring to targets; `None`: `left_hand`+`right_hand`, else `hand` |
+    | `distance_weight` | float | `1.0` | weight of the mean hand-target distance (per metre) |
+    | `ctrl_cost_weight` | float | `0.01` | weight of the mean squared activation |
+    | `success_bonus` | float | `0.1` | reward added while every hand is within the threshold |
+    | `success_threshold` | float | `0.05` | success radius (m) |
+
+    ## Version History
+    * v0: initial version (musclegym 0.1.0).
+    """
+
+    def __init__(
+        self,
+        body: str | os.PathLike = "arm",
+        hand_sites: Sequence[str] | None = None,
+        distance_weight: float = 1.0,
+        ctrl_cost_weight: float = 0.01,
+        success_bonus: float = 0.1,
+        success_threshold: float = 0.05,
+        **kwargs: Any,
+    ):
+        utils.EzPickle.__init__(
+            self, body=body, hand_sites=hand_sites, distance_weight=distance_weight,
+            ctrl_cost_weight=ctrl_cost_weight, success_bonus=success_bonus,
+            success_threshold=success_threshold, **kwargs,
+        )
+        for name, value in (("distance_weight", distance_weight), ("ctrl_cost_weight", ctrl_cost_weight),
+                            ("success_bonus", success_bonus), ("success_threshold", success_threshold)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if isinstance(hand_sites, str):
+            hand_sites = (hand_sites,)
+        self._requested_hands = None if hand_sites is None else tuple(hand_sites)
+        self._distance_weight = float(distance_weight)
+        self._ctrl_cost_weight = float(ctrl_cost_weight)
+        self._success_bonus = float(success_bonus)
+        self._success_threshold = float(success_threshold)
+        MuscleEnv.__init__(self, body=body, **kwargs)
+        m = self.model
+        self._hand_ids = np.array([m.site(name).id for name in self.hand_sites], dtype=int)
+        self._target_ids = np.array([m.site(f"target_{name}").id for name in self.hand_sites], dtype=int)
+        self._scratch = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, self._scratch)
+        self.target_pos = self._scratch.site_xpos[self._hand_ids].copy()
+        self._set_targets(self.target_pos)
+        self._w_ctrl = self._ctrl_cost_weight / self.n_muscles
+
+    def _edit_spec(self, spec: mujoco.MjSpec) -> None:
+        names = [s.name for s in spec.sites]
+        if self._requested_hands is not None:
+            missing = [h for h in self._requested_hands if h not in names]
+            if missing:
+                raise ModelLoadError(
+                    f"{self._model_path}: no site(s) {', '.join(missing)}; sites are "
+                    f"{', '.join(n for n in names if n) or '(none)'}"
+                )
+            hands = self._requested_hands
+        else:
+            for candidate in DEFAULT_HAND_SITES:
+                if all(h in names for h in candidate):
+                    hands = candidate
+                    break
+            else:
+                raise ModelLoadError(
+                    f"{self._model_path}: no hand site ('hand' or 'left_hand'/'right_hand'); pass "
+                    f"hand_sites=(...) with some of: {', '.join(n for n in names if n) or '(none)'}"
+                )
+        if not hands:
+            raise ValueError("hand_sites must name at least one site")
+        self.hand_sites: tuple[str, ...] = tuple(hands)
+        palette = ((1.0, 0.3, 0.2, 0.5), (0.2, 0.5, 1.0, 0.5))
+        for k, name in enumerate(self.hand_sites):
+            spec.worldbody.add_site(
+                name=f"target_{name}",
+                type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[max(self._success_threshold, 1e-3), 0, 0],
+                rgba=list(palette[k % len(palette)]),
+            )
+
+    def _task_blocks(self):
+        bounds = self._position_bounds(3 * len(self.hand_sites))
+        return OrderedDict(target_pos=bounds, hand_pos=bounds), ()
+
+    def _set_targets(self, targets: np.ndarray) -> None:
+        self.target_pos = np.array(targets, dtype=float).reshape(len(self.hand_sites), 3)
+        self.model.site_pos[self._target_ids] = self.target_pos  # world sites: world frame
+
+    def _reset_task(self) -> None:
+        self._scratch.qpos[:] = sample_postures(self.model, 1, self.np_random)[0]
+        mujoco.mj_kinematics(self.model, self._scratch)
+        self._set_targets(self._scratch.site_xpos[self._hand_ids])
+
+    def _write_task_obs(self, views):
+        views["target_pos"][:] = self.target_pos.ravel()
+        views["hand_pos"][:] = self.data.site_xpos[self._hand_ids].ravel()
+
+    def _reward(self, action):
+        diff = self.data.site_xpos[self._hand_ids] - self.target_pos
+        dist = np.sqrt((diff * diff).sum(axis=1))
+        mean_dist = float(dist.mean())
+        success = bool((dist < self._success_threshold).all())
+        reward_distance = -self._distance_weight * mean_dist
+        reward_ctrl = -self._w_ctrl * float(action @ action)
+        reward_success = self._success_bonus if success else 0.0
+        info = {
+            "reward_distance": reward_distance,
+            "reward_ctrl": reward_ctrl,
+            "reward_success": reward_success,
+            "distance": mean_dist,
+            "success": success,
+        }
+        return reward_distance + reward_ctrl + reward_success, info
+
+    def _get_task_state(self):
+        return {"target_pos": self.target_pos.copy()}
+
+    def _set_task_state(self, state):
+        self._set_targets(state["target_pos"])

@@ -53,8 +53,22 @@ def _as_mapping(groups: Any, muscle_names: Sequence[str]) -> dict[str, list[str]
     if isinstance(groups, Mapping):
         return {str(k): list(v) for k, v in groups.items()}
     if isinstance(groups, (str, os.PathLike)):
+        import json
+
         from grouping.io import load_groups
 
+        try:
+            data = json.loads(open(groups).read())
+        except (OSError, ValueError):
+            data = None  # let load_groups report the problem
+        if (
+            isinstance(data, Mapping)
+            and "trials" not in data
+            and isinstance(data.get("groups"), Mapping)
+            and all(isinstance(v, Mapping) and "muscles" in v for v in data["groups"].values())
+        ):
+            # a ground truth whose groups carry metadata: {"groups": {g: {"muscles": [...], ...}}}
+            return {str(g): list(v["muscles"]) for g, v in data["groups"].items()}
         return load_groups(groups, muscle_names=muscle_names)
     raise TypeError(f"groups must be a mapping of group name to muscle names or a file path, not {type(groups).__name__}")
 
@@ -248,7 +262,7 @@ def _box_part(box: spaces.Box, idx: np.ndarray) -> spaces.Box:
     return spaces.Box(low=box.low[idx], high=box.high[idx], dtype=box.dtype)
 
 
-class GroupedObservation(gym.ObservationWrapper):
+class GroupedObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Observation as a ``Dict``: one entry per group plus ``"shared"`` for task observations.
 
     A group's entry is its slice of every per-muscle block (e.g. lengths, velocities, targets),
@@ -262,6 +276,7 @@ class GroupedObservation(gym.ObservationWrapper):
     """
 
     def __init__(self, env: gym.Env, groups: Any, *, overlap: OverlapRule = "first"):
+        gym.utils.RecordConstructorArgs.__init__(self, groups=groups, overlap=overlap)
         super().__init__(env)
         self.layout = GroupLayout.from_env(env, groups, overlap=overlap, check_action=False)
         self.group_indices = self.layout.group_indices
@@ -295,7 +310,7 @@ class GroupedObservation(gym.ObservationWrapper):
         return flat
 
 
-class GroupedAction(gym.ActionWrapper):
+class GroupedAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """Action as a ``Dict``: one ``Box`` of activations per group, scattered into the muscle vector.
 
     Every muscle is actuated by exactly one group (overlaps are resolved by ``overlap``; with
@@ -304,6 +319,7 @@ class GroupedAction(gym.ActionWrapper):
     """
 
     def __init__(self, env: gym.Env, groups: Any, *, overlap: OverlapRule = "first"):
+        gym.utils.RecordConstructorArgs.__init__(self, groups=groups, overlap=overlap)
         super().__init__(env)
         self.layout = GroupLayout.from_env(env, groups, overlap=overlap, check_observation=False)
         self.group_indices = self.layout.action_indices

@@ -1,0 +1,103 @@
+"""Per-group SB3 policies: structure, parameter counts, PPO/SAC training, determinism, saving."""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO, SAC
+
+import musclegym  # noqa: F401
+from grouping.policies import (
+    GroupedActorCriticPolicy,
+    GroupedLinear,
+    GroupedSACPolicy,
+    count_parameters,
+    grouped_policy_kwargs,
+)
+from musclegym.model import body_groups_path
+
+th.set_num_threads(1)
+ARM_TRUTH = body_groups_path("arm")
+ENV = "musclegym/ArmReach-v0"  # has shared task observations
+
+
+def _ppo(seed=0, **kw):
+    env = gym.make(ENV)
+    return PPO(GroupedActorCriticPolicy, env, policy_kwargs=grouped_policy_kwargs(env, ARM_TRUTH, **kw),
+               n_steps=64, batch_size=32, n_epochs=2, seed=seed, device="cpu")
+
+
+def test_grouped_linear_matches_separate_layers():
+    layer = GroupedLinear([3, 5], [4, 2])
+    assert count_parameters(layer) == 3 * 4 + 5 * 2 + 4 + 2  # no padding counted
+    with th.no_grad():
+        layer.bias.normal_()
+    x = th.zeros(7, 2, 5)
+    x[:, 0, :3] = th.randn(7, 3)
+    x[:, 1] = th.randn(7, 5)
+    y = layer(x)
+    w = layer.padded_weight()
+    b = th.zeros(2, 4).masked_scatter(layer.bias_mask[:, 0], layer.bias)
+    th.testing.assert_close(y[:, 0, :4], x[:, 0, :3] @ w[0, :3, :4] + b[0])
+    th.testing.assert_close(y[:, 1, :2], x[:, 1] @ w[1, :, :2] + b[1, :2])
+    assert (y[:, 1, 2:] == 0).all()
+
+
+def test_action_of_a_group_depends_only_on_its_observation():
+    model = _ppo()
+    policy = model.policy
+    kw = policy._get_constructor_parameters()
+    obs = th.as_tensor(model.env.observation_space.sample()[None], dtype=th.float32).requires_grad_(True)
+    mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(obs)))
+    for g, (oix, aix) in enumerate(zip(kw["obs_indices"], kw["action_indices"])):
+        grad, = th.autograd.grad(mean[0, aix].sum(), obs, retain_graph=True)
+        outside = np.setdiff1d(np.arange(obs.shape[1]), oix)
+        assert (grad[0, outside] == 0).all(), f"group {g} reads another group's observation"
+        assert grad[0, oix].abs().sum() > 0
+
+
+def test_parameter_count_below_full_mlp():
+    grouped = count_parameters(_ppo().policy)
+    full = count_parameters(PPO("MlpPolicy", gym.make(ENV), device="cpu").policy)
+    assert grouped < full
+
+
+def test_ppo_learns_a_few_hundred_steps_and_is_deterministic(tmp_path):
+    a = _ppo(seed=1).learn(256)  # build-then-learn: SB3 seeds torch's global RNG at construction
+    b = _ppo(seed=1).learn(256)
+    obs = a.env.observation_space.sample()
+    act_a, _ = a.predict(obs, deterministic=True)
+    act_b, _ = b.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(act_a, act_b)
+    a.save(tmp_path / "ppo")
+    loaded = PPO.load(tmp_path / "ppo", device="cpu")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], act_a)
+    assert isinstance(loaded.policy, GroupedActorCriticPolicy)
+
+
+@pytest.mark.parametrize("critic", ["grouped", "full"])
+def test_sac_learns_and_is_deterministic(critic, tmp_path):
+    def make(seed):
+        env = gym.make(ENV)
+        kw = grouped_policy_kwargs(env, ARM_TRUTH, critic=critic, net_arch=[32, 32])
+        return SAC(GroupedSACPolicy, env, policy_kwargs=kw, learning_starts=64, batch_size=32, seed=seed, device="cpu")
+
+    a = make(2).learn(200)
+    b = make(2).learn(200)
+    obs = a.env.observation_space.sample()
+    np.testing.assert_array_equal(a.predict(obs, deterministic=True)[0], b.predict(obs, deterministic=True)[0])
+    a.save(tmp_path / "sac")
+    loaded = SAC.load(tmp_path / "sac", device="cpu")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], a.predict(obs, deterministic=True)[0])
+    assert count_parameters(a.policy.actor) < count_parameters(SAC("MlpPolicy", gym.make(ENV), device="cpu").policy.actor)
+
+
+def test_bad_kwargs_are_explained():
+    env = gym.make(ENV)
+    with pytest.raises(ValueError, match="grouped_policy_kwargs"):
+        PPO(GroupedActorCriticPolicy, env, device="cpu")
+    kw = grouped_policy_kwargs(env, ARM_TRUTH)
+    kw["action_indices"] = [ix[:-1] for ix in kw["action_indices"]]
+    with pytest.raises(ValueError, match="exactly once"):
+        PPO(GroupedActorCriticPolicy, env, policy_kwargs=kw, device="cpu")

@@ -1,0 +1,361 @@
+"""Random babbling: muscle-length data a robot could record about itself.
+
+Two modes, both working on any model with muscle or tendon actuators (bundled body or MJCF):
+
+* ``posture``: random postures uniform within the joint ranges (joint equalities enforced,
+  locked joints stay locked, free/ball joints at their reference), muscle lengths from
+  kinematics only — the paper's simulation experiment (100,000 samples).
+* ``dynamic``: the paper's actual-robot experiment. Every ``target_period`` seconds (0.5 s,
+  2 Hz) each muscle gets a new random target length, uniform within its babbling range
+  (the range of its lengths over random postures, shrunk by ``range_margin`` at both ends).
+  A per-muscle length controller, run at ``control_hz``, commands a tension
+
+      f_i = clip(f_min + kp · (l_i − l*_i) / (l_max,i − l_min,i), f_min, f_max)
+
+  in units of the muscle's peak force: a muscle longer than its target pulls harder, a muscle
+  shorter than its target relaxes down to ``f_min`` but never goes slack, and no muscle pulls
+  above ``f_max`` so antagonists do not fight. The tension is realised as the actuator's
+  control: for MuJoCo muscles the activation (``ctrlrange`` [0, 1], MuJoCo's force–length
+  and force–velocity curves then shape the delivered force, as a real actuator's would); for
+  other tendon actuators ``f`` is mapped onto the actuator's ``ctrlrange``. The lengths are
+  recorded once per target, at the end of its period, with Gaussian encoder noise
+  (``noise_std``, model length units; 1 mm for metre models). If the simulation diverges the
+  environment is reset to its reference pose; if it stops moving for ``stall_targets``
+  targets (e.g. trapped at a joint limit) it restarts from a random posture; both are logged.
+
+Data are saved as ``.npz`` (atomically) with ``lengths``, ``muscle_names``, ``model``,
+``mode``, ``seed`` and ``config`` (a JSON string) and read back with :func:`load_babbling`.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from musclegym.kinematics import muscle_lengths_at, sample_postures
+from musclegym.model import load_model, muscle_actuator_ids, muscle_names
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "BabblingData",
+    "BabblingError",
+    "DynamicConfig",
+    "babble",
+    "babble_postures",
+    "babble_dynamic",
+    "babbling_ranges",
+    "save_babbling",
+    "load_babbling",
+    "check_lengths",
+]
+
+MODES = ("posture", "dynamic")
+
+
+class BabblingError(ValueError):
+    """Babbling data are unusable (NaN, constant columns, mismatched names, bad file)."""
+
+
+@dataclass
+class BabblingData:
+    """Muscle lengths recorded by babbling, with their provenance."""
+
+    lengths: np.ndarray  # (n_samples, n_muscles)
+    muscle_names: list[str]
+    model: str
+    mode: str
+    seed: int | None
+    config: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.lengths.shape[0])
+
+    @property
+    def n_muscles(self) -> int:
+        return int(self.lengths.shape[1])
+
+
+@dataclass
+class DynamicConfig:
+    """Settings of dynamic (physics) babbling; see the module docstring."""
+
+    target_period: float = 0.5
+    """Seconds between new random targets (the paper: 2 Hz)."""
+    control_hz: float = 50.0
+    """Rate of the length controller (control held between updates)."""
+    kp: float = 4.0
+    """Tension per unit of length error normalised by the muscle's babbling range."""
+    min_tension: float = 0.05
+    """Lowest command (fraction of peak force) so no muscle goes slack."""
+    max_tension: float = 0.6
+    """Highest command (fraction of peak force) so antagonists do not fight."""
+    noise_std: float = 0.001
+    """Encoder noise (std, model length units) added to the recorded lengths."""
+    range_margin: float = 0.1
+    """Fraction of each muscle's kinematic length range excluded at both ends for targets."""
+    timestep: float | None = None
+    """Physics timestep; None keeps the model's."""
+    gravity: bool = True
+    """Keep the model's gravity (False zeroes it)."""
+    stall_targets: int = 3
+    """After this many consecutive targets with no length change (the body is stuck, e.g.
+    trapped at a joint limit), restart from a random posture — as an operator would."""
+    n_envs: int = 1
+    """Independent simulations (threads), each recording an equal share of the samples."""
+
+
+def babbling_ranges(model: mujoco.MjModel, n: int = 2000, seed: int = 0,
+                    margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Per-muscle (min, max) length over ``n`` random postures, shrunk by ``margin`` per side."""
+    ids = muscle_actuator_ids(model)
+    lengths = muscle_lengths_at(model, sample_postures(model, n, np.random.default_rng(seed)), ids)
+    lo, hi = lengths.min(axis=0), lengths.max(axis=0)
+    span = hi - lo
+    return lo + margin * span, hi - margin * span
+
+
+def check_lengths(lengths: np.ndarray, names: list[str] | None = None, where: str = "babbling data") -> np.ndarray:
+    """Validate a (samples × muscles) array: 2-D, finite, no constant column.
+
+    Raises:
+        BabblingError: naming the first offending muscle.
+    """
+    lengths = np.asarray(lengths, dtype=float)
+    if lengths.ndim != 2 or lengths.shape[0] < 2 or lengths.shape[1] < 1:
+        raise BabblingError(f"{where}: expected a (samples × muscles) array with ≥ 2 samples, got shape {lengths.shape}")
+    names = list(names) if names is not None else [f"muscle {i}" for i in range(lengths.shape[1])]
+    if len(names) != lengths.shape[1]:
+        raise BabblingError(f"{where}: {lengths.shape[1]} columns but {len(names)} muscle names")
+    bad = ~np.isfinite(lengths).all(axis=0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise BabblingError(f"{where}: muscle {names[i]!r} has NaN or infinite lengths "
+                            f"({int((~np.isfinite(lengths[:, i])).sum())} samples)")
+    std = lengths.std(axis=0)
+    scale = np.maximum(np.abs(lengths).mean(axis=0), 1e-12)
+    const = std <= 1e-9 * scale
+    if const.any():
+        i = int(np.flatnonzero(const)[0])
+        raise BabblingError(f"{where}: muscle {names[i]!r} has constant length {lengths[0, i]:.6g} "
+                            "(it never moves: a locked joint or a tendon no joint changes); "
+                            "remove it or babble differently")
+    return lengths
+
+
+def babble_postures(model: mujoco.MjModel, n_samples: int, seed: int | None = 0, *,
+                    noise_std: float = 0.0, n_threads: int = 1, progress: bool = False,
+                    chunk: int = 10000) -> np.ndarray:
+    """Muscle lengths (``n_samples × M``) at random postures (kinematics only)."""
+    rng = np.random.default_rng(seed)
+    ids = muscle_actuator_ids(model)
+    out = np.empty((n_samples, len(ids)))
+    from tqdm.auto import tqdm
+
+    with tqdm(total=n_samples, desc="babble (posture)", unit="sample", disable=not progress) as bar:
+        for start in range(0, n_samples, chunk):
+            stop = min(start + chunk, n_samples)
+            qpos = sample_postures(model, stop - start, rng)
+            out[start:stop] = muscle_lengths_at(model, qpos, ids, n_threads=n_threads)
+            bar.update(stop - start)
+    if noise_std > 0:
+        out += rng.normal(0.0, noise_std, size=out.shape)
+    return out
+
+
+def _peak_force_scale(model: mujoco.MjModel, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Control offset and span realising a tension fraction ``f`` as ``ctrl = lo + f·span``."""
+    lo = np.zeros(len(ids))
+    span = np.ones(len(ids))
+    for k, i in enumerate(ids):
+        limited = bool(model.actuator_ctrllimited[i])
+        c_lo, c_hi = model.actuator_ctrlrange[i] if limited else (0.0, 1.0)
+        lo[k], span[k] = c_lo, c_hi - c_lo
+    return lo, span
+
+
+def _dynamic_worker(model: mujoco.MjModel, n_samples: int, seed_seq: np.random.SeedSequence,
+                    cfg: DynamicConfig, lo: np.ndarray, hi: np.ndarray, bar=None) -> np.ndarray:
+    rng = np.random.default_rng(seed_seq)
+    ids = muscle_actuator_ids(model)
+    data = mujoco.MjData(model)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    ctrl_lo, ctrl_span = _peak_force_scale(model, ids)
+    span = np.maximum(hi - lo, 1e-9)
+    dt = model.opt.timestep
+    steps_per_ctrl = max(1, int(round(1.0 / (cfg.control_hz * dt))))
+    ctrls_per_target = max(1, int(round(cfg.target_period / (steps_per_ctrl * dt))))
+    out = np.empty((n_samples, len(ids)))
+    resets = stalls = still = 0
+    for s in range(n_samples):
+        target = rng.uniform(lo, hi)
+        for _ in range(ctrls_per_target):
+            err = (data.actuator_length[ids] - target) / span
+            f = np.clip(cfg.min_tension + cfg.kp * err, cfg.min_tension, cfg.max_tension)
+            data.ctrl[ids] = ctrl_lo + f * ctrl_span
+            mujoco.mj_step(model, data, nstep=steps_per_ctrl)
+        if not np.all(np.isfinite(data.qpos)) or data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number:
+            resets += 1
+            mujoco.mj_resetData(model, data)
+            if model.nkey:
+                mujoco.mj_resetDataKeyframe(model, data, 0)
+            mujoco.mj_forward(model, data)
+        mujoco.mj_fwdPosition(model, data)
+        out[s] = data.actuator_length[ids]
+        if s and np.all(np.abs(out[s] - out[s - 1]) <= 1e-3 * span):
+            still += 1
+        else:
+            still = 0
+        if still >= cfg.stall_targets:  # stuck (e.g. trapped at a joint limit): restart elsewhere
+            stalls += 1
+            still = 0
+            data.qpos[:] = sample_postures(model, 1, rng)[0]
+            data.qvel[:] = 0.0
+            mujoco.mj_forward(model, data)
+        if bar is not None:
+            bar.update(1)
+    if resets:
+        logger.warning("dynamic babbling: simulation diverged %d time(s) and was reset "
+                       "(try a smaller --timestep)", resets)
+    if stalls:
+        logger.info("dynamic babbling: restarted %d time(s) from a random posture after %d "
+                    "targets without motion", stalls, cfg.stall_targets)
+    if cfg.noise_std > 0:
+        out += rng.normal(0.0, cfg.noise_std, size=out.shape)
+    return out
+
+
+def babble_dynamic(model: mujoco.MjModel, n_samples: int, seed: int | None = 0,
+                   config: DynamicConfig | None = None, progress: bool = False) -> np.ndarray:
+    """Muscle lengths (``n_samples × M``) recorded while tracking random length targets."""
+    cfg = config or DynamicConfig()
+    if cfg.target_period <= 0 or cfg.control_hz <= 0:
+        raise ValueError("target_period and control_hz must be positive")
+    if not 0 <= cfg.min_tension <= cfg.max_tension <= 1:
+        raise ValueError(f"need 0 ≤ min_tension ≤ max_tension ≤ 1, got {cfg.min_tension}, {cfg.max_tension}")
+    model = _copy_model(model)
+    if cfg.timestep is not None:
+        model.opt.timestep = cfg.timestep
+    if not cfg.gravity:
+        model.opt.gravity[:] = 0.0
+    lo, hi = babbling_ranges(model, seed=0 if seed is None else int(seed), margin=cfg.range_margin)
+    n_envs = max(1, int(cfg.n_envs))
+    shares = [len(a) for a in np.array_split(np.arange(n_samples), n_envs)]
+    seqs = np.random.SeedSequence(seed).spawn(n_envs)
+    from tqdm.auto import tqdm
+
+    with tqdm(total=n_samples, desc="babble (dynamic)", unit="target", disable=not progress) as bar:
+        if n_envs == 1:
+            parts = [_dynamic_worker(model, shares[0], seqs[0], cfg, lo, hi, bar)]
+        else:
+            with ThreadPoolExecutor(n_envs) as pool:
+                futures = [pool.submit(_dynamic_worker, model, n, sq, cfg, lo, hi, bar)
+                           for n, sq in zip(shares, seqs)]
+                parts = [f.result() for f in futures]
+    return np.concatenate(parts, axis=0)
+
+
+def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    import copy
+
+    return copy.copy(model)
+
+
+def babble(body_or_path: str | os.PathLike | mujoco.MjModel, n_samples: int | None = None, *,
+           mode: str = "posture", seed: int | None = 0, model_kwargs: dict | None = None,
+           dynamic: DynamicConfig | None = None, noise_std: float = 0.0, n_threads: int = 1,
+           progress: bool = False, model_name: str | None = None) -> BabblingData:
+    """Babble a bundled body, an MJCF file or a compiled model; return :class:`BabblingData`.
+
+    Args:
+        body_or_path: bundled body name, MJCF path, or an ``MjModel``.
+        n_samples: defaults to 100,000 (posture) or 3000 (dynamic).
+        mode: ``"posture"`` or ``"dynamic"``.
+        model_kwargs: passed to :func:`musclegym.model.load_model` (``fix_lengthrange``,
+            ``strip_unknown_attributes``, ``free_base``).
+        dynamic: settings of dynamic mode (:class:`DynamicConfig`).
+        noise_std: length noise of posture mode (dynamic mode uses ``dynamic.noise_std``).
+        n_threads: threads for posture kinematics.
+    """
+    if mode not in MODES:
+        raise ValueError(f"unknown babbling mode {mode!r}; choose one of {', '.join(MODES)}")
+    if n_samples is None:
+        n_samples = 100_000 if mode == "posture" else 3000
+    if n_samples < 2:
+        raise ValueError(f"n_samples must be ≥ 2, got {n_samples}")
+    model_kwargs = dict(model_kwargs or {})
+    if isinstance(body_or_path, mujoco.MjModel):
+        model = body_or_path
+        name = model_name or "<MjModel>"
+    else:
+        model = load_model(body_or_path, **model_kwargs)
+        name = model_name or str(body_or_path)
+    names = muscle_names(model)
+    config: dict[str, Any] = {"n_samples": int(n_samples), "model_kwargs": model_kwargs}
+    if mode == "posture":
+        lengths = babble_postures(model, n_samples, seed, noise_std=noise_std,
+                                  n_threads=n_threads, progress=progress)
+        config["noise_std"] = noise_std
+    else:
+        cfg = dynamic or DynamicConfig()
+        lengths = babble_dynamic(model, n_samples, seed, cfg, progress=progress)
+        config["dynamic"] = asdict(cfg)
+    return BabblingData(lengths, names, name, mode, seed, config)
+
+
+def save_babbling(path: str | os.PathLike, data: BabblingData) -> Path:
+    """Write babbling data to ``.npz`` atomically."""
+    from grouping.io import atomic_savez
+
+    return atomic_savez(
+        path,
+        lengths=np.asarray(data.lengths, dtype=float),
+        muscle_names=np.asarray(data.muscle_names, dtype=str),
+        model=np.asarray(data.model),
+        mode=np.asarray(data.mode),
+        seed=np.asarray(-1 if data.seed is None else int(data.seed)),
+        config=np.asarray(json.dumps(data.config)),
+    )
+
+
+def load_babbling(path: str | os.PathLike, muscle_names: list[str] | None = None) -> BabblingData:
+    """Read a babbling ``.npz``; with ``muscle_names`` check they match the file's, in order.
+
+    Raises:
+        BabblingError: not a babbling file, missing keys, bad lengths, or mismatched names.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise BabblingError(f"{path}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in ("lengths", "muscle_names", "model", "mode", "seed", "config") if k not in z]
+            if missing:
+                raise BabblingError(f"{path}: not a babbling file (missing {', '.join(missing)})")
+            lengths = np.array(z["lengths"], dtype=float)
+            names = [str(n) for n in z["muscle_names"]]
+            model, mode = str(z["model"]), str(z["mode"])
+            seed = int(z["seed"])
+            config = json.loads(str(z["config"]))
+    except BabblingError:
+        raise
+    except Exception as err:  # zipfile/pickle/JSON errors: a foreign or corrupt file
+        raise BabblingError(f"{path}: not a readable babbling .npz ({type(err).__name__}: {err})") from None
+    check_lengths(lengths, names, where=str(path))
+    if muscle_names is not None and list(muscle_names) != names:
+        extra = sorted(set(names) - set(muscle_names))
+        absent = sorted(set(muscle_names) - set(names))
+        detail = (f"file has {extra[:5]} the model lacks; model has {absent[:5]} the file lacks"
+                  if extra or absent else "same muscles in a different order")
+        raise BabblingError(f"{path}: muscle names do not match the model ({detail})")
+    return BabblingData(lengths, names, model, mode, None if seed < 0 else seed, config)

@@ -1,0 +1,254 @@
+"""``MuscleGrouper``: babbling data (+ muscle distances) → muscle groups, scikit-learn style.
+
+Like :class:`sklearn.cluster.FeatureAgglomeration` it groups the *columns* of the data: one
+label per muscle. The model-derived distance matrix is passed to :meth:`MuscleGrouper.fit` as
+data (see :func:`grouping.spatial.muscle_distances`), never a model to ``__init__``.
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from grouping.babbling import check_lengths
+from grouping.partition import (
+    BASELINES,
+    CONNECTIONS,
+    PartitionError,
+    baseline_partition,
+    build_graph,
+    check_feasible,
+    evaluate_objective,
+    labels_to_groups,
+    muscle_affinity,
+    paper_partition,
+)
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["MuscleGrouper", "FUNCTIONALS", "METHODS"]
+
+FUNCTIONALS = ("autoencoder", "correlation", "mutual_info")
+METHODS = ("paper",) + tuple(BASELINES)
+
+
+class MuscleGrouper:
+    """Group muscles from babbling data with functional and spatial connections.
+
+    Args:
+        n_groups: number of groups ``N_g``.
+        connections: ``"both"`` (paper's Both), ``"func"`` or ``"spac"``.
+        functional: ``"autoencoder"`` (paper; bipartite x–z graph), ``"correlation"`` or
+            ``"mutual_info"`` (muscle–muscle affinities; no latent vertices).
+        n_latent: AutoEncoder bottleneck ``N_z``.
+        method: ``"paper"`` (Algorithm 1) or a library baseline: ``"stoer_wagner"``,
+            ``"kruskal"``, ``"spectral"``, ``"agglomerative"``, ``"kmedoids"``.
+        n_iter, alpha, min_x, min_z: Algorithm 1's ``N_iter``, ``α``, ``N_x^min``, ``N_z^min``.
+        use_abs: functional weights ``|W|`` (True) or signed ``W``.
+        distance_noise_std: Gaussian noise (model units; paper 100 mm) added to the distances
+            in ``fit`` (0 to use them as given).
+        n_restarts: Algorithm 1 runs with different seeds; with ``restart_select="objective"``
+            the run with the highest objective is kept, with ``"consensus"`` the muscles are
+            cut by average linkage on how often two muscles share a group over the runs.
+        epochs, patience, max_samples, lr, batch_size, hidden: AutoEncoder schedule (see
+            :class:`grouping.functional.AutoEncoderConnection`; the defaults are its fast
+            schedule, ``epochs=300, patience=None, max_samples=None, lr=1e-3`` is the paper's).
+        progress: tqdm bars for training.
+        random_state: seed (int, Generator or None), resolved in ``fit``.
+
+    Attributes (after ``fit``):
+        labels_: group label per muscle (``M``).
+        groups_: muscle names (or indices without ``muscle_names``) per group.
+        latent_labels_: group of each latent unit (paper method with an AutoEncoder), else None.
+        functional_weights_: ``W`` (``Nz × M``) or the ``M × M`` affinity; None for Spac.
+        spatial_weights_: ``-β d`` (``M × M``) with the noisy distances; None for Func.
+        distances_: the (noisy) distances used; beta_: β.
+        score_: Algorithm 1's objective (mean CalcEval of every vertex in its own group) for
+            the paper method; the mean within-group affinity for baselines.
+        connection_: the fitted AutoEncoder (or None).
+    """
+
+    def __init__(self, n_groups: int = 14, connections: str = "both", functional: str = "autoencoder",
+                 n_latent: int = 30, method: str = "paper", n_iter: int = 30000, alpha: float = 10.0,
+                 min_x: int = 2, min_z: int = 1, use_abs: bool = True, distance_noise_std: float = 0.1,
+                 n_restarts: int = 1, restart_select: str = "objective", epochs: int = 40,
+                 patience: int | None = 5, max_samples: int | None = 20000, lr: float = 3e-3,
+                 batch_size: int = 100, hidden: int = 300, progress: bool = False, random_state=None):
+        self.n_groups = n_groups
+        self.connections = connections
+        self.functional = functional
+        self.n_latent = n_latent
+        self.method = method
+        self.n_iter = n_iter
+        self.alpha = alpha
+        self.min_x = min_x
+        self.min_z = min_z
+        self.use_abs = use_abs
+        self.distance_noise_std = distance_noise_std
+        self.n_restarts = n_restarts
+        self.restart_select = restart_select
+        self.epochs = epochs
+        self.patience = patience
+        self.max_samples = max_samples
+        self.lr = lr
+        self.batch_size = batch_size
+        self.hidden = hidden
+        self.progress = progress
+        self.random_state = random_state
+
+    # -- parameter checks --------------------------------------------------------------
+    def _check_params(self, n_muscles: int) -> None:
+        if self.connections not in CONNECTIONS:
+            raise ValueError(f"connections must be one of {', '.join(CONNECTIONS)}, got {self.connections!r}")
+        if self.functional not in FUNCTIONALS:
+            raise ValueError(f"functional must be one of {', '.join(FUNCTIONALS)}, got {self.functional!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.restart_select not in ("objective", "consensus"):
+            raise ValueError(f"restart_select must be 'objective' or 'consensus', got {self.restart_select!r}")
+        if int(self.n_restarts) < 1:
+            raise ValueError(f"n_restarts must be ≥ 1, got {self.n_restarts}")
+        if self.method == "paper":
+            n_z = int(self.n_latent) if self._uses_latents() else 0
+            check_feasible(n_muscles, n_z, int(self.n_groups), self.min_x, self.min_z)
+        elif not 1 <= int(self.n_groups) <= n_muscles:
+            raise PartitionError(f"cannot split {n_muscles} muscles into {self.n_groups} groups")
+
+    def _uses_latents(self) -> bool:
+        return self.connections in ("func", "both") and self.functional == "autoencoder"
+
+    def check_feasible(self, n_muscles: int) -> None:
+        """Raise (before any work) if these parameters cannot group ``n_muscles`` muscles."""
+        self._check_params(n_muscles)
+
+    # -- fit -------------------------------------------------------------------------
+    def fit(self, lengths: np.ndarray, distances: np.ndarray | None = None,
+            muscle_names: list[str] | None = None) -> "MuscleGrouper":
+        """Group the columns of ``lengths`` (samples × muscles).
+
+        Args:
+            lengths: babbling data.
+            distances: ``M × M`` muscle path centre distances (needed for Spac/Both).
+            muscle_names: names for ``groups_`` and error messages.
+        """
+        from grouping.spatial import add_distance_noise, spatial_weights, validate_distances
+
+        X = check_lengths(lengths, muscle_names)
+        m = X.shape[1]
+        self._check_params(m)
+        rng = np.random.default_rng(self.random_state)
+        seeds = rng.integers(0, 2**31 - 1, size=3 + int(self.n_restarts)).tolist()
+        need_func = self.connections in ("func", "both")
+        need_spac = self.connections in ("spac", "both")
+
+        self.connection_ = None
+        W = None
+        if need_func:
+            W = self._functional(X, muscle_names, seeds[0])
+        self.functional_weights_ = W
+
+        self.distances_ = self.spatial_weights_ = self.beta_ = None
+        if need_spac:
+            if distances is None:
+                raise ValueError(f"connections={self.connections!r} needs the muscle distance matrix")
+            d = validate_distances(distances, m)
+            if self.distance_noise_std and self.distance_noise_std > 0:
+                d = add_distance_noise(d, float(self.distance_noise_std), seeds[1])
+            self.distances_ = d
+            S, self.beta_ = spatial_weights(d, np.abs(W) if W is not None else None)
+            self.spatial_weights_ = S
+
+        if self.method == "paper":
+            self._fit_paper(W, seeds[3:])
+        else:
+            A = muscle_affinity(W, self.distances_, self.connections)
+            self.labels_ = baseline_partition(self.method, A, int(self.n_groups), seeds[2])
+            self.latent_labels_ = None
+            self.score_ = _within_affinity(A, self.labels_)
+        self.labels_ = _relabel(self.labels_)
+        idx_groups = labels_to_groups(self.labels_)
+        self.groups_ = ([[muscle_names[i] for i in g] for g in idx_groups]
+                        if muscle_names is not None else idx_groups)
+        self.n_features_in_ = m
+        return self
+
+    def _functional(self, X: np.ndarray, names, seed: int) -> np.ndarray:
+        from grouping.functional import AutoEncoderConnection, correlation_affinity, mutual_info_affinity
+
+        if self.functional == "autoencoder":
+            ae = AutoEncoderConnection(
+                n_latent=int(self.n_latent), hidden=int(self.hidden), epochs=int(self.epochs),
+                batch_size=int(self.batch_size), lr=float(self.lr), patience=self.patience,
+                max_samples=self.max_samples, progress=self.progress, random_state=seed)
+            ae.fit(X, muscle_names=names)
+            self.connection_ = ae
+            return ae.weights_
+        if self.functional == "correlation":
+            return correlation_affinity(X, names)
+        return mutual_info_affinity(X, names, random_state=seed)
+
+    def _fit_paper(self, W, seeds: list[int]) -> None:
+        graph = build_graph(W, self.spatial_weights_, self.connections, use_abs=self.use_abs)
+        runs = []
+        for s in seeds:
+            lab = paper_partition(graph, int(self.n_groups), int(self.n_iter), float(self.alpha),
+                                  self.min_x, self.min_z, random_state=s)
+            runs.append((evaluate_objective(graph, lab, float(self.alpha)), lab))
+        self.restart_scores_ = [r[0] for r in runs]
+        m = graph.n_x
+        if self.restart_select == "consensus" and len(runs) > 1:
+            labels = _consensus([lab[:m] for _, lab in runs], int(self.n_groups))
+            self.labels_ = labels
+            self.latent_labels_ = None
+            self.score_ = float(np.mean(self.restart_scores_))
+            return
+        best = int(np.argmax(self.restart_scores_))
+        score, lab = runs[best]
+        self.labels_ = lab[:m]
+        self.latent_labels_ = lab[m:] if graph.n_z else None
+        self.score_ = float(score)
+
+    def fit_predict(self, lengths, distances=None, muscle_names=None) -> np.ndarray:
+        return self.fit(lengths, distances, muscle_names).labels_
+
+    def get_params(self, deep: bool = True) -> dict:
+        import inspect
+
+        names = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
+        return {n: getattr(self, n) for n in names}
+
+    def set_params(self, **params) -> "MuscleGrouper":
+        valid = self.get_params()
+        for k, v in params.items():
+            if k not in valid:
+                raise ValueError(f"invalid parameter {k!r} for MuscleGrouper")
+            setattr(self, k, v)
+        return self
+
+    def __repr__(self) -> str:
+        defaults = type(self)().get_params()
+        changed = {k: v for k, v in self.get_params().items() if defaults.get(k) != v}
+        return "MuscleGrouper(" + ", ".join(f"{k}={v!r}" for k, v in changed.items()) + ")"
+
+
+def _relabel(labels: np.ndarray) -> np.ndarray:
+    """Labels renumbered 0.. in order of first appearance (empty groups vanish)."""
+    mapping: dict[int, int] = {}
+    return np.array([mapping.setdefault(int(g), len(mapping)) for g in labels], dtype=np.int64)
+
+
+def _within_affinity(A: np.ndarray, labels: np.ndarray) -> float:
+    same = labels[:, None] == labels[None, :]
+    np.fill_diagonal(same, False)
+    return float(A[same].mean()) if same.any() else 0.0
+
+
+def _consensus(label_runs: list[np.ndarray], n_groups: int) -> np.ndarray:
+    from sklearn.cluster import AgglomerativeClustering
+
+    runs = np.asarray(label_runs)
+    co = (runs[:, :, None] == runs[:, None, :]).mean(axis=0)
+    D = 1.0 - co
+    np.fill_diagonal(D, 0.0)
+    model = AgglomerativeClustering(n_clusters=n_groups, metric="precomputed", linkage="average")
+    return model.fit_predict(D).astype(np.int64)

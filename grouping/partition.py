@@ -1,0 +1,498 @@
+"""Partitioning the relational graph: the paper's Algorithm 1 and library baselines.
+
+Algorithm 1 (paper sec. II-C), as implemented by :func:`paper_partition`:
+
+* Vertices: the ``M`` muscles (x, indices ``0..M-1``) and, when the functional connections are
+  an AutoEncoder's ``W`` (``Nz × M``), its ``Nz`` latent units (z, indices ``M..M+Nz-1``).
+  Functional edges are x–z (bipartite, weight ``W[z, x]``) — or x–x for an ``M × M`` affinity
+  (correlation, mutual information; then there are no z vertices). Spatial edges are x–x,
+  weight ``-β d``. By default the functional weights are ``|W|``: the sign of a latent unit is
+  arbitrary, and the paper reads "the larger the value, the stronger" (``use_abs=False``
+  keeps the signed ``W``).
+* InitializeGroup: a random assignment that satisfies the constraints (z units spread evenly,
+  then each group given ``max(N_x^min, N_z+1)`` muscles, the rest at random).
+* Each iteration draws a vertex ``v``; it is skipped (and, as in the pseudo-code, the iteration
+  counter does *not* advance) if ``v`` is a muscle whose group has ``N_x ≤ N_x^min`` or
+  ``N_x ≤ N_z + 1`` muscles, or a latent unit whose group has ``N_z ≤ N_z^min``.
+* CalcEval(v, g) = mean functional weight of the edges from ``v`` to the vertices of ``g`` (0
+  when there are none) + α · sum of the spatial weights from ``v`` to ``g``; ``v`` itself is
+  excluded (no self edges). A latent unit has no spatial term.
+* ChangeGroup: with probability ``n = n_iter / N_iter`` ``v`` joins the group with the highest
+  evaluation (ties: lowest index; its current group included), otherwise a uniformly random
+  group.
+* Func uses only the functional term, Spac only the spatial term (and no z vertices: Spac has
+  no functional edges, so latent units would be isolated vertices), Both the sum.
+
+The random numbers come from :class:`_Draws` (blocks of vertex, uniform and group draws), so
+the vectorised :func:`paper_partition` and the plain-Python :func:`paper_partition_reference`
+see the same stream and return identical labels for the same seed.
+
+Speed: the evaluation of ``v`` against all groups is one ``(2 × V) @ (V × G)`` product of its
+weight rows with the maintained one-hot group matrix; group sizes are plain integers.
+
+Baselines (:func:`baseline_partition`), all from libraries, on the ``M × M`` muscle affinity of
+:func:`muscle_affinity`: recursive Stoer–Wagner minimum cut (networkx), Kruskal minimum
+spanning tree with the weakest links cut (scipy), spectral clustering, agglomerative
+clustering (scikit-learn), and K-medoids (a small alternating K-medoids on ``1 - affinity``,
+since neither scikit-learn 1.9 nor scikit-learn-extra is available).
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "PartitionError",
+    "RelationalGraph",
+    "build_graph",
+    "check_feasible",
+    "paper_partition",
+    "paper_partition_reference",
+    "evaluate_objective",
+    "muscle_affinity",
+    "baseline_partition",
+    "BASELINES",
+    "labels_to_groups",
+]
+
+CONNECTIONS = ("func", "spac", "both")
+
+
+class PartitionError(ValueError):
+    """The requested partition cannot exist (too few muscles/latents for the groups, ...)."""
+
+
+@dataclass
+class RelationalGraph:
+    """Vertices ``0..n_x-1`` are muscles, ``n_x..n_x+n_z-1`` latent units.
+
+    ``func`` (``V × V``, symmetric) holds functional weights (zero where there is no edge),
+    ``func_kind`` is ``"bipartite"`` (x–z), ``"muscle"`` (x–x) or None; ``spac`` (``V × V``)
+    holds spatial weights among the muscles (zero elsewhere) or is None.
+    """
+
+    n_x: int
+    n_z: int
+    func: np.ndarray | None
+    func_kind: str | None
+    spac: np.ndarray | None
+
+    @property
+    def n_vertices(self) -> int:
+        return self.n_x + self.n_z
+
+
+def build_graph(functional_weights: np.ndarray | None, spatial_weights: np.ndarray | None,
+                connections: str = "both", use_abs: bool = True) -> RelationalGraph:
+    """The relational graph for Func / Spac / Both.
+
+    Args:
+        functional_weights: ``W`` (``Nz × M``, bipartite) or an ``M × M`` affinity (muscle
+            edges; pass a square matrix with a zero diagonal).
+        spatial_weights: ``M × M`` spatial weights (``-β d``).
+        connections: ``"func"``, ``"spac"`` or ``"both"``.
+        use_abs: use ``|W|`` as the functional weights.
+    """
+    if connections not in CONNECTIONS:
+        raise ValueError(f"connections must be one of {', '.join(CONNECTIONS)}, got {connections!r}")
+    W = None if functional_weights is None else np.asarray(functional_weights, dtype=float)
+    S = None if spatial_weights is None else np.asarray(spatial_weights, dtype=float)
+    if connections in ("func", "both") and W is None:
+        raise ValueError(f"connections={connections!r} needs functional weights")
+    if connections in ("spac", "both") and S is None:
+        raise ValueError(f"connections={connections!r} needs spatial weights")
+    if connections == "spac":
+        W = None
+    if connections == "func":
+        S = None
+    if W is not None and use_abs:
+        W = np.abs(W)
+    if W is not None and W.ndim != 2:
+        raise ValueError(f"functional weights must be 2-D, got shape {W.shape}")
+    m = S.shape[0] if S is not None else (W.shape[0] if W.shape[0] == W.shape[1] else W.shape[1])
+    if S is not None and S.shape != (m, m):
+        raise ValueError(f"spatial weights must be ({m}, {m}), got {S.shape}")
+    func = kind = None
+    n_z = 0
+    if W is not None:
+        if W.shape == (m, m) and np.allclose(np.diag(W), 0) and np.allclose(W, W.T):
+            kind, func = "muscle", W.copy()
+        elif W.shape[1] == m:
+            kind, n_z = "bipartite", W.shape[0]
+            func = np.zeros((m + n_z, m + n_z))
+            func[m:, :m] = W
+            func[:m, m:] = W.T
+        else:
+            raise ValueError(f"functional weights of shape {W.shape} do not match {m} muscles")
+    spac = None
+    if S is not None:
+        spac = np.zeros((m + n_z, m + n_z))
+        spac[:m, :m] = S
+        np.fill_diagonal(spac, 0.0)
+    return RelationalGraph(m, n_z, func, kind, spac)
+
+
+def check_feasible(n_x: int, n_z: int, n_groups: int, min_x: int = 2, min_z: int = 1) -> None:
+    """Raise :class:`PartitionError` unless every group can have ``N_x ≥ min_x``,
+    ``N_z ≥ min_z`` (when there are latent units) and ``N_x > N_z``."""
+    if n_groups < 1:
+        raise PartitionError(f"the number of groups must be ≥ 1, got {n_groups}")
+    if n_x < min_x * n_groups:
+        raise PartitionError(
+            f"{n_groups} groups need at least {min_x * n_groups} muscles (N_x^min={min_x} each), "
+            f"the model has {n_x}; use at most {n_x // min_x} groups")
+    if n_z:
+        if n_z < min_z * n_groups:
+            raise PartitionError(
+                f"{n_groups} groups need at least {min_z * n_groups} latent units (N_z^min={min_z} "
+                f"each), got N_z={n_z}; raise the latent size or lower the number of groups")
+        if n_x < n_z + n_groups:
+            raise PartitionError(
+                f"N_x > N_z in every group needs at least N_z + N_g = {n_z + n_groups} muscles, "
+                f"the model has {n_x}; lower the latent size N_z")
+
+
+class _Draws:
+    """The random stream of Algorithm 1: blocks of (vertex, uniform, random group) draws."""
+
+    def __init__(self, rng: np.random.Generator, n_vertices: int, n_groups: int, block: int):
+        self.rng, self.V, self.G, self.block = rng, n_vertices, n_groups, max(1, int(block))
+
+    def next_block(self) -> tuple[list, list, list]:
+        v = self.rng.integers(0, self.V, self.block).tolist()
+        u = self.rng.random(self.block).tolist()
+        g = self.rng.integers(0, self.G, self.block).tolist()
+        return v, u, g
+
+
+def _initial_labels(rng: np.random.Generator, n_x: int, n_z: int, G: int, min_x: int) -> np.ndarray:
+    z_count = np.full(G, n_z // G)
+    z_count[rng.permutation(G)[: n_z % G]] += 1
+    x_count = np.full(G, int(min_x))
+    if n_z:
+        x_count = np.maximum(x_count, z_count + 1)
+    extra = n_x - int(x_count.sum())
+    if extra > 0:
+        x_count += np.bincount(rng.integers(0, G, extra), minlength=G)
+    labels = np.empty(n_x + n_z, dtype=np.int64)
+    labels[rng.permutation(n_x)] = np.repeat(np.arange(G), x_count)
+    if n_z:
+        labels[n_x + rng.permutation(n_z)] = np.repeat(np.arange(G), z_count)
+    return labels
+
+
+def _max_attempts(n_iter: int) -> int:
+    return 50 * n_iter + 10_000
+
+
+def paper_partition(graph: RelationalGraph, n_groups: int, n_iter: int = 30000, alpha: float = 10.0,
+                    min_x: int = 2, min_z: int = 1, random_state=None) -> np.ndarray:
+    """Algorithm 1; returns labels for all ``V`` vertices (muscles first)."""
+    rng = np.random.default_rng(random_state)
+    n_x, n_z, G = graph.n_x, graph.n_z, int(n_groups)
+    V = n_x + n_z
+    check_feasible(n_x, n_z, G, min_x, min_z)
+    labels = _initial_labels(rng, n_x, n_z, G, min_x)
+    draws = _Draws(rng, V, G, n_iter)
+    # rows[v] = [functional weights of v; α · spatial weights of v]
+    rows = np.zeros((V, 2, V))
+    if graph.func is not None:
+        rows[:, 0, :] = graph.func
+    if graph.spac is not None:
+        rows[:, 1, :] = alpha * graph.spac
+    use_func = graph.func is not None
+    onehot = np.zeros((V, G))
+    onehot[np.arange(V), labels] = 1.0
+    lab = labels.tolist()
+    nx = np.bincount(labels[:n_x], minlength=G).astype(float)
+    nz = np.bincount(labels[n_x:], minlength=G).astype(float)
+    nx_l, nz_l = nx.astype(int).tolist(), nz.astype(int).tolist()
+    bipartite = graph.func_kind == "bipartite"
+    one = np.ones(G)
+    it = attempts = 0
+    limit = _max_attempts(n_iter)
+    vs, us, gs = draws.next_block()
+    k = 0
+    N = float(n_iter)
+    while it < n_iter:
+        if k == len(vs):
+            vs, us, gs = draws.next_block()
+            k = 0
+        v, u, g_rand = vs[k], us[k], gs[k]
+        k += 1
+        attempts += 1
+        if attempts > limit:
+            logger.warning("Algorithm 1 stopped after %d attempts (%d moves): every vertex is "
+                           "pinned by the size constraints", attempts, it)
+            break
+        cur = lab[v]
+        if v < n_x:
+            if nx_l[cur] <= min_x or nx_l[cur] <= nz_l[cur] + 1:
+                continue
+        elif nz_l[cur] <= min_z:
+            continue
+        if u < it / N:
+            r = rows[v] @ onehot
+            if use_func:
+                if bipartite:
+                    cnt = nz if v < n_x else nx
+                else:
+                    cnt = nx - onehot[v]
+                score = r[0] / np.maximum(cnt, one) + r[1]
+            else:
+                score = r[1]
+            new = int(score.argmax())
+        else:
+            new = g_rand
+        if new != cur:
+            lab[v] = new
+            onehot[v, cur] = 0.0
+            onehot[v, new] = 1.0
+            if v < n_x:
+                nx_l[cur] -= 1
+                nx_l[new] += 1
+                nx[cur] -= 1.0
+                nx[new] += 1.0
+            else:
+                nz_l[cur] -= 1
+                nz_l[new] += 1
+                nz[cur] -= 1.0
+                nz[new] += 1.0
+        it += 1
+    return np.asarray(lab, dtype=np.int64)
+
+
+def paper_partition_reference(graph: RelationalGraph, n_groups: int, n_iter: int = 30000,
+                              alpha: float = 10.0, min_x: int = 2, min_z: int = 1,
+                              random_state=None) -> np.ndarray:
+    """Algorithm 1 as a plain per-vertex Python loop (the benchmark's baseline; same stream)."""
+    rng = np.random.default_rng(random_state)
+    n_x, n_z, G = graph.n_x, graph.n_z, int(n_groups)
+    V = n_x + n_z
+    check_feasible(n_x, n_z, G, min_x, min_z)
+    labels = _initial_labels(rng, n_x, n_z, G, min_x).tolist()
+    draws = _Draws(rng, V, G, n_iter)
+    F = graph.func.tolist() if graph.func is not None else None
+    S = graph.spac.tolist() if graph.spac is not None else None
+    bipartite = graph.func_kind == "bipartite"
+
+    def has_func_edge(v: int, w: int) -> bool:
+        if v == w:
+            return False
+        return (v < n_x) != (w < n_x) if bipartite else (v < n_x and w < n_x)
+
+    it = attempts = 0
+    vs, us, gs = draws.next_block()
+    k = 0
+    while it < n_iter:
+        if k == len(vs):
+            vs, us, gs = draws.next_block()
+            k = 0
+        v, u, g_rand = vs[k], us[k], gs[k]
+        k += 1
+        attempts += 1
+        if attempts > _max_attempts(n_iter):
+            break
+        cur = labels[v]
+        members = [w for w in range(V) if labels[w] == cur]
+        n_xv = sum(1 for w in members if w < n_x)
+        n_zv = len(members) - n_xv
+        if v < n_x and (n_xv <= min_x or n_xv <= n_zv + 1):
+            continue
+        if v >= n_x and n_zv <= min_z:
+            continue
+        if u < it / n_iter:
+            best, best_g = -np.inf, 0
+            for g in range(G):
+                f_sum, f_n, s_sum = 0.0, 0, 0.0
+                for w in range(V):
+                    if labels[w] != g or w == v:
+                        continue
+                    if F is not None and has_func_edge(v, w):
+                        f_sum += F[v][w]
+                        f_n += 1
+                    if S is not None and v < n_x and w < n_x:
+                        s_sum += S[v][w]
+                s = (f_sum / f_n if f_n else 0.0) if F is not None else 0.0
+                s += alpha * s_sum if S is not None else 0.0
+                if s > best:
+                    best, best_g = s, g
+            new = best_g
+        else:
+            new = g_rand
+        labels[v] = new
+        it += 1
+    return np.asarray(labels, dtype=np.int64)
+
+
+def evaluate_objective(graph: RelationalGraph, labels: np.ndarray, alpha: float = 10.0) -> float:
+    """Mean over vertices of CalcEval(v, own group): Algorithm 1's objective (higher is better)."""
+    labels = np.asarray(labels)
+    V = graph.n_vertices
+    G = int(labels.max()) + 1
+    onehot = np.zeros((V, G))
+    onehot[np.arange(V), labels] = 1.0
+    total = np.zeros(V)
+    own = onehot.astype(bool)
+    if graph.func is not None:
+        sums = (graph.func @ onehot)[own]
+        if graph.func_kind == "bipartite":
+            nx = onehot[: graph.n_x].sum(axis=0)
+            nz = onehot[graph.n_x:].sum(axis=0)
+            cnt = np.where(np.arange(V) < graph.n_x, nz[labels], nx[labels])
+        else:
+            cnt = onehot[: graph.n_x].sum(axis=0)[labels] - (np.arange(V) < graph.n_x)
+        total += sums / np.maximum(cnt, 1)
+    if graph.spac is not None:
+        total += alpha * (graph.spac @ onehot)[own]
+    return float(total.mean())
+
+
+def labels_to_groups(labels: np.ndarray, n_groups: int | None = None) -> list[list[int]]:
+    """Muscle indices per group, empty groups dropped, ordered by their first muscle."""
+    labels = np.asarray(labels)
+    groups: dict[int, list[int]] = {}
+    for i, g in enumerate(labels.tolist()):
+        groups.setdefault(g, []).append(i)
+    return [groups[g] for g in groups]
+
+
+# ----------------------------------------------------------------------------- baselines
+
+def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray | None,
+                    connections: str = "both") -> np.ndarray:
+    """A non-negative ``M × M`` muscle affinity for the library baselines.
+
+    Functional part: for ``W`` (``Nz × M``) the shared-latent strength ``|W|ᵀ|W|``, for an
+    ``M × M`` affinity itself; scaled to a maximum of 1. Spatial part: ``1 - d / max(d)``.
+    Both: their mean. Zero diagonal.
+    """
+    parts = []
+    if connections in ("func", "both"):
+        if functional_weights is None:
+            raise ValueError(f"connections={connections!r} needs functional weights")
+        W = np.abs(np.asarray(functional_weights, dtype=float))
+        A = W if W.shape[0] == W.shape[1] and np.allclose(np.diag(W), 0) else W.T @ W
+        A = A.copy()
+        np.fill_diagonal(A, 0.0)
+        parts.append(A / max(float(A.max()), 1e-12))
+    if connections in ("spac", "both"):
+        if distances is None:
+            raise ValueError(f"connections={connections!r} needs distances")
+        d = np.asarray(distances, dtype=float)
+        parts.append(1.0 - d / max(float(d.max()), 1e-12))
+    if not parts:
+        raise ValueError(f"unknown connections {connections!r}")
+    A = np.mean(parts, axis=0)
+    A = (A + A.T) / 2
+    np.fill_diagonal(A, 0.0)
+    return np.clip(A, 0.0, None)
+
+
+def _stoer_wagner(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
+    import networkx as nx
+
+    labels = np.zeros(len(A), dtype=np.int64)
+    groups = [list(range(len(A)))]
+    while len(groups) < n_groups:
+        groups.sort(key=len, reverse=True)
+        big = groups.pop(0)
+        if len(big) < 2:
+            groups.append(big)
+            break
+        graph = nx.Graph()
+        graph.add_nodes_from(big)
+        for a_i, i in enumerate(big):
+            for j in big[a_i + 1:]:
+                graph.add_edge(i, j, weight=float(A[i, j]) + 1e-12)
+        _, (left, right) = nx.stoer_wagner(graph)
+        groups += [sorted(left), sorted(right)]
+    for g, members in enumerate(groups):
+        labels[members] = g
+    return labels
+
+
+def _kruskal(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
+    from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+
+    # maximum spanning tree of the affinity == minimum spanning tree of (max + ε - A)
+    cost = float(A.max()) + 1e-9 - A
+    np.fill_diagonal(cost, 0.0)
+    tree = minimum_spanning_tree(cost).toarray()
+    edges = np.argwhere(tree > 0)
+    weights = tree[tree > 0]
+    keep = np.ones(len(weights), dtype=bool)
+    keep[np.argsort(-weights, kind="stable")[: n_groups - 1]] = False  # weakest links
+    pruned = np.zeros_like(tree)
+    for (i, j), w, k in zip(edges, weights, keep):
+        if k:
+            pruned[i, j] = w
+    _, labels = connected_components(pruned, directed=False)
+    return labels.astype(np.int64)
+
+
+def _spectral(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
+    from sklearn.cluster import SpectralClustering
+
+    model = SpectralClustering(n_clusters=n_groups, affinity="precomputed",
+                               random_state=random_state, assign_labels="cluster_qr")
+    return model.fit_predict(A + 1e-9).astype(np.int64)
+
+
+def _agglomerative(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
+    from sklearn.cluster import AgglomerativeClustering
+
+    D = 1.0 - A / max(float(A.max()), 1e-12)
+    np.fill_diagonal(D, 0.0)
+    model = AgglomerativeClustering(n_clusters=n_groups, metric="precomputed", linkage="average")
+    return model.fit_predict(D).astype(np.int64)
+
+
+def _kmedoids(A: np.ndarray, n_groups: int, random_state=None, n_init: int = 10,
+              max_iter: int = 100) -> np.ndarray:
+    """Alternating K-medoids (Voronoi iteration) on ``1 - A``, best of ``n_init`` starts."""
+    D = 1.0 - A / max(float(A.max()), 1e-12)
+    np.fill_diagonal(D, 0.0)
+    rng = np.random.default_rng(random_state)
+    m = len(D)
+    best_cost, best_labels = np.inf, None
+    for _ in range(n_init):
+        medoids = rng.choice(m, n_groups, replace=False)
+        for _ in range(max_iter):
+            labels = D[:, medoids].argmin(axis=1)
+            new = medoids.copy()
+            for g in range(n_groups):
+                members = np.flatnonzero(labels == g)
+                if members.size:
+                    new[g] = members[D[np.ix_(members, members)].sum(axis=1).argmin()]
+            if np.array_equal(new, medoids):
+                break
+            medoids = new
+        labels = D[:, medoids].argmin(axis=1)
+        cost = D[np.arange(m), medoids[labels]].sum()
+        if cost < best_cost:
+            best_cost, best_labels = cost, labels
+    return best_labels.astype(np.int64)
+
+
+BASELINES = {
+    "stoer_wagner": _stoer_wagner,
+    "kruskal": _kruskal,
+    "spectral": _spectral,
+    "agglomerative": _agglomerative,
+    "kmedoids": _kmedoids,
+}
+
+
+def baseline_partition(method: str, affinity: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
+    """Labels (``M``) from a library baseline on a muscle affinity (:func:`muscle_affinity`)."""
+    if method not in BASELINES:
+        raise ValueError(f"unknown partition method {method!r}; choose paper or one of {', '.join(BASELINES)}")
+    A = np.asarray(affinity, dtype=float)
+    if n_groups < 1 or n_groups > len(A):
+        raise PartitionError(f"cannot split {len(A)} muscles into {n_groups} groups")
+    return BASELINES[method](A, int(n_groups), random_state)

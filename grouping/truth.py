@@ -1,0 +1,158 @@
+"""The geometric ground-truth grouping, derived from any MJCF.
+
+"This grouping can be created by selecting a joint and then selecting all the muscles that
+contribute to the joint" (paper sec. V-A). Automatically:
+
+1. Joints are gathered by the body they move: all joints of one body form a joint group.
+2. Joint groups are merged through active joint equality couplings (``joint1`` driven by
+   ``joint2`` → one group). Locked joints (a joint equality without ``joint2``) never move and
+   are dropped, as are joints with an empty range.
+3. A muscle belongs to every joint group where its moment arm — its tendon Jacobian
+   ``∂l/∂q`` with respect to any DOF of the group — is non-zero (``|J| > rtol · max|J|`` of
+   that muscle) at any of ``n_postures`` random postures. Root free/slide joints move the
+   whole body rigidly, so their moment arms vanish and they drop out by themselves.
+4. Joint groups holding no muscle are dropped; a group is named after its body (the
+   lowest-numbered body of a merged group).
+
+A polyarticular muscle is listed in each of its groups. Muscles of no group (a tendon that
+no joint lengthens) are reported by :func:`derive_truth` with a warning.
+"""
+from __future__ import annotations
+
+import logging
+
+import mujoco
+import numpy as np
+
+from musclegym.kinematics import sample_postures
+from musclegym.model import MuscleInfo, body_groups_path
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["tendon_jacobian", "joint_groups", "derive_truth", "bundled_truth", "same_grouping",
+           "polyarticular"]
+
+
+def tendon_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """Dense tendon Jacobian (``ntendon × nv``) after position stages (handles MuJoCo's sparse
+    ``ten_J`` of MuJoCo ≥ 3.3 and the older dense layout)."""
+    J = np.asarray(data.ten_J)
+    if J.size == model.ntendon * model.nv and not hasattr(model, "ten_J_rownnz"):
+        return J.reshape(model.ntendon, model.nv).copy()
+    dense = np.zeros((model.ntendon, model.nv))
+    rownnz, rowadr, colind = model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind
+    J = J.reshape(-1)
+    for t in range(model.ntendon):
+        a, n = int(rowadr[t]), int(rownnz[t])
+        dense[t, colind[a:a + n]] = J[a:a + n]
+    return dense
+
+
+def _body_name(model: mujoco.MjModel, b: int) -> str:
+    return model.body(b).name or f"body{b}"
+
+
+def joint_groups(model: mujoco.MjModel) -> list[tuple[str, list[int]]]:
+    """Joint groups ``(name, [joint ids])``: joints by body, merged through couplings."""
+    parent = list(range(model.nbody))
+
+    def find(b: int) -> int:
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        return b
+
+    locked: set[int] = set()
+    for e in range(model.neq):
+        if int(model.eq_type[e]) != int(mujoco.mjtEq.mjEQ_JOINT) or not model.eq_active0[e]:
+            continue
+        j1, j2 = int(model.eq_obj1id[e]), int(model.eq_obj2id[e])
+        if j2 < 0:
+            locked.add(j1)
+            continue
+        a, b = find(int(model.jnt_bodyid[j1])), find(int(model.jnt_bodyid[j2]))
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    groups: dict[int, list[int]] = {}
+    for j in range(model.njnt):
+        if j in locked:
+            continue
+        if model.jnt_limited[j] and model.jnt_range[j, 1] <= model.jnt_range[j, 0]:
+            continue
+        groups.setdefault(find(int(model.jnt_bodyid[j])), []).append(j)
+    return [(_body_name(model, root), joints) for root, joints in sorted(groups.items())]
+
+
+def _joint_dofs(model: mujoco.MjModel, j: int) -> list[int]:
+    n = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}.get(int(model.jnt_type[j]), 1)
+    start = int(model.jnt_dofadr[j])
+    return list(range(start, start + n))
+
+
+def derive_truth(model: mujoco.MjModel, n_postures: int = 200, rtol: float = 1e-3,
+                 seed: int = 0) -> dict[str, list[str]]:
+    """Ground-truth groups ``{group name: [muscle names]}`` of any model (see module doc)."""
+    info = MuscleInfo.from_model(model)
+    jgroups = joint_groups(model)
+    data = mujoco.MjData(model)
+    qpos = sample_postures(model, n_postures, np.random.default_rng(seed))
+    peak = np.zeros((len(info), model.nv))
+    for q in qpos:
+        data.qpos[:] = q
+        mujoco.mj_fwdPosition(model, data)
+        J = np.abs(tendon_jacobian(model, data)[info.tendon_ids])
+        np.maximum(peak, J, out=peak)
+    scale = peak.max(axis=1, keepdims=True)
+    active = peak > rtol * np.maximum(scale, 1e-300)
+    out: dict[str, list[str]] = {}
+    for name, joints in jgroups:
+        dofs = [d for j in joints for d in _joint_dofs(model, j)]
+        members = [info.names[i] for i in np.flatnonzero(active[:, dofs].any(axis=1))] if dofs else []
+        if members:
+            key, k = name, 1
+            while key in out:
+                k += 1
+                key = f"{name}_{k}"
+            out[key] = members
+    # Free/slide roots: their DOFs move everything rigidly; a muscle "active" only there
+    # would be numerical noise, so moment arms of root free joints are ignored above only
+    # through the tolerance. Report muscles left without a group.
+    grouped = {m for ms in out.values() for m in ms}
+    orphans = [m for m in info.names if m not in grouped]
+    if orphans:
+        logger.warning("no joint changes the length of %d muscle(s): %s", len(orphans), ", ".join(orphans))
+    return out
+
+
+def bundled_truth(body: str) -> dict[str, list[str]] | None:
+    """The committed ``groups.json`` of a bundled body (None for other models)."""
+    path = body_groups_path(body)
+    if path is None or not path.is_file():
+        return None
+    import json
+
+    from grouping.io import GroupingFileError, load_truth_json
+
+    try:
+        return load_truth_json(path)
+    except GroupingFileError:
+        # tolerate the richer per-group layout {"group": {"muscles": [...], ...}}
+        data = json.loads(path.read_text())
+        groups = data.get("groups") if isinstance(data, dict) else None
+        if not isinstance(groups, dict) or not all(isinstance(g, dict) and "muscles" in g for g in groups.values()):
+            raise
+        return {str(k): list(v["muscles"]) for k, v in groups.items()}
+
+
+def same_grouping(a: dict[str, list[str]], b: dict[str, list[str]]) -> bool:
+    """True if two groupings hold the same member sets (group names ignored)."""
+    return sorted(sorted(g) for g in a.values()) == sorted(sorted(g) for g in b.values())
+
+
+def polyarticular(truth: dict[str, list[str]]) -> dict[str, list[str]]:
+    """Muscle → the groups it is listed in, for muscles listed in more than one group."""
+    where: dict[str, list[str]] = {}
+    for g, ms in truth.items():
+        for m in ms:
+            where.setdefault(m, []).append(g)
+    return {m: gs for m, gs in where.items() if len(gs) > 1}

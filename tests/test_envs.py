@@ -280,3 +280,35 @@ def test_generic_model_arm26_needs_fix_lengthrange():
         check_env(u, skip_render_check=True)
     obs, rewards = _rollout(env, 20, seed=0)
     assert np.isfinite(obs).all() and np.isfinite(rewards).all()
+
+
+def _run_script(*argv: str, timeout: float = 120) -> str:
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    result = subprocess.run([sys.executable, str(root / "scripts" / argv[0]), *argv[1:]], cwd=root,
+                            capture_output=True, text=True, timeout=timeout)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return result.stdout
+
+
+def test_ppo_smoke_script_runs(tmp_path):
+    if "arm" not in available_bodies():
+        pytest.skip("body 'arm' is not in envs_assets yet")
+    out = _run_script("ppo_smoke.py", "--steps", "1024", "--n-envs", "2", "--n-steps", "256",
+                      "--n-epochs", "1", "--eval-episodes", "2", "--output-dir", str(tmp_path))
+    assert "untrained policy: mean return" in out and "trained policy" in out
+    import json
+
+    (summary,) = [json.loads(p.read_text()) for p in tmp_path.glob("*.json")]
+    assert np.isfinite(summary["eval_return_start"]) and np.isfinite(summary["eval_return_end"])
+    assert Path(summary["curve_png"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bench_script_runs():
+    if "arm" not in available_bodies():
+        pytest.skip("body 'arm' is not in envs_assets yet")
+    out = _run_script("bench_env_step.py", "--bodies", "arm", "--tasks", "Pose", "--steps", "20", "--repeats", "1")
+    (row,) = [line for line in out.splitlines() if line.startswith("arm")]
+    assert float(row.split()[-1]) > 0

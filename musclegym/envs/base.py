@@ -475,7 +475,8 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
 
     # -------------------------------------------------------------- rendering
     def _auto_camera_config(self) -> dict[str, Any]:
-        """A free camera looking at the whole body (bounding box of the body geoms at reset)."""
+        """A free camera looking at the whole body (bounding box of the body geoms at reset),
+        from the direction the model's ``<visual><global azimuth elevation>`` gives."""
         m = self.model
         d = mujoco.MjData(m)
         if self._key_id >= 0:
@@ -493,8 +494,8 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
         return {
             "lookat": center,
             "distance": 1.6 * max(size, 1e-3),
-            "azimuth": 90.0,
-            "elevation": -15.0,
+            "azimuth": float(m.vis.global_.azimuth),  # the model's <visual><global> view angles
+            "elevation": float(m.vis.global_.elevation),
         }
 
     def render(self):

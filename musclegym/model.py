@@ -198,6 +198,13 @@ def _add_free_base(spec: mujoco.MjSpec, path: Path) -> None:
     if len(root.joints):
         raise ModelLoadError(f"{path}: root body {root.name!r} already has joints; cannot add a free base")
     root.add_freejoint(name="root")
+    # The free joint's 7 qpos (6 qvel) come first: keep keyframes valid by prepending the
+    # root's own pose (and zero velocity) to the keyframes that set qpos (qvel).
+    for key in spec.keys:
+        if len(key.qpos):
+            key.qpos = [*root.pos, *root.quat, *key.qpos]
+        if len(key.qvel):
+            key.qvel = [0.0] * 6 + list(key.qvel)
 
 
 def load_model(

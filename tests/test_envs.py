@@ -213,6 +213,16 @@ def test_unknown_hand_site_is_named():
         _make("musclegym/ArmReach-v0", hand_sites=("nose",))
 
 
+def test_free_base_keeps_keyframes():
+    mounted = _make("musclegym/ArmBabble-v0", reset_noise_scale=0.0).unwrapped
+    free = _make("musclegym/ArmBabble-v0", reset_noise_scale=0.0, free_base=True).unwrapped
+    mounted.reset(seed=0)
+    free.reset(seed=0)
+    np.testing.assert_array_equal(free.data.qpos[7:], mounted.data.qpos)
+    np.testing.assert_allclose(free.data.xpos[1], mounted.data.xpos[1])  # root where it was
+    np.testing.assert_allclose(free.data.actuator_length, mounted.data.actuator_length, atol=1e-12)
+
+
 @pytest.mark.parametrize("body", ["musashi", "kengoro"])
 def test_free_base(body):
     mounted = _make("musclegym/Babble-v0", body=body).unwrapped

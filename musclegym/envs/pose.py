@@ -47,7 +47,8 @@ class PoseEnv(MuscleEnv):
     so the scale does not depend on the number of muscles. ``info`` holds
     ``reward_tracking`` (sum of the first terms), ``reward_ctrl`` (sum of the second),
     ``muscle_reward`` (shape ``(n_muscles,)``); both sum to the reward. It also holds
-    ``length_error`` (mean ``|e_i|``) and ``success`` (``length_error < success_threshold``).
+    ``length_error`` (root mean square of ``e_i``) and ``success``
+    (``length_error < success_threshold``).
 
     ## Starting State
     As :class:`~musclegym.envs.babble.BabbleEnv`; the target posture is drawn with the env's
@@ -64,7 +65,7 @@ class PoseEnv(MuscleEnv):
     |---|---|---|---|
     | `tracking_weight` | float | `1.0` | weight of the squared normalised length error |
     | `ctrl_cost_weight` | float | `0.01` | weight of the squared activation |
-    | `success_threshold` | float | `0.05` | mean normalised error under which `info["success"]` |
+    | `success_threshold` | float | `0.05` | RMS normalised error under which `info["success"]` |
 
     ## Version History
     * v0: initial version (musclegym 0.1.0).
@@ -111,13 +112,16 @@ class PoseEnv(MuscleEnv):
         views["target_length"][:] = self.target_length
 
     def _reward(self, action):
-        e = (self.data.actuator_length[self._sel] - self.target_length) * self._inv_range
-        tracking = -self._w_track * (e * e)
-        ctrl = -self._w_ctrl * (action * action)
-        muscle_reward = tracking + ctrl
-        reward_tracking = float(tracking.sum())
-        reward_ctrl = float(ctrl.sum())
-        error = float(np.abs(e).mean())
+        e = self.data.actuator_length[self._sel] - self.target_length
+        e *= self._inv_range
+        sq_error = float(e @ e)
+        sq_ctrl = float(action @ action)
+        muscle_reward = e * e
+        muscle_reward *= -self._w_track
+        muscle_reward -= self._w_ctrl * (action * action)
+        reward_tracking = -self._w_track * sq_error
+        reward_ctrl = -self._w_ctrl * sq_ctrl
+        error = math.sqrt(sq_error / self.n_muscles)
         info = {
             "reward_tracking": reward_tracking,
             "reward_ctrl": reward_ctrl,

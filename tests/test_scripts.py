@@ -1,0 +1,71 @@
+"""Smoke tests: every grouped-learning script runs as a user would, with a tiny budget."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = ROOT / "scripts"
+
+
+def _run(script: str, *args: str, cwd: Path) -> str:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    proc = subprocess.run([sys.executable, str(SCRIPTS / script), *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc.stdout
+
+
+@pytest.mark.parametrize("algo,obs", [("ppo", "grouped"), ("sac", "grouped"), ("ppo", "full")])
+def test_train(tmp_path, algo, obs):
+    _run("train.py", "--env", "musclegym/ArmPose-v0", "--algo", algo, "--obs", obs, "--steps", "256",
+         "--n-steps", "128", "--learning-starts", "64", "--eval-episodes", "1", "--out", "runs", "--no-progress",
+         cwd=tmp_path)
+    run = tmp_path / "runs" / f"ArmPose-v0__{algo}_{obs}__0"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["parameters"] > 0 and summary["eval_return_mean"] is not None
+    assert (run / "model.zip").is_file() and (run / "monitor.csv").is_file() and (run / "progress.csv").is_file()
+    assert any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
+    if obs == "grouped":
+        grouping = json.loads((run / "grouping.json").read_text())
+        assert sorted(m for g in grouping["groups"].values() for m in g) == sorted(grouping["muscles"])
+    else:
+        assert not (run / "grouping.json").exists()
+
+
+def test_compare(tmp_path):
+    out = _run("compare.py", "--env", "musclegym/ArmPose-v0", "--seeds", "1", "--steps", "256", "--n-steps", "128",
+               "--out", "cmp", cwd=tmp_path)
+    assert "| grouped |" in out and "| full |" in out
+    for name in ("curves.csv", "curves.png", "results.md", "results.json"):
+        assert (tmp_path / "cmp" / name).stat().st_size > 0
+    result = json.loads((tmp_path / "cmp" / "results.json").read_text())
+    assert result["grouped"]["actor_parameters"] < result["full"]["actor_parameters"]
+
+
+def test_ae_loss(tmp_path):
+    out = _run("ae_loss.py", "--body", "arm", "--samples", "200", "--epochs", "3", "--jobs", "2", "--bench",
+               "--out", "ae", cwd=tmp_path)
+    assert "after grouping" in out
+    result = json.loads((tmp_path / "ae" / "ae_loss.json").read_text())
+    assert abs(result["grouped_weights"] - result["full_weights"]) <= 0.01 * result["full_weights"]
+    assert len(result["grouped_test_loss"]) == 3 and result["bench"]["same_losses"]
+    assert (tmp_path / "ae" / "ae_loss.png").stat().st_size > 0
+
+
+def test_split_sizes_match_the_full_weight_count():
+    from grouping.ae_split import autoencoder_weight_count, split_sizes
+
+    group_sizes = [7, 8, 6, 10, 12, 5, 9, 9, 4, 4]
+    sizes = split_sizes(group_sizes, n_latent=30, hidden=300)
+    total = sum(autoencoder_weight_count(m, h, z) for m, (h, z) in zip(group_sizes, sizes))
+    full = autoencoder_weight_count(sum(group_sizes), 300, 30)
+    assert abs(total - full) <= max(2 * (m + z) for m, (_, z) in zip(group_sizes, sizes))
+    assert sum(z for _, z in sizes) == pytest.approx(30, abs=len(group_sizes) / 2)
+    order = sorted(range(len(group_sizes)), key=lambda g: group_sizes[g])  # widths grow with group size
+    assert [sizes[g][0] for g in order] == sorted(sizes[g][0] for g in order)

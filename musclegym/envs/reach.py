@@ -27,7 +27,8 @@ class ReachEnv(MuscleEnv):
     ``right_hand``) for the humanoids, the site ``hand`` for ``arm``, or any sites of a user
     model (``hand_sites=("fingertip",)``). Targets are drawn at every reset as the hand
     positions at a random posture within the joint ranges, so every target is reachable.
-    Targets are drawn in the scene as translucent spheres whose radius is ``success_threshold``.
+    Targets are drawn in the scene as translucent spheres whose radius is ``success_threshold``
+    (sites of mocap bodies ``target_<hand site>`` added to the model).
 
     ## Action Space
     ``Box(0, 1, (n_muscles,), float32)``: one activation per muscle, model order; clipped to
@@ -103,7 +104,8 @@ class ReachEnv(MuscleEnv):
         MuscleEnv.__init__(self, body=body, **kwargs)
         m = self.model
         self._hand_ids = np.array([m.site(name).id for name in self.hand_sites], dtype=int)
-        self._target_ids = np.array([m.site(f"target_{name}").id for name in self.hand_sites], dtype=int)
+        self._target_mocap = np.array([m.body_mocapid[m.body(f"target_{name}").id] for name in self.hand_sites],
+                                      dtype=int)
         self._scratch = mujoco.MjData(m)
         mujoco.mj_kinematics(m, self._scratch)
         self.target_pos = self._scratch.site_xpos[self._hand_ids].copy()
@@ -135,11 +137,15 @@ class ReachEnv(MuscleEnv):
         self.hand_sites: tuple[str, ...] = tuple(hands)
         palette = ((1.0, 0.3, 0.2, 0.5), (0.2, 0.5, 1.0, 0.5))
         for k, name in enumerate(self.hand_sites):
-            spec.worldbody.add_site(
+            # a mocap body: its position is simulation state (data.mocap_pos), reset and saved
+            # with the rest; a site (not a geom) so it changes neither mass nor contacts
+            target = spec.worldbody.add_body(name=f"target_{name}", mocap=True)
+            target.add_site(
                 name=f"target_{name}",
                 type=mujoco.mjtGeom.mjGEOM_SPHERE,
                 size=[max(self._success_threshold, 1e-3), 0, 0],
                 rgba=list(palette[k % len(palette)]),
+                group=0,
             )
 
     def _task_blocks(self):
@@ -148,7 +154,7 @@ class ReachEnv(MuscleEnv):
 
     def _set_targets(self, targets: np.ndarray) -> None:
         self.target_pos = np.array(targets, dtype=float).reshape(len(self.hand_sites), 3)
-        self.model.site_pos[self._target_ids] = self.target_pos  # world sites: world frame
+        self.data.mocap_pos[self._target_mocap] = self.target_pos
 
     def _reset_task(self) -> None:
         self._scratch.qpos[:] = sample_postures(self.model, 1, self.np_random)[0]

@@ -107,6 +107,7 @@ class Wrap:
     side: tuple[float, float, float]
     axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
     half_length: float = 0.03
+    sided: bool = False  # mirror into left_/right_ copies even on a central link (hips on the pelvis)
 
 
 @dataclass(frozen=True)
@@ -202,11 +203,11 @@ def _resolve_wraps(skel: Skeleton) -> list[Wrap]:
     sided = {l.name for l in skel.links if l.sided}
     out = []
     for w in skel.wraps:
-        if w.link in sided:
+        if w.link in sided or w.sided:
             for side in SIDES:
-                out.append(Wrap(f"{side}_{w.name}", f"{side}_{w.link}", w.kind, _mirror_vec(w.pos, side),
-                                w.radius, _mirror_vec(w.side, side), _mirror_vec(w.axis, side),
-                                w.half_length))
+                out.append(Wrap(f"{side}_{w.name}", _mirror_name(w.link, side, sided), w.kind,
+                                _mirror_vec(w.pos, side), w.radius, _mirror_vec(w.side, side),
+                                _mirror_vec(w.axis, side), w.half_length))
         else:
             out.append(w)
     return out
@@ -299,7 +300,7 @@ def expand_muscles(skel: Skeleton, rows: list[MuscleRow]) -> list[Muscle]:
     """Mirror the table into the full list of muscles (left copies first, then right, per row)."""
     sided_links = {l.name for l in skel.links if l.sided}
     sided_groups = {l.group for l in skel.links if l.sided and l.group}
-    sided_wraps = {w.name for w in skel.wraps if w.link in sided_links}
+    sided_wraps = {w.name for w in skel.wraps if w.link in sided_links or w.sided}
     out = []
     for row in rows:
         for side in (SIDES if row.mirror else (None,)):
@@ -432,9 +433,13 @@ def build_spec(skel: Skeleton, muscles: list[Muscle], *, lengthranges: bool = Tr
                           mass=0.0, rgba=[0.5, 0.5, 0.9, 0.3])
         else:
             raise ValueError(f"wrap {w.name}: kind must be cylinder or sphere")
+    sided_links = {l.name for l in skel.links if l.sided}
     for sname, lname, pos in skel.sites:
-        bodies[lname].add_site(name=sname, pos=_r(pos), size=[0.01, 0.01, 0.01], group=2,
-                               rgba=[0.9, 0.3, 0.3, 1.0])
+        for side in (SIDES if lname in sided_links else (None,)):
+            name = f"{side}_{sname}" if side else sname
+            link = f"{side}_{lname}" if side else lname
+            bodies[link].add_site(name=name, pos=_r(_mirror_vec(pos, side or "left")),
+                                  size=[0.01, 0.01, 0.01], group=2, rgba=[0.9, 0.3, 0.3, 1.0])
 
     seen = set()
     for m in muscles:
@@ -498,12 +503,13 @@ def _add_keyframes(spec: mujoco.MjSpec, skel: Skeleton, links: list[_RLink]) -> 
                 expanded[f"right_{jn}"] = deg
             else:
                 raise ValueError(f"keyframe {kname}: unknown joint {jn}")
-        qpos = []
+        model = spec.compile()  # qpos follows MuJoCo's (depth-first) body order, not the table's
+        qpos = [0.0] * model.nq
         for jname, _axis, (lo, hi) in order:
             deg = expanded.get(jname, 0.0)
             if not lo <= deg <= hi:
                 raise ValueError(f"keyframe {kname}: {jname}={deg} outside {lo}..{hi}")
-            qpos.append(round(math.radians(deg), 6))
+            qpos[int(model.joint(jname).qposadr[0])] = round(math.radians(deg), 6)
         spec.add_key(name=kname, qpos=qpos)
 
 

@@ -21,7 +21,7 @@
     <body name="shoulder_base" pos="0 0 1.4">
       <geom size="0.11 0.17" pos="0 -0.2 -0.15" quat="0 1 0 0" type="capsule" rgba="0.55 0.58 0.62 1"/>
       <geom size="0.045 0.09" pos="0 -0.11 0.02" quat="0.707107 0.707107 0 0" type="capsule" rgba="0.55 0.58 0.62 1"/>
-      <geom name="humeral_head" size="0.025" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
+      <geom name="humeral_head" size="0.04" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
       <site name="humeral_head_side" pos="0 0.06 0.06" group="3" rgba="0.2 0.9 0.9 1"/>
       <site name="deltoid_anterior_origin" pos="0.035 0.02 0.035"/>
       <site name="deltoid_middle_origin" pos="0 0.045 0.035"/>
@@ -176,7 +176,7 @@
 
   <actuator>
     <general name="deltoid_anterior" tendon="deltoid_anterior" lengthrange="0.0667 0.181" dyntype="muscle" dynprm="0.01 0.04" gaintype="muscle" biastype="muscle" gainprm="0.75 1.05 250 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 250 200 0.5 1.6 1.5 1.3 1.2"/>
-    <general name="deltoid_middle" tendon="deltoid_middle" lengthrange="0.0708 0.1699" dyntype="muscle" dynprm="0.01 0.04" gaintype="muscle" biastype="muscle" gainprm="0.75 1.05 250 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 250 200 0.5 1.6 1.5 1.3 1.2"/>
+    <general name="deltoid_middle" tendon="deltoid_middle" lengthrange="0.0707 0.1707" dyntype="muscle" dynprm="0.01 0.04" gaintype="muscle" biastype="muscle" gainprm="0.75 1.05 250 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 250 200 0.5 1.6 1.5 1.3 1.2"/>
     <general name="deltoid_posterior" tendon="deltoid_posterior" lengthrange="0.0971 0.1814" dyntype="muscle" dynprm="0.01 0.04" gaintype="muscle" biastype="muscle" gainprm="0.75 1.05 250 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 250 200 0.5 1.6 1.5 1.3 1.2"/>
     <general name="pectoralis" tendon="pectoralis" lengthrange="0.0978 0.222" dyntype="muscle" dynprm="0.01 0.04" gaintype="muscle" biastype="muscle" gainprm="0.75 1.05 300 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 300 200 0.5 1.6 1.5 1.3 1.2"/>
     <general name="latissimus" tendon="latissimus" lengthrange="0.1329 0.2755" dyntype="muscle" dynprm="0.01 0.04" gaintype="muscle" biastype="muscle" gainprm="0.75 1.05 300 200 0.5 1.6 1.5 1.3 1.2" biasprm="0.75 1.05 300 200 0.5 1.6 1.5 1.3 1.2"/>

@@ -1,0 +1,149 @@
+"""The ``musclegym`` command.
+
+    musclegym bodies                 list the bundled bodies
+    musclegym render BODY [--out F]  render a body (bundled name or MJCF path) to a PNG
+    musclegym babble BODY [...]      record random-babbling muscle lengths to an .npz
+    musclegym group BODY [...]       babble -> connections -> groups -> metrics (+ JSON, PNG)
+
+Errors in the user's input end with a one-line message and exit status 2, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["main", "build_parser"]
+
+logger = logging.getLogger("musclegym")
+
+
+def _cmd_bodies(args: argparse.Namespace) -> int:
+    from musclegym.model import available_bodies, body_groups_path, load_model, muscle_names
+
+    rows = []
+    for name in available_bodies():
+        model = load_model(name)
+        truth = json.loads(body_groups_path(name).read_text())["groups"]
+        counts: dict[str, int] = {}
+        for members in truth.values():
+            for m in members:
+                counts[m] = counts.get(m, 0) + 1
+        poly = sum(1 for c in counts.values() if c > 1)
+        rows.append((name, len(muscle_names(model)), poly, len(truth), model.njnt))
+    if args.json:
+        print(json.dumps([dict(zip(("body", "muscles", "polyarticular", "groups", "joints"), r)) for r in rows], indent=2))
+        return 0
+    print(f"{'body':<10} {'muscles':>7} {'polyart.':>8} {'groups':>6} {'joints':>6}")
+    for r in rows:
+        print(f"{r[0]:<10} {r[1]:>7} {r[2]:>8} {r[3]:>6} {r[4]:>6}")
+    return 0
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import gymnasium as gym
+    import mujoco
+
+    import musclegym  # noqa: F401  (registers the environments)
+    from grouping.io import atomic_write_bytes
+
+    env = gym.make(
+        "musclegym/Babble-v0",
+        body=args.body,
+        render_mode="rgb_array",
+        width=args.width,
+        height=args.height,
+        fix_lengthrange=args.fix_lengthrange,
+        strip_unknown_attributes=args.strip_unknown_attributes,
+    )
+    env.reset(seed=0)
+    base = env.unwrapped
+    if args.keyframe:
+        key = mujoco.mj_name2id(base.model, mujoco.mjtObj.mjOBJ_KEY, args.keyframe)
+        if key < 0:
+            names = [base.model.key(i).name for i in range(base.model.nkey)]
+            raise ValueError(f"{args.body}: no keyframe {args.keyframe!r}; it has: {', '.join(names) or 'none'}")
+        mujoco.mj_resetDataKeyframe(base.model, base.data, key)
+        mujoco.mj_forward(base.model, base.data)
+    image = env.render()
+    env.close()
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    plt.imsave(buffer, image, format="png")
+    out = Path(args.out or f"{Path(str(args.body)).stem}.png")
+    atomic_write_bytes(out, buffer.getvalue())
+    print(f"wrote {out}")
+    return 0
+
+
+def _add_model_fix_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--fix-lengthrange", action="store_true",
+                        help="compute muscle length ranges from joint ranges (fix for 'Lengthrange computation did not converge')")
+    parser.add_argument("--strip-unknown-attributes", action="store_true",
+                        help="drop MJCF attributes this MuJoCo no longer knows (fix for 'unrecognized attribute')")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="musclegym", description=__doc__.split("\n\n")[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("bodies", help="list the bundled bodies")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=_cmd_bodies)
+
+    p = sub.add_parser("render", help="render a body to a PNG")
+    p.add_argument("body", help="bundled body name or MJCF path")
+    p.add_argument("--out", help="PNG path (default: BODY.png)")
+    p.add_argument("--keyframe", default="spread", help="keyframe to show if the model has it (default: spread)")
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=640)
+    _add_model_fix_flags(p)
+    p.set_defaults(func=_cmd_render)
+
+    from grouping import cli as grouping_cli
+
+    grouping_cli.add_babble_parser(sub, _add_model_fix_flags)
+    grouping_cli.add_group_parser(sub, _add_model_fix_flags)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    if getattr(args, "command", None) == "render" and args.keyframe == "spread":
+        args.keyframe = _keyframe_if_present(args)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, KeyError) as err:
+        message = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"musclegym {args.command}: error: {message}", file=sys.stderr)
+        if args.verbose:
+            raise
+        return 2
+
+
+def _keyframe_if_present(args: argparse.Namespace) -> str | None:
+    """Use the 'spread' keyframe by default, but only when the model has one."""
+    try:
+        from musclegym.model import load_spec
+
+        spec = load_spec(args.body, strip_unknown_attributes=args.strip_unknown_attributes)
+        return "spread" if any(k.name == "spread" for k in spec.keys) else None
+    except ValueError:
+        return "spread"  # let the command itself report the loading error
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -493,7 +493,7 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
         size = float(np.max(hi - lo)) if on_body.any() else float(m.stat.extent)
         return {
             "lookat": center,
-            "distance": 1.6 * max(size, 1e-3),
+            "distance": 1.8 * max(size, 1e-3),
             "azimuth": float(m.vis.global_.azimuth),  # the model's <visual><global> view angles
             "elevation": float(m.vis.global_.elevation),
         }

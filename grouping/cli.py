@@ -64,6 +64,7 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=None, help="babbling samples (default 100000 posture / 3000 dynamic)")
     p.add_argument("--data", default=None, help="use this babbling .npz (from 'musclegym babble') instead of babbling")
     p.add_argument("--distances", default=None, help="muscle distance matrix (.npy/.csv) instead of the model's path centres")
+    p.add_argument("--truth", default=None, help="ground-truth groups.json to score against (default: bundled or derived from the model)")
     p.add_argument("--connections", choices=("func", "spac", "both"), default="both")
     p.add_argument("--functional", choices=FUNCTIONALS, default="autoencoder")
     p.add_argument("--method", choices=METHODS, default="paper", help="paper = Algorithm 1; others are library baselines")
@@ -81,6 +82,7 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
     p.add_argument("--restarts", type=int, default=1, help="Algorithm 1 restarts, best objective kept (default 1)")
     p.add_argument("--consensus", action="store_true", help="combine restarts by co-association consensus")
     p.add_argument("--distance-noise", type=float, default=0.1, help="distance noise std, model units (default 0.1 = 100 mm)")
+    p.add_argument("--beta-scale", type=float, default=1.0, help="multiply the spatial coefficient beta (default 1)")
     p.add_argument("--out", default=None, help="result JSON (default: <body>_groups.json); the PNG goes beside it")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
@@ -136,7 +138,7 @@ def run_group(args: argparse.Namespace) -> int:
             functional=args.functional, n_groups=args.groups, n_latent=args.latent,
             n_iter=args.iterations, alpha=args.alpha, n_restarts=args.restarts,
             restart_select="consensus" if args.consensus else "objective",
-            distance_noise_std=args.distance_noise,
+            distance_noise_std=args.distance_noise, beta_scale=args.beta_scale, truth=args.truth,
             epochs=300 if paper and args.epochs is None else args.epochs,
             patience=None if paper or not args.patience else args.patience,
             max_samples=None if paper or not args.max_samples else args.max_samples,

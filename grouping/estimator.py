@@ -47,6 +47,8 @@ class MuscleGrouper:
         use_abs: functional weights ``|W|`` (True) or signed ``W``.
         distance_noise_std: Gaussian noise (model units; paper 100 mm) added to the distances
             in ``fit`` (0 to use them as given).
+        beta_scale: multiplies β (default 1: β = mean|W| / mean d, see grouping.spatial); a
+            knob for the balance of the two terms besides ``alpha``.
         n_restarts: Algorithm 1 runs with different seeds; with ``restart_select="objective"``
             the run with the highest objective is kept, with ``"consensus"`` the muscles are
             cut by average linkage on how often two muscles share a group over the runs.
@@ -71,6 +73,7 @@ class MuscleGrouper:
     def __init__(self, n_groups: int = 14, connections: str = "both", functional: str = "autoencoder",
                  n_latent: int = 30, method: str = "paper", n_iter: int = 30000, alpha: float = 10.0,
                  min_x: int = 2, min_z: int = 1, use_abs: bool = True, distance_noise_std: float = 0.1,
+                 beta_scale: float = 1.0,
                  n_restarts: int = 1, restart_select: str = "objective", epochs: int = 40,
                  patience: int | None = 5, max_samples: int | None = 20000, lr: float = 3e-3,
                  batch_size: int = 100, hidden: int = 300, progress: bool = False, random_state=None):
@@ -85,6 +88,7 @@ class MuscleGrouper:
         self.min_z = min_z
         self.use_abs = use_abs
         self.distance_noise_std = distance_noise_std
+        self.beta_scale = beta_scale
         self.n_restarts = n_restarts
         self.restart_select = restart_select
         self.epochs = epochs
@@ -155,8 +159,9 @@ class MuscleGrouper:
             if self.distance_noise_std and self.distance_noise_std > 0:
                 d = add_distance_noise(d, float(self.distance_noise_std), seeds[1])
             self.distances_ = d
-            S, self.beta_ = spatial_weights(d, np.abs(W) if W is not None else None)
-            self.spatial_weights_ = S
+            S, beta = spatial_weights(d, np.abs(W) if W is not None else None)
+            self.beta_ = beta * float(self.beta_scale)
+            self.spatial_weights_ = S * float(self.beta_scale)
 
         if self.method == "paper":
             self._fit_paper(W, seeds[3:])

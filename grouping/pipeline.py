@@ -40,6 +40,8 @@ class GroupingConfig:
     """Use this babbling ``.npz`` (all trials) instead of babbling."""
     distances: str | None = None
     """A user distance matrix (``.npy``/``.csv``) instead of the model's path centres."""
+    truth: str | None = None
+    """A ground-truth ``groups.json`` to score against (default: the bundled one, or derived)."""
     connections: str = "both"
     method: str = "paper"
     functional: str = "autoencoder"
@@ -53,6 +55,7 @@ class GroupingConfig:
     n_restarts: int = 1
     restart_select: str = "objective"
     distance_noise_std: float = 0.1
+    beta_scale: float = 1.0
     epochs: int | None = None
     """AutoEncoder epochs (default 40 with early stopping, patience 5)."""
     patience: int | None = 5
@@ -79,7 +82,12 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
         raise ValueError(f"--trials must be ≥ 1, got {cfg.trials}")
     model = load_model(body, **cfg.model_kwargs)
     names = muscle_names(model)
-    truth, truth_source = _truth_for(body, model)
+    if cfg.truth is not None:
+        from grouping.io import load_truth_json
+
+        truth, truth_source = load_truth_json(cfg.truth), str(cfg.truth)
+    else:
+        truth, truth_source = _truth_for(body, model)
     known = set(names)
     for g, ms in truth.items():
         bad = [m for m in ms if m not in known]
@@ -101,7 +109,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
     estimator = MuscleGrouper(
         n_groups=n_groups, connections=cfg.connections, functional=cfg.functional,
         n_latent=n_latent, method=cfg.method, n_iter=cfg.n_iter, alpha=cfg.alpha,
-        distance_noise_std=cfg.distance_noise_std, n_restarts=cfg.n_restarts,
+        distance_noise_std=cfg.distance_noise_std, beta_scale=cfg.beta_scale, n_restarts=cfg.n_restarts,
         restart_select=cfg.restart_select, epochs=cfg.epochs if cfg.epochs is not None else 40,
         patience=cfg.patience, max_samples=cfg.max_samples, lr=cfg.lr, batch_size=cfg.batch_size,
         progress=cfg.progress)

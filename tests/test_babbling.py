@@ -1,0 +1,147 @@
+"""Babbling: posture and dynamic modes, kinematics speed path, .npz round trip, bad data."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from grouping.babbling import (
+    BabblingError,
+    DynamicConfig,
+    babble,
+    babble_dynamic,
+    babbling_ranges,
+    check_lengths,
+    load_babbling,
+    save_babbling,
+)
+from musclegym.kinematics import muscle_lengths_at, sample_postures
+from musclegym.model import NoMusclesError, load_model, muscle_actuator_ids
+
+SHARED_MODELS = Path(__file__).resolve().parents[1].parent / "shared" / "models"
+LEG = SHARED_MODELS / "myoconverter_leg6dof9musc" / "leg6dof9musc_cvt3.xml"
+needs_shared = pytest.mark.skipif(not SHARED_MODELS.is_dir(), reason="../shared/models absent")
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_model("arm")
+
+
+def test_fast_lengths_match_fwd_position(arm):
+    ids = muscle_actuator_ids(arm)
+    qpos = sample_postures(arm, 50, np.random.default_rng(1))
+    data = mujoco.MjData(arm)
+    expected = []
+    for q in qpos:
+        data.qpos[:] = q
+        mujoco.mj_fwdPosition(arm, data)
+        expected.append(data.actuator_length[ids].copy())
+    np.testing.assert_allclose(muscle_lengths_at(arm, qpos, ids), np.array(expected), atol=1e-12)
+    many = sample_postures(arm, 4000, np.random.default_rng(2))
+    np.testing.assert_array_equal(muscle_lengths_at(arm, many, ids, n_threads=2),
+                                  muscle_lengths_at(arm, many, ids))
+
+
+def test_posture_babbling_is_seeded_and_in_range(arm):
+    a = babble(arm, 500, seed=3)
+    b = babble(arm, 500, seed=3)
+    c = babble(arm, 500, seed=4)
+    assert a.lengths.shape == (500, 16) and a.mode == "posture"
+    np.testing.assert_array_equal(a.lengths, b.lengths)
+    assert not np.allclose(a.lengths, c.lengths)
+    ids = muscle_actuator_ids(arm)
+    lo, hi = arm.actuator_lengthrange[ids].T
+    assert np.all(a.lengths >= lo - 1e-9) and np.all(a.lengths <= hi + 1e-9)
+    assert np.all(a.lengths.std(axis=0) > 0)
+
+
+def test_posture_babbling_free_base():
+    model = load_model("arm", free_base=True)
+    data = babble(model, 200, seed=0)
+    assert np.isfinite(data.lengths).all() and data.lengths.shape[1] == 16
+
+
+def test_dynamic_babbling_tracks_and_is_seeded(arm):
+    cfg = DynamicConfig(noise_std=0.0)
+    a = babble_dynamic(arm, 30, seed=1, config=cfg)
+    b = babble_dynamic(arm, 30, seed=1, config=cfg)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape == (30, 16) and np.isfinite(a).all()
+    lo, hi = babbling_ranges(arm)
+    # the body moves: every muscle changes length by a good part of its range
+    assert np.all(np.ptp(a, axis=0) > 0.1 * (hi - lo))
+    noisy = babble_dynamic(arm, 30, seed=1, config=DynamicConfig(noise_std=0.01))
+    assert 0.005 < np.std(noisy - a) < 0.02
+
+
+def test_dynamic_babbling_threads_are_deterministic(arm):
+    cfg = DynamicConfig(n_envs=2)
+    a = babble_dynamic(arm, 10, seed=5, config=cfg)
+    b = babble_dynamic(arm, 10, seed=5, config=cfg)
+    assert a.shape == (10, 16)
+    np.testing.assert_array_equal(a, b)
+
+
+@needs_shared
+@pytest.mark.thirdparty
+def test_babbling_coupled_and_locked_joints():
+    model = load_model(LEG, strip_unknown_attributes=True)
+    data = babble(model, 300, seed=0)
+    assert data.lengths.shape == (300, 9) and np.isfinite(data.lengths).all()
+    dyn = babble(model, 10, mode="dynamic", seed=0)
+    assert dyn.lengths.shape == (10, 9) and np.isfinite(dyn.lengths).all()
+
+
+def test_save_load_round_trip(tmp_path, arm):
+    data = babble(arm, 100, seed=2, model_name="arm")
+    path = save_babbling(tmp_path / "b.npz", data)
+    assert [p.name for p in tmp_path.iterdir()] == ["b.npz"]  # no temp file left behind
+    back = load_babbling(path, muscle_names=data.muscle_names)
+    np.testing.assert_array_equal(back.lengths, data.lengths)
+    assert (back.muscle_names, back.model, back.mode, back.seed) == (data.muscle_names, "arm", "posture", 2)
+    assert back.config["n_samples"] == 100
+    with pytest.raises(BabblingError, match="do not match"):
+        load_babbling(path, muscle_names=data.muscle_names[::-1])
+    with pytest.raises(BabblingError, match="lacks"):
+        load_babbling(path, muscle_names=data.muscle_names[:-1] + ["ghost"])
+
+
+def test_load_rejects_foreign_and_corrupt_files(tmp_path):
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(BabblingError, match="missing"):
+        load_babbling(tmp_path / "other.npz")
+    (tmp_path / "junk.npz").write_text("not a zip")
+    with pytest.raises(BabblingError, match="not a readable"):
+        load_babbling(tmp_path / "junk.npz")
+    with pytest.raises(BabblingError, match="no such file"):
+        load_babbling(tmp_path / "absent.npz")
+
+
+def test_check_lengths_names_the_bad_muscle():
+    x = np.random.default_rng(0).normal(size=(20, 3))
+    x[4, 1] = np.nan
+    with pytest.raises(BabblingError, match="'b'.*NaN"):
+        check_lengths(x, ["a", "b", "c"])
+    x = np.random.default_rng(0).normal(size=(20, 3))
+    x[:, 2] = 0.25
+    with pytest.raises(BabblingError, match="'c'.*constant"):
+        check_lengths(x, ["a", "b", "c"])
+
+
+def test_model_without_muscles_is_rejected(tmp_path):
+    xml = tmp_path / "motor.xml"
+    xml.write_text("""<mujoco><worldbody><body><joint name="j" type="hinge"/>
+      <geom size="0.1"/></body></worldbody>
+      <actuator><motor joint="j"/></actuator></mujoco>""")
+    with pytest.raises(NoMusclesError, match="no muscle or tendon actuators"):
+        babble(xml, 10)
+
+
+def test_bad_mode_and_sizes(arm):
+    with pytest.raises(ValueError, match="mode"):
+        babble(arm, 10, mode="wild")
+    with pytest.raises(ValueError, match="n_samples"):
+        babble(arm, 1)

@@ -1,0 +1,150 @@
+"""Algorithm 1 (vectorised vs plain loop), constraints, planted groups, baselines, estimator."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grouping.estimator import MuscleGrouper
+from grouping.partition import (
+    BASELINES,
+    PartitionError,
+    baseline_partition,
+    build_graph,
+    check_feasible,
+    evaluate_objective,
+    muscle_affinity,
+    paper_partition,
+    paper_partition_reference,
+)
+
+
+def planted(n_groups=4, per_group=5, latents_per_group=2, seed=0, noise=0.1):
+    """Block-structured W (latents ↔ their group's muscles) and block distances."""
+    rng = np.random.default_rng(seed)
+    m, nz = n_groups * per_group, n_groups * latents_per_group
+    truth = np.repeat(np.arange(n_groups), per_group)
+    ztruth = np.repeat(np.arange(n_groups), latents_per_group)
+    W = noise * rng.normal(size=(nz, m))
+    W[ztruth[:, None] == truth[None, :]] += rng.choice([-1, 1], size=(nz, m))[ztruth[:, None] == truth[None, :]]
+    centres = rng.normal(size=(n_groups, 3)) * 2
+    pos = centres[truth] + 0.1 * rng.normal(size=(m, 3))
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    return W, d, truth
+
+
+def _same_partition(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return np.array_equal(a[:, None] == a[None, :], b[:, None] == b[None, :])
+
+
+@pytest.mark.parametrize("connections", ["both", "func", "spac"])
+def test_vectorised_equals_reference(connections):
+    W, d, _ = planted(seed=1, noise=0.5)
+    S = -np.abs(W).mean() / d.mean() * d
+    graph = build_graph(W, S, connections)
+    for seed in range(3):
+        fast = paper_partition(graph, 4, n_iter=2000, random_state=seed)
+        slow = paper_partition_reference(graph, 4, n_iter=2000, random_state=seed)
+        np.testing.assert_array_equal(fast, slow)
+
+
+def test_vectorised_equals_reference_muscle_affinity():
+    W, d, _ = planted(seed=2, noise=0.5)
+    A = muscle_affinity(W, None, "func")
+    graph = build_graph(A, -d / d.mean(), "both")
+    assert graph.func_kind == "muscle" and graph.n_z == 0
+    np.testing.assert_array_equal(paper_partition(graph, 4, n_iter=2000, random_state=0),
+                                  paper_partition_reference(graph, 4, n_iter=2000, random_state=0))
+
+
+def test_constraints_hold_and_seed_repeats():
+    W, d, _ = planted(n_groups=5, per_group=4, latents_per_group=2, noise=1.0, seed=3)
+    graph = build_graph(W, -d / d.mean(), "both")
+    labels = paper_partition(graph, 5, n_iter=5000, random_state=9)
+    np.testing.assert_array_equal(labels, paper_partition(graph, 5, n_iter=5000, random_state=9))
+    nx = np.bincount(labels[:20], minlength=5)
+    nz = np.bincount(labels[20:], minlength=5)
+    assert nx.min() >= 2 and nz.min() >= 1
+
+
+@pytest.mark.parametrize("connections", ["both", "func", "spac"])
+def test_planted_groups_are_recovered(connections):
+    W, d, truth = planted(seed=4)
+    S = -np.abs(W).mean() / d.mean() * d * 0.2
+    graph = build_graph(W, S, connections)
+    best = max((paper_partition(graph, 4, n_iter=6000, random_state=s) for s in range(3)),
+               key=lambda lab: evaluate_objective(graph, lab))
+    assert _same_partition(best[:20], truth)
+
+
+def test_use_abs_option():
+    W, d, _ = planted()
+    assert np.all(build_graph(W, None, "func").func >= 0)
+    assert build_graph(W, None, "func", use_abs=False).func.min() < 0
+
+
+def test_infeasible_requests_are_explained():
+    with pytest.raises(PartitionError, match="at least 28 muscles"):
+        check_feasible(20, 0, 14)
+    with pytest.raises(PartitionError, match="latent units"):
+        check_feasible(40, 10, 14)
+    with pytest.raises(PartitionError, match="lower the latent size"):
+        check_feasible(40, 30, 14)
+    W, d, _ = planted()
+    with pytest.raises(PartitionError):
+        paper_partition(build_graph(W, None, "func"), 11)
+    with pytest.raises(ValueError, match="needs spatial weights"):
+        build_graph(W, None, "both")
+
+
+@pytest.mark.parametrize("method", sorted(BASELINES))
+def test_baselines_return_labels(method):
+    W, d, truth = planted(seed=5)
+    A = muscle_affinity(W, d, "both")
+    labels = baseline_partition(method, A, 4, random_state=0)
+    assert labels.shape == (20,)
+    assert len(np.unique(labels)) == 4
+    if method in ("spectral", "agglomerative", "kmedoids"):  # balanced planted blocks: easy
+        assert _same_partition(labels, truth)
+
+
+def test_unknown_method():
+    with pytest.raises(ValueError, match="unknown partition method"):
+        baseline_partition("magic", np.eye(3), 2)
+
+
+def test_estimator_on_planted_data():
+    rng = np.random.default_rng(0)
+    z = rng.uniform(-1, 1, size=(2000, 4))
+    truth = np.repeat(np.arange(4), 5)
+    X = np.stack([np.sin(z[:, g] * (1 + k / 5)) + 0.3 * k * z[:, g] for g, k in zip(truth, range(20))], axis=1)
+    X += 0.01 * rng.normal(size=X.shape)
+    pos = np.repeat(rng.normal(size=(4, 3)) * 2, 5, axis=0) + 0.1 * rng.normal(size=(20, 3))
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    names = [f"m{i}" for i in range(20)]
+    est = MuscleGrouper(n_groups=4, functional="correlation", n_iter=4000, n_restarts=3,
+                        beta_scale=0.2, distance_noise_std=0.0, random_state=0)
+    est.fit(X, d, names)
+    assert _same_partition(est.labels_, truth)
+    assert sorted(sum(est.groups_, [])) == sorted(names)
+    assert est.spatial_weights_.shape == (20, 20) and est.functional_weights_.shape == (20, 20)
+    again = MuscleGrouper(**est.get_params()).fit(X, d, names)
+    np.testing.assert_array_equal(again.labels_, est.labels_)
+    ae = MuscleGrouper(n_groups=4, n_latent=4, epochs=3, hidden=16, n_iter=2000, connections="func",
+                       random_state=0).fit(X, muscle_names=names)
+    assert ae.functional_weights_.shape == (4, 20) and ae.latent_labels_.shape == (4,)
+    base = MuscleGrouper(n_groups=4, functional="correlation", method="spectral", random_state=0).fit(X, d)
+    assert base.labels_.shape == (20,) and base.groups_[0][0] == 0
+    cons = MuscleGrouper(n_groups=4, functional="correlation", n_iter=3000, n_restarts=3,
+                         restart_select="consensus", random_state=0).fit(X, d)
+    assert len(np.unique(cons.labels_)) == 4
+
+
+def test_estimator_checks():
+    X = np.random.default_rng(0).normal(size=(50, 6))
+    with pytest.raises(ValueError, match="needs the muscle distance matrix"):
+        MuscleGrouper(n_groups=2, functional="correlation").fit(X)
+    with pytest.raises(PartitionError):
+        MuscleGrouper(n_groups=4, functional="correlation", connections="func").fit(X)
+    with pytest.raises(ValueError, match="connections"):
+        MuscleGrouper(connections="all").fit(X)

@@ -121,7 +121,7 @@ class Link:
     geoms: tuple[Geom, ...] = ()
     group: str | None = None
     sided: bool = False  # mirrored into left_/right_ copies (y -> -y)
-    rgba: tuple[float, float, float, float] = (0.85, 0.78, 0.68, 1.0)
+    rgba: tuple[float, float, float, float] = (0.85, 0.76, 0.66, 0.5)  # translucent: tendons show
 
 
 @dataclass(frozen=True)

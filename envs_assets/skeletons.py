@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from envs_assets.build import Geom, Joint, Link, Skeleton, Wrap
 
-__all__ = ["ARM", "HUMANOID_LINKS", "MUSASHI", "KENGORO", "SKELETONS"]
+__all__ = ["ARM", "HUMANOID_LINKS", "HUMANOID_WRAPS", "MUSASHI", "KENGORO", "SKELETONS"]
 
-SKIN = (0.85, 0.76, 0.66, 1.0)
+SKIN = (0.85, 0.76, 0.66, 0.5)  # translucent so that the tendons inside show
 STUB = (0.55, 0.58, 0.62, 1.0)
 
 
@@ -190,4 +190,24 @@ several per joint group, plus four biarticular ones (biceps and a hamstring on e
     sites=HUMANOID_SITES,
 )
 
-SKELETONS = {"arm": ARM, "musashi": MUSASHI}
+KENGORO = Skeleton(
+    name="kengoro",
+    title="kengoro: a 116-muscle humanoid after the musculoskeletal humanoid Kengoro",
+    description="""
+A fixed-base, human-proportioned humanoid whose muscle layout follows the idea of the
+musculoskeletal humanoid Kengoro (Asano et al., 2016): closer to human anatomy than `musashi`,
+with many biarticular muscles. 116 muscles, 26 polyarticular (13 per side): biceps and triceps
+long head (upper_arm + forearm), rectus femoris, sartorius and three hamstrings (hip + knee),
+two gastrocnemius heads (knee + ankle), upper trapezius and levator scapulae (neck + scapula),
+pectoralis major (scapula + upper_arm) and latissimus dorsi (waist + scapula; it inserts on
+the scapula here, because a pelvis-to-humerus path would cross three joint groups). Same
+skeleton as `musashi`; it is not a model of the robot's actual geometry.
+
+""" + _HUMANOID_GROUPS,
+    links=HUMANOID_LINKS,
+    wraps=HUMANOID_WRAPS,
+    keyframes=HUMANOID_KEYFRAMES,
+    sites=HUMANOID_SITES,
+)
+
+SKELETONS = {"arm": ARM, "musashi": MUSASHI, "kengoro": KENGORO}

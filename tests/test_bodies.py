@@ -68,6 +68,13 @@ def moment_arms(body):
     return model, _moment_arms(model, _postures(model, N_POSTURES, seed=123))
 
 
+def test_all_three_bodies_are_built():
+    assert set(BODIES) == set(EXPECTED)
+    for body in EXPECTED:
+        for fname in (f"{body}.xml", "scene.xml", "groups.json", "README.md", "muscles.csv"):
+            assert (ASSETS_DIR / body / fname).is_file(), f"envs_assets/{body}/{fname}"
+
+
 @pytest.mark.parametrize("fname", ["body", "scene.xml"])
 def test_loads_and_simulates_one_second_without_warnings(body, fname):
     model = _model(body, None if fname == "body" else fname)

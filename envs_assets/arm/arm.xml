@@ -35,7 +35,7 @@
       <body name="upper_arm">
         <joint name="shoulder_flexion" range="-0.785398 2.0944" axis="0 -1 0"/>
         <joint name="shoulder_abduction" range="-0.261799 1.5708" axis="1 0 0"/>
-        <geom size="0.035 0.12" pos="0 0 -0.15" type="capsule" rgba="0.85 0.76 0.66 1"/>
+        <geom size="0.035 0.12" pos="0 0 -0.15" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
         <geom name="elbow_extensor" size="0.018 0.03" pos="0 0 -0.29" quat="0.707107 -0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
         <geom name="elbow_flexor" size="0.016 0.03" pos="0 0 -0.29" quat="0.707107 -0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
         <site name="elbow_extensor_side" pos="-0.05 0 -0.29" group="3" rgba="0.2 0.9 0.9 1"/>
@@ -55,7 +55,7 @@
         <site name="flexor_digitorum_origin" pos="0.012 -0.025 -0.27"/>
         <body name="forearm" pos="0 0 -0.29">
           <joint name="elbow_flexion" range="0 2.53073" axis="0 -1 0"/>
-          <geom size="0.028 0.105" pos="0 0 -0.125" type="capsule" rgba="0.85 0.76 0.66 1"/>
+          <geom size="0.028 0.105" pos="0 0 -0.125" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
           <geom name="wrist_palmar" size="0.01 0.03" pos="0 0 -0.25" quat="0.707107 0 0.707107 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
           <geom name="wrist_dorsal" size="0.01 0.03" pos="0 0 -0.25" quat="0.707107 0 0.707107 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
           <site name="wrist_palmar_side" pos="0 -0.04 -0.25" group="3" rgba="0.2 0.9 0.9 1"/>
@@ -76,7 +76,7 @@
           <body name="hand" pos="0 0 -0.25">
             <joint name="wrist_flexion" range="-1.22173 1.22173" axis="-1 0 0"/>
             <joint name="wrist_deviation" range="-0.610865 0.349066" axis="0 -1 0"/>
-            <geom size="0.04 0.012 0.045" pos="0 0 -0.05" type="box" rgba="0.85 0.76 0.66 1"/>
+            <geom size="0.04 0.012 0.045" pos="0 0 -0.05" type="box" rgba="0.85 0.76 0.66 0.5"/>
             <site name="hand" size="0.01" pos="0 -0.015 -0.06" group="2" rgba="0.9 0.3 0.3 1"/>
             <site name="flexor_carpi_radialis_insertion" pos="0.02 -0.012 -0.04"/>
             <site name="flexor_carpi_ulnaris_insertion" pos="-0.02 -0.012 -0.04"/>

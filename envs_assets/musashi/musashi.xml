@@ -19,8 +19,8 @@
 
   <worldbody>
     <body name="pelvis" pos="0 0 0.95">
-      <geom size="0.085 0.085" quat="0.707107 0.707107 0 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
-      <geom size="0.07 0.06" pos="-0.01 0 0.07" quat="0.707107 0.707107 0 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
+      <geom size="0.085 0.085" quat="0.707107 0.707107 0 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
+      <geom size="0.07 0.06" pos="-0.01 0 0.07" quat="0.707107 0.707107 0 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
       <geom name="left_hip_flexor" size="0.03 0.03" pos="0 0.09 -0.05" quat="0.707107 -0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
       <geom name="right_hip_flexor" size="0.03 0.03" pos="0 -0.09 -0.05" quat="0.707107 0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
       <geom name="left_hip_extensor" size="0.04 0.03" pos="0 0.09 -0.05" quat="0.707107 -0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
@@ -57,8 +57,8 @@
         <joint name="waist_flexion" range="-0.436332 1.0472" axis="0 1 0"/>
         <joint name="waist_lateral_flexion" range="-0.523599 0.523599" axis="-1 0 0"/>
         <joint name="waist_rotation" range="-0.610865 0.610865"/>
-        <geom size="0.115 0.1" pos="0 0 0.14" quat="0 1 0 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
-        <geom size="0.075 0.1" pos="-0.01 0 0.3" quat="0.707107 0.707107 0 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
+        <geom size="0.115 0.1" pos="0 0 0.14" quat="0 1 0 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
+        <geom size="0.075 0.1" pos="-0.01 0 0.3" quat="0.707107 0.707107 0 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
         <site name="left_rectus_abdominis_insertion" pos="0.11 0.05 0.2"/>
         <site name="right_rectus_abdominis_insertion" pos="0.11 -0.05 0.2"/>
         <site name="left_erector_spinae_insertion" pos="-0.09 0.04 0.25"/>
@@ -85,8 +85,8 @@
           <joint name="neck_flexion" range="-0.698132 0.872665" axis="0 1 0"/>
           <joint name="neck_lateral_flexion" range="-0.610865 0.610865" axis="-1 0 0"/>
           <joint name="neck_rotation" range="-1.0472 1.0472"/>
-          <geom size="0.045 0.025" pos="0 0 0.025" quat="0 1 0 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
-          <geom size="0.095" pos="0.01 0 0.1" rgba="0.85 0.78 0.68 1"/>
+          <geom size="0.045 0.025" pos="0 0 0.025" quat="0 1 0 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
+          <geom size="0.095" pos="0.01 0 0.1" rgba="0.85 0.76 0.66 0.5"/>
           <site name="head_top" size="0.01" pos="0.01 0 0.195" group="2" rgba="0.9 0.3 0.3 1"/>
           <site name="left_sternocleidomastoid_insertion" pos="-0.02 0.06 0.08"/>
           <site name="right_sternocleidomastoid_insertion" pos="-0.02 -0.06 0.08"/>
@@ -98,7 +98,7 @@
         <body name="left_scapula" pos="0 0.04 0.33">
           <joint name="left_scapula_elevation" range="-0.174533 0.523599" axis="1 0 0"/>
           <joint name="left_scapula_protraction" range="-0.436332 0.436332" axis="0 0 -1"/>
-          <geom size="0.03 0.0734847" pos="-0.01 0.07 0.02" quat="0.603256 0.789532 0.11279 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
+          <geom size="0.03 0.0734847" pos="-0.01 0.07 0.02" quat="0.603256 0.789532 0.11279 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
           <geom name="left_humeral_head" size="0.04" pos="-0.02 0.14 0.04" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
           <site name="left_humeral_head_side" pos="-0.02 0.2 0.1" group="3" rgba="0.2 0.9 0.9 1"/>
           <site name="left_levator_scapulae_insertion" pos="-0.04 0.09 0.04"/>
@@ -117,7 +117,7 @@
             <joint name="left_shoulder_flexion" range="-0.785398 2.0944" axis="0 -1 0"/>
             <joint name="left_shoulder_abduction" range="-0.261799 1.5708" axis="1 0 0"/>
             <joint name="left_shoulder_rotation" range="-1.0472 1.0472"/>
-            <geom size="0.04 0.115" pos="0 0 -0.145" type="capsule" rgba="0.85 0.78 0.68 1"/>
+            <geom size="0.04 0.115" pos="0 0 -0.145" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
             <geom name="left_elbow_flexor" size="0.016 0.03" pos="0 0 -0.29" quat="0.707107 -0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
             <geom name="left_elbow_extensor" size="0.015 0.03" pos="0 0 -0.29" quat="0.707107 -0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
             <site name="left_elbow_flexor_side" pos="0.05 0 -0.29" group="3" rgba="0.2 0.9 0.9 1"/>
@@ -138,8 +138,8 @@
             <body name="left_forearm" pos="0 0 -0.29">
               <joint name="left_elbow_flexion" range="0 2.53073" axis="0 -1 0"/>
               <joint name="left_forearm_pronation" range="-1.39626 1.39626" axis="0 0 -1"/>
-              <geom size="0.032 0.105" pos="0 0 -0.125" type="capsule" rgba="0.85 0.78 0.68 1"/>
-              <geom name="left_hand" size="0.04 0.012 0.05" pos="0 0 -0.31" type="box" rgba="0.85 0.78 0.68 1"/>
+              <geom size="0.032 0.105" pos="0 0 -0.125" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
+              <geom name="left_hand" size="0.04 0.012 0.05" pos="0 0 -0.31" type="box" rgba="0.85 0.76 0.66 0.5"/>
               <geom name="left_forearm_anterior" size="0.018 0.06" pos="0 0 -0.08" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
               <site name="left_forearm_anterior_side" pos="0.06 0 -0.08" group="3" rgba="0.2 0.9 0.9 1"/>
               <site name="left_hand" size="0.01" pos="0 -0.015 -0.31" group="2" rgba="0.9 0.3 0.3 1"/>
@@ -154,7 +154,7 @@
         <body name="right_scapula" pos="0 -0.04 0.33">
           <joint name="right_scapula_elevation" range="-0.174533 0.523599" axis="-1 0 0"/>
           <joint name="right_scapula_protraction" range="-0.436332 0.436332"/>
-          <geom size="0.03 0.0734847" pos="-0.01 -0.07 0.02" quat="0.603256 -0.789532 0.11279 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
+          <geom size="0.03 0.0734847" pos="-0.01 -0.07 0.02" quat="0.603256 -0.789532 0.11279 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
           <geom name="right_humeral_head" size="0.04" pos="-0.02 -0.14 0.04" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
           <site name="right_humeral_head_side" pos="-0.02 -0.2 0.1" group="3" rgba="0.2 0.9 0.9 1"/>
           <site name="right_levator_scapulae_insertion" pos="-0.04 -0.09 0.04"/>
@@ -173,7 +173,7 @@
             <joint name="right_shoulder_flexion" range="-0.785398 2.0944" axis="0 -1 0"/>
             <joint name="right_shoulder_abduction" range="-0.261799 1.5708" axis="-1 0 0"/>
             <joint name="right_shoulder_rotation" range="-1.0472 1.0472" axis="0 0 -1"/>
-            <geom size="0.04 0.115" pos="0 0 -0.145" type="capsule" rgba="0.85 0.78 0.68 1"/>
+            <geom size="0.04 0.115" pos="0 0 -0.145" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
             <geom name="right_elbow_flexor" size="0.016 0.03" pos="0 0 -0.29" quat="0.707107 0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
             <geom name="right_elbow_extensor" size="0.015 0.03" pos="0 0 -0.29" quat="0.707107 0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
             <site name="right_elbow_flexor_side" pos="0.05 0 -0.29" group="3" rgba="0.2 0.9 0.9 1"/>
@@ -194,8 +194,8 @@
             <body name="right_forearm" pos="0 0 -0.29">
               <joint name="right_elbow_flexion" range="0 2.53073" axis="0 -1 0"/>
               <joint name="right_forearm_pronation" range="-1.39626 1.39626"/>
-              <geom size="0.032 0.105" pos="0 0 -0.125" type="capsule" rgba="0.85 0.78 0.68 1"/>
-              <geom name="right_hand" size="0.04 0.012 0.05" pos="0 0 -0.31" type="box" rgba="0.85 0.78 0.68 1"/>
+              <geom size="0.032 0.105" pos="0 0 -0.125" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
+              <geom name="right_hand" size="0.04 0.012 0.05" pos="0 0 -0.31" type="box" rgba="0.85 0.76 0.66 0.5"/>
               <geom name="right_forearm_anterior" size="0.018 0.06" pos="0 0 -0.08" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
               <site name="right_forearm_anterior_side" pos="0.06 0 -0.08" group="3" rgba="0.2 0.9 0.9 1"/>
               <site name="right_hand" size="0.01" pos="0 0.015 -0.31" group="2" rgba="0.9 0.3 0.3 1"/>
@@ -212,7 +212,7 @@
         <joint name="left_hip_flexion" range="-0.349066 2.0944" axis="0 -1 0"/>
         <joint name="left_hip_abduction" range="-0.349066 0.785398" axis="1 0 0"/>
         <joint name="left_hip_rotation" range="-0.698132 0.698132"/>
-        <geom size="0.06 0.18" pos="0 0 -0.21" type="capsule" rgba="0.85 0.78 0.68 1"/>
+        <geom size="0.06 0.18" pos="0 0 -0.21" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
         <geom name="left_femur_posterior" size="0.03 0.05" pos="0 0 -0.05" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
         <geom name="left_knee_extensor" size="0.04 0.03" pos="0 0 -0.42" quat="0.707107 -0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
         <geom name="left_knee_flexor" size="0.025 0.03" pos="0 0 -0.42" quat="0.707107 -0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
@@ -231,7 +231,7 @@
         <site name="left_semitendinosus_via1" pos="-0.04 -0.01 -0.3"/>
         <body name="left_shank" pos="0 0 -0.42">
           <joint name="left_knee_flexion" range="0 2.35619" axis="0 1 0"/>
-          <geom size="0.045 0.17" pos="0 0 -0.2" type="capsule" rgba="0.85 0.78 0.68 1"/>
+          <geom size="0.045 0.17" pos="0 0 -0.2" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
           <site name="left_vastus_insertion" pos="0.05 0 0.03"/>
           <site name="left_biceps_femoris_short_insertion" pos="-0.02 0.03 -0.06"/>
           <site name="left_tibialis_anterior_origin" pos="0.03 0.005 -0.1"/>
@@ -245,7 +245,7 @@
           <body name="left_foot" pos="0 0 -0.41">
             <joint name="left_ankle_flexion" range="-0.785398 0.436332" axis="0 -1 0"/>
             <joint name="left_ankle_inversion" range="-0.349066 0.523599" axis="-1 0 0"/>
-            <geom size="0.025 0.095" pos="0.055 0 -0.04" quat="0.707107 0 -0.707107 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
+            <geom size="0.025 0.095" pos="0.055 0 -0.04" quat="0.707107 0 -0.707107 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
             <site name="left_tibialis_anterior_insertion" pos="0.09 -0.025 -0.03"/>
             <site name="left_soleus_insertion" pos="-0.055 0 -0.03"/>
             <site name="left_peroneus_longus_insertion" pos="0.05 0.02 -0.06"/>
@@ -257,7 +257,7 @@
         <joint name="right_hip_flexion" range="-0.349066 2.0944" axis="0 -1 0"/>
         <joint name="right_hip_abduction" range="-0.349066 0.785398" axis="-1 0 0"/>
         <joint name="right_hip_rotation" range="-0.698132 0.698132" axis="0 0 -1"/>
-        <geom size="0.06 0.18" pos="0 0 -0.21" type="capsule" rgba="0.85 0.78 0.68 1"/>
+        <geom size="0.06 0.18" pos="0 0 -0.21" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
         <geom name="right_femur_posterior" size="0.03 0.05" pos="0 0 -0.05" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
         <geom name="right_knee_extensor" size="0.04 0.03" pos="0 0 -0.42" quat="0.707107 0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
         <geom name="right_knee_flexor" size="0.025 0.03" pos="0 0 -0.42" quat="0.707107 0.707107 0 0" type="cylinder" contype="0" group="3" rgba="0.5 0.5 0.9 0.3" mass="0"/>
@@ -276,7 +276,7 @@
         <site name="right_semitendinosus_via1" pos="-0.04 0.01 -0.3"/>
         <body name="right_shank" pos="0 0 -0.42">
           <joint name="right_knee_flexion" range="0 2.35619" axis="0 1 0"/>
-          <geom size="0.045 0.17" pos="0 0 -0.2" type="capsule" rgba="0.85 0.78 0.68 1"/>
+          <geom size="0.045 0.17" pos="0 0 -0.2" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
           <site name="right_vastus_insertion" pos="0.05 0 0.03"/>
           <site name="right_biceps_femoris_short_insertion" pos="-0.02 -0.03 -0.06"/>
           <site name="right_tibialis_anterior_origin" pos="0.03 -0.005 -0.1"/>
@@ -290,7 +290,7 @@
           <body name="right_foot" pos="0 0 -0.41">
             <joint name="right_ankle_flexion" range="-0.785398 0.436332" axis="0 -1 0"/>
             <joint name="right_ankle_inversion" range="-0.349066 0.523599" axis="1 0 0"/>
-            <geom size="0.025 0.095" pos="0.055 0 -0.04" quat="0.707107 0 -0.707107 0" type="capsule" rgba="0.85 0.78 0.68 1"/>
+            <geom size="0.025 0.095" pos="0.055 0 -0.04" quat="0.707107 0 -0.707107 0" type="capsule" rgba="0.85 0.76 0.66 0.5"/>
             <site name="right_tibialis_anterior_insertion" pos="0.09 0.025 -0.03"/>
             <site name="right_soleus_insertion" pos="-0.055 0 -0.03"/>
             <site name="right_peroneus_longus_insertion" pos="0.05 -0.02 -0.06"/>

@@ -3,9 +3,10 @@
 For every bundled body (and each task), the unwrapped environment with its default
 observation is stepped with a fixed activation vector, and the same compiled model is stepped
 with ``mujoco.mj_step(model, data, nstep=frame_skip)`` in the same run: the ratio is the
-overhead of the environment (action checks, observation, reward, info). Timings are the
-median of ``--repeats`` blocks of ``--steps`` steps, the two interleaved so machine load
-affects both alike::
+overhead of the environment (action checks, observation, reward, info). The two are timed
+step by step, alternating (``env.step``, then ``mj_step`` on a copy of the same state), so
+machine load affects both alike; each figure is the median per-step time over ``--repeats``
+blocks of ``--steps`` steps, both simulations restarting from the same state every block::
 
     python scripts/bench_env_step.py
     python scripts/bench_env_step.py --bodies arm --tasks Pose --steps 2000
@@ -23,21 +24,22 @@ import musclegym
 from musclegym.model import available_bodies
 
 
-def time_env(env, action, steps: int) -> float:
-    step = env.step
-    t = time.perf_counter()
-    for _ in range(steps):
+def time_interleaved(env, action, model, data, ctrl, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step wall times of ``env.step`` and of the raw ``mj_step`` loop, alternating step by
+    step so that both see the same machine load."""
+    step, mj_step, clock = env.step, mujoco.mj_step, time.perf_counter
+    frame_skip = env.frame_skip
+    env_t, raw_t = np.empty(steps), np.empty(steps)
+    for k in range(steps):
+        t0 = clock()
         step(action)
-    return (time.perf_counter() - t) / steps
-
-
-def time_raw(model, data, ctrl, frame_skip: int, steps: int) -> float:
-    mj_step = mujoco.mj_step
-    t = time.perf_counter()
-    for _ in range(steps):
+        t1 = clock()
         data.ctrl[:] = ctrl
         mj_step(model, data, nstep=frame_skip)
-    return (time.perf_counter() - t) / steps
+        t2 = clock()
+        env_t[k] = t1 - t0
+        raw_t[k] = t2 - t1
+    return env_t, raw_t
 
 
 def bench(body: str, task: str, steps: int, repeats: int) -> dict:
@@ -51,17 +53,15 @@ def bench(body: str, task: str, steps: int, repeats: int) -> dict:
     action = np.full(env.n_muscles, 0.3, dtype=np.float32)
     ctrl = np.zeros(model.nu)
     ctrl[env._muscle_ids] = action
-    time_env(env, action, 50)  # warm up
-    time_raw(model, data, ctrl, env.frame_skip, 50)
     env_t, raw_t = [], []
     for _ in range(repeats):
-        env_t.append(time_env(env, action, steps))
-        raw_t.append(time_raw(model, data, ctrl, env.frame_skip, steps))
-        env.reset(seed=0)  # keep both simulations in the same regime
-        mujoco.mj_resetData(model, data)
-        if env._key_id >= 0:
-            mujoco.mj_resetDataKeyframe(model, data, env._key_id)
-    e, r = float(np.median(env_t)), float(np.median(raw_t))
+        env.reset(seed=0)  # both simulations start every block from the same state
+        mujoco.mj_setState(model, data, env.get_full_state(), mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(model, data)
+        e_block, r_block = time_interleaved(env, action, model, data, ctrl, steps)
+        env_t.append(e_block)
+        raw_t.append(r_block)
+    e, r = float(np.median(np.concatenate(env_t))), float(np.median(np.concatenate(raw_t)))
     return {"body": body, "task": task, "muscles": env.n_muscles, "frame_skip": env.frame_skip,
             "env_us": e * 1e6, "raw_us": r * 1e6, "ratio": e / r}
 
@@ -70,8 +70,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--bodies", nargs="*", default=None, help="default: every bundled body")
     parser.add_argument("--tasks", nargs="*", default=["Babble", "Pose", "Reach"])
-    parser.add_argument("--steps", type=int, default=1000, help="env steps per timed block")
-    parser.add_argument("--repeats", type=int, default=5, help="timed blocks (median)")
+    parser.add_argument("--steps", type=int, default=300, help="env steps per timed block")
+    parser.add_argument("--repeats", type=int, default=5, help="timed blocks")
     args = parser.parse_args()
     bodies = args.bodies or [b for b in musclegym.BODIES if b in available_bodies()]
     print(f"{'body':8s} {'task':7s} {'muscles':>7s} {'skip':>4s} {'env.step us':>12s} "

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from envs_assets import ASSETS_DIR
-from envs_assets.build import write_body
+from envs_assets.build import generated_with, write_body
 from envs_assets.skeletons import SKELETONS
 
 # body -> (min muscles, max muscles, min polyarticular, max polyarticular)
@@ -50,9 +50,11 @@ def _moment_arms(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     for k, q in enumerate(qpos):
         data.qpos[:] = q
         mujoco.mj_fwdPosition(model, data)
-        # MuJoCo 4 stores ten_J sparse (rownnz/rowadr/colind in the model).
-        mujoco.mju_sparse2dense(dense, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr,
-                                model.ten_J_colind)
+        if hasattr(model, "ten_J_rownnz"):  # recent MuJoCo stores ten_J sparse
+            mujoco.mju_sparse2dense(dense, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr,
+                                    model.ten_J_colind)
+        else:
+            dense[:] = np.asarray(data.ten_J).reshape(model.ntendon, model.nv)
         out[k] = dense[tendon]
     return out
 
@@ -195,6 +197,10 @@ def test_tendons_visible_and_coloured(body):
 
 
 def test_regenerates_byte_for_byte(body, tmp_path):
+    version = generated_with(body)
+    if version != mujoco.__version__:
+        pytest.skip(f"envs_assets/{body} was generated with MuJoCo {version}, this is {mujoco.__version__}: "
+                    "MjSpec.to_xml output is only reproducible with the same MuJoCo version")
     written = write_body(body, tmp_path)
     assert {p.name for p in written} == {f"{body}.xml", "scene.xml", "groups.json", "README.md"}
     for path in written:

@@ -82,6 +82,7 @@ class GroupedLinear(nn.Module):
         self.register_buffer("bias_mask", bmask, persistent=False)
         self.weight = nn.Parameter(th.empty(int(mask.sum())))
         self.bias = nn.Parameter(th.empty(int(bmask.sum())))
+        self._cache: tuple | None = None
         self.reset_parameters()
 
     def reset_parameters(self, gain: float | None = None) -> None:
@@ -97,19 +98,32 @@ class GroupedLinear(nn.Module):
         with th.no_grad():
             self.weight.copy_(th.cat(chunks))
             self.bias.zero_()
+        self._cache = None
 
     def padded_weight(self) -> th.Tensor:
-        return th.zeros(self.mask.shape, dtype=self.weight.dtype, device=self.weight.device).masked_scatter(
-            self.mask, self.weight
-        )
+        return self._padded()[0]
+
+    def _padded(self) -> tuple[th.Tensor, th.Tensor]:
+        """The zero-padded ``(G, in, out)`` weight and ``(G, 1, out)`` bias.
+
+        Without autograd (rollouts, ``predict``) they are cached until an optimizer step changes
+        the parameters (tracked by the tensors' in-place version counters).
+        """
+        caching = not th.is_grad_enabled()
+        if caching:
+            key = (self.weight._version, self.bias._version, self.weight.data_ptr(), self.bias.data_ptr())
+            if self._cache is not None and self._cache[0] == key:
+                return self._cache[1], self._cache[2]
+        w = self.weight.new_zeros(self.mask.shape).masked_scatter(self.mask, self.weight)
+        b = self.bias.new_zeros(self.bias_mask.shape).masked_scatter(self.bias_mask, self.bias)
+        if caching:
+            self._cache = (key, w, b)
+        return w, b
 
     def forward(self, x: th.Tensor) -> th.Tensor:
-        w = self.padded_weight()
-        b = th.zeros(self.bias_mask.shape, dtype=self.bias.dtype, device=self.bias.device).masked_scatter(
-            self.bias_mask, self.bias
-        )
-        # (G, B, in) @ (G, in, out) -> (G, B, out)
-        return (th.bmm(x.transpose(0, 1), w) + b).transpose(0, 1)
+        w, b = self._padded()
+        # (G, B, in) @ (G, in, out) + (G, 1, out) -> (G, B, out)
+        return th.baddbmm(b, x.transpose(0, 1), w).transpose(0, 1)
 
 
 class GroupedMLP(nn.Module):
@@ -252,7 +266,8 @@ class GroupedActorCriticPolicy(ActorCriticPolicy):
         action_indices: per group, the action indices it outputs (a partition of the actions).
         group_names: optional names, for logs and saved models.
         net_arch: hidden widths of *each group's* sub-network: a list (actor and critic) or
-            ``dict(pi=[...], vf=[...])``. Default ``[32, 32]``.
+            ``dict(pi=[...], vf=[...])``. Default ``[24]`` (one hidden layer of 24 units per group:
+            on MusashiPose-v0's 14 groups about 1/3 of SB3's default dense MlpPolicy).
         critic: ``"grouped"`` (value = sum of per-group values) or ``"full"`` (a dense critic
             over the whole observation with the ``vf`` widths).
         Other arguments as :class:`stable_baselines3.common.policies.ActorCriticPolicy`
@@ -284,7 +299,7 @@ class GroupedActorCriticPolicy(ActorCriticPolicy):
         )
         self.group_names = list(group_names) if group_names is not None else [f"group{g}" for g in range(len(self.obs_indices))]
         self.critic_kind = critic
-        self.pi_arch, self.vf_arch = _split_arch(net_arch, [32, 32])
+        self.pi_arch, self.vf_arch = _split_arch(net_arch, [24])
         super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, vf=self.vf_arch), activation_fn, *args, **kwargs)
 
     def _build_mlp_extractor(self) -> None:

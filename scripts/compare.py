@@ -101,11 +101,16 @@ def run_one(args: Args, variant: str, seed: int, runs_dir: Path) -> Path:
     return run_dir
 
 
+def _edges(steps: int, width: int) -> np.ndarray:
+    n = max(1, int(round(steps / width)))
+    return np.linspace(0, steps, n + 1)
+
+
 def binned_curve(monitor_csv: Path, steps: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     """Mean training-episode return per bin of env steps (an episode counts at its last step)."""
     data = np.genfromtxt(monitor_csv, delimiter=",", skip_header=2, names=["r", "l", "t"], ndmin=1)
     ends = np.cumsum(data["l"])
-    edges = np.arange(0, steps + width, width)
+    edges = _edges(steps, width)
     centres, values = [], []
     for lo, hi in zip(edges[:-1], edges[1:]):
         sel = (ends > lo) & (ends <= hi)
@@ -135,7 +140,7 @@ def main(argv: list[str] | None = None) -> dict:
     logging.info("%d runs in %.0f s", len(jobs), time.perf_counter() - start)
 
     # curves on a common grid of bin ends
-    grid = np.arange(width, args.steps + width, width)
+    grid = _edges(args.steps, width)[1:]
     curves: dict[str, list[np.ndarray]] = {v: [] for v in VARIANTS}
     rows = ["variant,seed,step,return"]
     summaries: dict[str, list[dict]] = {v: [] for v in VARIANTS}

@@ -5,6 +5,8 @@ One run = one (env, algo, policy kind, seed). The run folder ``<out>/<run_name>/
 * ``monitor.csv``   — one row per training episode (return ``r``, length ``l``, time ``t``),
 * ``progress.csv`` and TensorBoard event files — SB3's training scalars,
 * ``model.zip``     — the trained model (``PPO.load`` / ``SAC.load``),
+* ``vecnormalize.pkl`` — observation-normalisation statistics (``VecNormalize.load``), unless
+  ``--no-normalize``,
 * ``grouping.json`` — the resolved grouping the policy was built from (grouped runs),
 * ``summary.json``  — arguments, parameter counts, wall time, final deterministic evaluation.
 
@@ -34,6 +36,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from tqdm.auto import tqdm
 
 import musclegym  # noqa: F401  (registers the env ids)
@@ -58,7 +61,7 @@ class Args:
     overlap: str = "first"
     """Rule for muscles listed in two groups: first or duplicate (observations only)."""
     net_arch: list[int] | None = None
-    """Hidden widths: per group for grouped policies (default 32 32 for PPO, 64 64 for SAC), whole network for full ones (SB3's default)."""
+    """Hidden widths: per group for grouped policies (default 24 for PPO, 64 64 for SAC), whole network for full ones (SB3's default)."""
     critic: str = "grouped"
     """Critic of a grouped policy: grouped (sum of per-group values) or full (dense)."""
     seed: int = 0
@@ -73,6 +76,10 @@ class Args:
     """Mini-batch size (PPO and SAC)."""
     learning_starts: int = 1000
     """SAC: random steps before learning starts."""
+    log_std_init: float = -1.0
+    """Initial log standard deviation of the Gaussian policy (activations live in [0, 1], so SB3's 0.0 mostly clips)."""
+    normalize: bool = True
+    """Normalise observations with running statistics (VecNormalize; saved beside the model as vecnormalize.pkl)."""
     eval_episodes: int = 5
     """Deterministic evaluation episodes at the end (0: skip)."""
     out: str = "runs"
@@ -145,10 +152,13 @@ def main(argv: list[str] | None = None) -> dict:
     torch.manual_seed(args.seed)
     np.random.seed(args.seed)
 
-    env = Monitor(gym.make(args.env), filename=str(run_dir / "monitor.csv"))
+    env = Monitor(gym.make(args.env), filename=str(run_dir / "monitor.csv"))  # raw returns, before normalising
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
     body = env.unwrapped.body
+    vec_env = DummyVecEnv([lambda: env])
+    if args.normalize:
+        vec_env = VecNormalize(vec_env, norm_obs=True, norm_reward=False)
 
     policy_kwargs: dict = {}
     grouping_source = args.grouping
@@ -168,6 +178,7 @@ def main(argv: list[str] | None = None) -> dict:
         if args.net_arch:
             extra["net_arch"] = list(args.net_arch)
         policy_kwargs = {**layout.policy_kwargs(), **extra}
+        policy_kwargs["log_std_init"] = args.log_std_init
         atomic_write_json(run_dir / "grouping.json", {
             "env": args.env, "body": body, "source": grouping_source, "trial": args.trial, "overlap": args.overlap,
             "muscles": list(layout.muscle_names), "groups": layout.groups_by_name(),
@@ -178,12 +189,13 @@ def main(argv: list[str] | None = None) -> dict:
         policy = "MlpPolicy"
         if args.net_arch:
             policy_kwargs["net_arch"] = list(args.net_arch)
+        policy_kwargs["log_std_init"] = args.log_std_init
 
     if args.algo == "ppo":
-        model = PPO(policy, env, learning_rate=args.learning_rate, n_steps=args.n_steps, batch_size=args.batch_size,
+        model = PPO(policy, vec_env, learning_rate=args.learning_rate, n_steps=args.n_steps, batch_size=args.batch_size,
                     policy_kwargs=policy_kwargs, seed=args.seed, device="cpu", verbose=0)
     else:
-        model = SAC(policy, env, learning_rate=args.learning_rate, batch_size=args.batch_size,
+        model = SAC(policy, vec_env, learning_rate=args.learning_rate, batch_size=args.batch_size,
                     learning_starts=args.learning_starts, policy_kwargs=policy_kwargs, seed=args.seed, device="cpu",
                     verbose=0)
     model.set_logger(configure(str(run_dir), ["csv", "tensorboard"]))
@@ -199,11 +211,16 @@ def main(argv: list[str] | None = None) -> dict:
     model.learn(total_timesteps=args.steps, callback=TqdmCallback(args.steps, args.progress))
     seconds = time.perf_counter() - start
     model.save(run_dir / "model.zip")
+    if args.normalize:
+        vec_env.save(str(run_dir / "vecnormalize.pkl"))
 
     eval_mean = eval_std = None
     if args.eval_episodes > 0:
-        eval_env = Monitor(gym.make(args.env))
-        eval_env.reset(seed=args.seed + 10_000)
+        eval_env = DummyVecEnv([lambda: Monitor(gym.make(args.env))])
+        eval_env.seed(args.seed + 10_000)
+        if args.normalize:
+            eval_env = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), eval_env)
+            eval_env.training = False
         eval_mean, eval_std = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
     summary = {
         "args": dataclasses.asdict(args), "run_name": run_name, "body": body, "grouping": grouping_source,

@@ -101,3 +101,18 @@ def test_bad_kwargs_are_explained():
     kw["action_indices"] = [ix[:-1] for ix in kw["action_indices"]]
     with pytest.raises(ValueError, match="exactly once"):
         PPO(GroupedActorCriticPolicy, env, policy_kwargs=kw, device="cpu")
+
+
+def test_no_grad_cache_follows_optimizer_steps():
+    layer = GroupedLinear([4, 2], [3, 3])
+    x = th.randn(5, 2, 4)
+    x[:, 1, 2:] = 0
+    with th.no_grad():
+        before = layer(x)
+    opt = th.optim.SGD(layer.parameters(), lr=0.5)
+    layer(x).pow(2).sum().backward()
+    opt.step()
+    with th.no_grad():
+        after = layer(x)
+    th.testing.assert_close(after, layer(x).detach())  # cached == freshly built
+    assert not th.allclose(before, after)

@@ -102,8 +102,12 @@ class DynamicConfig:
     """Encoder noise (std, model length units) added to the recorded lengths."""
     range_margin: float = 0.1
     """Fraction of each muscle's kinematic length range excluded at both ends for targets."""
-    timestep: float | None = None
-    """Physics timestep; None keeps the model's."""
+    timestep: float | str | None = "auto"
+    """Physics timestep. ``"auto"``: ``coarse_timestep`` if a short probe at it is stable (no
+    divergence, lengths within 10 % of the kinematic ranges), else the model's own; None
+    keeps the model's; a number forces it."""
+    coarse_timestep: float = 0.01
+    """The timestep ``"auto"`` tries first (bundled bodies: 5x fewer steps than their 2 ms)."""
     gravity: bool = True
     """Keep the model's gravity (False zeroes it)."""
     stall_targets: int = 3
@@ -183,7 +187,8 @@ def _peak_force_scale(model: mujoco.MjModel, ids: np.ndarray) -> tuple[np.ndarra
 
 
 def _dynamic_worker(model: mujoco.MjModel, n_samples: int, seed_seq: np.random.SeedSequence,
-                    cfg: DynamicConfig, lo: np.ndarray, hi: np.ndarray, bar=None) -> np.ndarray:
+                    cfg: DynamicConfig, lo: np.ndarray, hi: np.ndarray, bar=None,
+                    resets_out: list | None = None) -> np.ndarray:
     rng = np.random.default_rng(seed_seq)
     ids = muscle_actuator_ids(model)
     data = mujoco.MjData(model)
@@ -224,7 +229,9 @@ def _dynamic_worker(model: mujoco.MjModel, n_samples: int, seed_seq: np.random.S
             mujoco.mj_forward(model, data)
         if bar is not None:
             bar.update(1)
-    if resets:
+    if resets_out is not None:
+        resets_out.append(resets)
+    elif resets:
         logger.warning("dynamic babbling: simulation diverged %d time(s) and was reset "
                        "(try a smaller --timestep)", resets)
     if stalls:
@@ -233,6 +240,27 @@ def _dynamic_worker(model: mujoco.MjModel, n_samples: int, seed_seq: np.random.S
     if cfg.noise_std > 0:
         out += rng.normal(0.0, cfg.noise_std, size=out.shape)
     return out
+
+
+def _choose_timestep(model: mujoco.MjModel, cfg: DynamicConfig, seed: int | None,
+                     n_probe: int = 8) -> None:
+    """Set ``model.opt.timestep`` to ``cfg.coarse_timestep`` if a short probe is stable there."""
+    own = float(model.opt.timestep)
+    if cfg.coarse_timestep <= own:
+        return
+    lo, hi = babbling_ranges(model, seed=0, margin=0.0)
+    span = hi - lo
+    probe = DynamicConfig(**{**asdict(cfg), "timestep": None, "noise_std": 0.0, "n_envs": 1})
+    model.opt.timestep = cfg.coarse_timestep
+    resets: list[int] = []
+    lengths = _dynamic_worker(model, n_probe, np.random.SeedSequence(seed), probe,
+                              lo + cfg.range_margin * span, hi - cfg.range_margin * span,
+                              resets_out=resets)
+    stable = not resets[0] and np.all(lengths >= lo - 0.1 * span) and np.all(lengths <= hi + 0.1 * span)
+    if not stable:
+        model.opt.timestep = own
+    logger.info("dynamic babbling: timestep %.4g s (%s)", model.opt.timestep,
+                "coarse probe stable" if stable else f"coarse {cfg.coarse_timestep} s was unstable")
 
 
 def babble_dynamic(model: mujoco.MjModel, n_samples: int, seed: int | None = 0,
@@ -244,8 +272,10 @@ def babble_dynamic(model: mujoco.MjModel, n_samples: int, seed: int | None = 0,
     if not 0 <= cfg.min_tension <= cfg.max_tension <= 1:
         raise ValueError(f"need 0 ≤ min_tension ≤ max_tension ≤ 1, got {cfg.min_tension}, {cfg.max_tension}")
     model = _copy_model(model)
-    if cfg.timestep is not None:
-        model.opt.timestep = cfg.timestep
+    if cfg.timestep == "auto":
+        _choose_timestep(model, cfg, seed)
+    elif cfg.timestep is not None:
+        model.opt.timestep = float(cfg.timestep)
     if not cfg.gravity:
         model.opt.gravity[:] = 0.0
     lo, hi = babbling_ranges(model, seed=0 if seed is None else int(seed), margin=cfg.range_margin)

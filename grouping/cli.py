@@ -93,7 +93,7 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
 
 def _error(command: str, err: BaseException) -> int:
     message = err.args[0] if isinstance(err, KeyError) and err.args else err
-    text = " ".join(str(message).split("\n")[:1]) if str(message) else type(err).__name__
+    text = " ".join(str(message).split()) or type(err).__name__  # one line
     print(f"musclegym {command}: error: {text}", file=sys.stderr)
     return 2
 

@@ -1,0 +1,133 @@
+"""``musclegym group`` / ``musclegym babble`` end to end, bad input, third-party models."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musclegym.cli import main
+
+SHARED_MODELS = Path(__file__).resolve().parents[1].parent / "shared" / "models"
+needs_shared = pytest.mark.skipif(not SHARED_MODELS.is_dir(), reason="../shared/models absent")
+
+FAST = ["--samples", "1500", "--epochs", "3", "--iterations", "3000", "--no-progress"]
+
+
+def _check_result(path: Path, n_trials: int) -> dict:
+    result = json.loads(path.read_text())
+    assert set(result) >= {"body", "muscles", "truth", "trials", "config"}
+    assert isinstance(result["truth"]["groups"], dict) and result["truth"]["groups"]
+    assert len(result["trials"]) == n_trials
+    for trial in result["trials"]:
+        assert set(trial) >= {"seed", "groups", "metrics", "seconds"}
+        assert set(trial["metrics"]) == {"A0", "A1", "A2", "ARI"}
+        assert sorted(sum(trial["groups"], [])) == sorted(result["muscles"])
+    png = path.with_suffix(".png")
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    return result
+
+
+def test_group_arm_two_trials(tmp_path, capsys):
+    out = tmp_path / "arm.json"
+    assert main(["group", "arm", "--trials", "2", "--seed", "5", "--out", str(out), *FAST]) == 0
+    result = _check_result(out, 2)
+    assert [t["seed"] for t in result["trials"]] == [5, 6]
+    assert result["config"]["n_groups"] == 3 and result["config"]["truth_source"] == "groups.json"
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_group_is_reproducible(tmp_path):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    for out in (a, b):
+        assert main(["group", "arm", "--out", str(out), "--no-plot", *FAST]) == 0
+    ta, tb = (json.loads(p.read_text())["trials"][0] for p in (a, b))
+    assert ta["groups"] == tb["groups"] and ta["metrics"] == tb["metrics"]
+
+
+def test_babble_then_group_from_data(tmp_path):
+    data = tmp_path / "arm.npz"
+    assert main(["babble", "arm", "--samples", "800", "--out", str(data), "--no-progress"]) == 0
+    out = tmp_path / "g.json"
+    assert main(["group", "arm", "--data", str(data), "--connections", "spac", "--out", str(out),
+                 "--no-progress", "--iterations", "2000"]) == 0
+    _check_result(out, 1)
+
+
+@pytest.mark.parametrize("extra", [["--method", "spectral", "--functional", "correlation"],
+                                   ["--connections", "func", "--functional", "mutual_info"]])
+def test_group_other_methods(tmp_path, extra):
+    out = tmp_path / "r.json"
+    assert main(["group", "arm", "--out", str(out), "--no-plot", *FAST, *extra]) == 0
+    assert json.loads(out.read_text())["trials"][0]["metrics"]["A2"] >= 0
+
+
+def _fails(capsys, argv, match, out: Path):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert match in err, err
+    assert not out.exists() and not out.with_suffix(".png").exists()
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(f".{out.name}")]
+
+
+def test_bad_input(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    base = ["--out", str(out), *FAST]
+    motor = tmp_path / "motor.xml"
+    motor.write_text('<mujoco><worldbody><body><joint name="j"/><geom size="0.1"/></body>'
+                     '</worldbody><actuator><motor joint="j"/></actuator></mujoco>')
+    _fails(capsys, ["group", str(motor), *base], "no muscle or tendon actuators", out)
+    _fails(capsys, ["group", "arm", "--groups", "9", *base], "at least 18 muscles", out)
+    _fails(capsys, ["group", "arm", "--latent", "2", *base], "latent units", out)
+    _fails(capsys, ["group", "nosuchbody", *base], "unknown body", out)
+    _fails(capsys, ["group", "arm", "--trials", "0", *base], "--trials", out)
+
+    from grouping.babbling import babble, save_babbling
+
+    data = babble("arm", 100, seed=0)
+    data.lengths[3, 2] = np.nan
+    save_babbling(tmp_path / "nan.npz", data)
+    _fails(capsys, ["group", "arm", "--data", str(tmp_path / "nan.npz"), *base], "NaN", out)
+    data = babble("arm", 100, seed=0)
+    data.muscle_names[0] = "ghost"
+    save_babbling(tmp_path / "names.npz", data)
+    _fails(capsys, ["group", "arm", "--data", str(tmp_path / "names.npz"), *base], "do not match", out)
+    data = babble("arm", 100, seed=0)
+    data.lengths[:, 4] = 0.3
+    save_babbling(tmp_path / "const.npz", data)
+    _fails(capsys, ["group", "arm", "--data", str(tmp_path / "const.npz"), *base], "constant", out)
+
+    (tmp_path / "broken.json").write_text('{"groups": {"a": ["x"],')
+    _fails(capsys, ["group", "arm", "--truth", str(tmp_path / "broken.json"), *base], "not valid JSON", out)
+    (tmp_path / "foreign.json").write_text('{"hello": [1, 2]}')
+    _fails(capsys, ["group", "arm", "--truth", str(tmp_path / "foreign.json"), *base], "not a ground-truth", out)
+    (tmp_path / "wrong.json").write_text('{"groups": {"a": ["biceps", "ghost"]}}')
+    _fails(capsys, ["group", "arm", "--truth", str(tmp_path / "wrong.json"), *base], "ghost", out)
+    np.save(tmp_path / "d.npy", np.ones((3, 3)))
+    _fails(capsys, ["group", "arm", "--distances", str(tmp_path / "d.npy"), *base], "shape", out)
+
+
+@needs_shared
+@pytest.mark.thirdparty
+@pytest.mark.parametrize("rel, flags", [
+    ("mujoco_arm26/arm26.xml", ["--fix-lengthrange"]),
+    ("myo_finger/myofinger_v0.xml", []),
+    ("myoconverter_leg6dof9musc/leg6dof9musc_cvt3.xml", ["--strip-unknown-attributes"]),
+])
+def test_third_party_models_need_no_configuration(tmp_path, rel, flags):
+    out = tmp_path / "r.json"
+    assert main(["group", str(SHARED_MODELS / rel), "--out", str(out), *FAST, *flags]) == 0
+    result = _check_result(out, 1)
+    assert result["config"]["truth_source"] == "derived"
+
+
+@needs_shared
+@pytest.mark.thirdparty
+def test_third_party_fix_flags_are_named_when_missing(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    _fails(capsys, ["group", str(SHARED_MODELS / "mujoco_arm26/arm26.xml"), "--out", str(out), *FAST],
+           "--fix-lengthrange", out)
+    _fails(capsys, ["group", str(SHARED_MODELS / "myoconverter_leg6dof9musc/leg6dof9musc_cvt3.xml"),
+                    "--out", str(out), *FAST], "--strip-unknown-attributes", out)

@@ -322,3 +322,34 @@ def test_bench_script_runs():
     out = _run_script("bench_env_step.py", "--bodies", "arm", "--tasks", "Pose", "--steps", "20", "--repeats", "1")
     (row,) = [line for line in out.splitlines() if line.startswith("arm")]
     assert float(row.split()[-1]) > 0
+
+
+@pytest.mark.parametrize("body", ["Arm", "Kengoro"])
+def test_pose_target_is_a_reachable_posture(body):
+    env = _make(f"musclegym/{body}Pose-v0").unwrapped
+    obs, _ = env.reset(seed=7)
+    n = env.n_muscles
+    np.testing.assert_array_equal(obs[n:2 * n], env.target_length)
+    env.data.qpos[:] = env.target_qpos  # put the body in the target posture
+    mujoco.mj_forward(env.model, env.data)
+    np.testing.assert_allclose(env.data.actuator_length[env._muscle_ids], env.target_length, atol=1e-9)
+    reward, info = env._reward(np.zeros(n))
+    assert reward == pytest.approx(0.0, abs=1e-12) and info["success"]
+    env.reset(seed=7)
+    _, info = env._reward(np.zeros(n))
+    assert info["length_error"] > 0.01 and not info["success"]
+
+
+@pytest.mark.parametrize("body", ["Arm", "Kengoro"])
+def test_reach_targets_are_reachable(body):
+    env = _make(f"musclegym/{body}Reach-v0").unwrapped
+    obs, _ = env.reset(seed=7)
+    k = 3 * len(env.hand_sites)
+    task = obs[-2 * k:]
+    np.testing.assert_array_equal(task[:k], env.target_pos.ravel())
+    np.testing.assert_array_equal(task[k:], env.data.site_xpos[env._hand_ids].ravel())
+    env.data.qpos[:] = env.target_qpos  # the posture the targets came from
+    mujoco.mj_forward(env.model, env.data)
+    np.testing.assert_allclose(env.data.site_xpos[env._hand_ids], env.target_pos, atol=1e-9)
+    reward, info = env._reward(np.zeros(env.n_muscles))
+    assert info["success"] and reward == pytest.approx(0.1)

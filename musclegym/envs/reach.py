@@ -54,7 +54,8 @@ class ReachEnv(MuscleEnv):
     ``success``.
 
     ## Starting State
-    As :class:`~musclegym.envs.babble.BabbleEnv`; targets drawn with the env's ``np_random``.
+    As :class:`~musclegym.envs.babble.BabbleEnv`; targets drawn with the env's ``np_random``;
+    the posture they come from is ``env.unwrapped.target_qpos``.
 
     ## Episode End
     Never terminates; truncated by the registered ``TimeLimit`` (100 steps for ``arm``, 200
@@ -107,6 +108,7 @@ class ReachEnv(MuscleEnv):
         self._target_mocap = np.array([m.body_mocapid[m.body(f"target_{name}").id] for name in self.hand_sites],
                                       dtype=int)
         self._scratch = mujoco.MjData(m)
+        self.target_qpos = self._scratch.qpos.copy()  # the posture the targets come from
         mujoco.mj_kinematics(m, self._scratch)
         self.target_pos = self._scratch.site_xpos[self._hand_ids].copy()
         self._set_targets(self.target_pos)
@@ -157,7 +159,8 @@ class ReachEnv(MuscleEnv):
         self.data.mocap_pos[self._target_mocap] = self.target_pos
 
     def _reset_task(self) -> None:
-        self._scratch.qpos[:] = sample_postures(self.model, 1, self.np_random)[0]
+        self.target_qpos = sample_postures(self.model, 1, self.np_random)[0]
+        self._scratch.qpos[:] = self.target_qpos
         mujoco.mj_kinematics(self.model, self._scratch)
         self._set_targets(self._scratch.site_xpos[self._hand_ids])
 
@@ -183,7 +186,8 @@ class ReachEnv(MuscleEnv):
         return reward_distance + reward_ctrl + reward_success, info
 
     def _get_task_state(self):
-        return {"target_pos": self.target_pos.copy()}
+        return {"target_pos": self.target_pos.copy(), "target_qpos": self.target_qpos.copy()}
 
     def _set_task_state(self, state):
+        self.target_qpos = state["target_qpos"].copy()
         self._set_targets(state["target_pos"])

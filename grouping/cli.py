@@ -82,6 +82,7 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
     p.add_argument("--restarts", type=int, default=1, help="Algorithm 1 restarts, best objective kept (default 1)")
     p.add_argument("--consensus", action="store_true", help="combine restarts by co-association consensus")
     p.add_argument("--distance-noise", type=float, default=0.1, help="distance noise std, model units (default 0.1 = 100 mm)")
+    p.add_argument("--signed-weights", action="store_true", help="use the AutoEncoder's signed W instead of |W|")
     p.add_argument("--beta-scale", type=float, default=1.0, help="multiply the spatial coefficient beta (default 1)")
     p.add_argument("--out", default=None, help="result JSON (default: <body>_groups.json); the PNG goes beside it")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
@@ -139,6 +140,7 @@ def run_group(args: argparse.Namespace) -> int:
             n_iter=args.iterations, alpha=args.alpha, n_restarts=args.restarts,
             restart_select="consensus" if args.consensus else "objective",
             distance_noise_std=args.distance_noise, beta_scale=args.beta_scale, truth=args.truth,
+            use_abs=not args.signed_weights,
             epochs=300 if paper and args.epochs is None else args.epochs,
             patience=None if paper or not args.patience else args.patience,
             max_samples=None if paper or not args.max_samples else args.max_samples,

@@ -56,6 +56,8 @@ class GroupingConfig:
     restart_select: str = "objective"
     distance_noise_std: float = 0.1
     beta_scale: float = 1.0
+    use_abs: bool = True
+    """Functional weights |W| (True) or the signed W."""
     epochs: int | None = None
     """AutoEncoder epochs (default 40 with early stopping, patience 5)."""
     patience: int | None = 5
@@ -109,7 +111,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
     estimator = MuscleGrouper(
         n_groups=n_groups, connections=cfg.connections, functional=cfg.functional,
         n_latent=n_latent, method=cfg.method, n_iter=cfg.n_iter, alpha=cfg.alpha,
-        distance_noise_std=cfg.distance_noise_std, beta_scale=cfg.beta_scale, n_restarts=cfg.n_restarts,
+        distance_noise_std=cfg.distance_noise_std, beta_scale=cfg.beta_scale, use_abs=cfg.use_abs, n_restarts=cfg.n_restarts,
         restart_select=cfg.restart_select, epochs=cfg.epochs if cfg.epochs is not None else 40,
         patience=cfg.patience, max_samples=cfg.max_samples, lr=cfg.lr, batch_size=cfg.batch_size,
         progress=cfg.progress)

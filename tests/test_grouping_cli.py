@@ -56,7 +56,8 @@ def test_babble_then_group_from_data(tmp_path):
 
 
 @pytest.mark.parametrize("extra", [["--method", "spectral", "--functional", "correlation"],
-                                   ["--connections", "func", "--functional", "mutual_info"]])
+                                   ["--connections", "func", "--functional", "mutual_info"],
+                                   ["--mode", "dynamic", "--samples", "40", "--restarts", "2", "--signed-weights"]])
 def test_group_other_methods(tmp_path, extra):
     out = tmp_path / "r.json"
     assert main(["group", "arm", "--out", str(out), "--no-plot", *FAST, *extra]) == 0

@@ -39,6 +39,19 @@ _LAZY = {
     "GroupingConfig": "grouping.pipeline",
     "run_grouping": "grouping.pipeline",
     "plot_result": "grouping.plotting",
+    # --- grouped learning (wrappers, multi-agent view, per-group policies, parallel learners, AE split)
+    "GroupLayout": "grouping.wrappers",
+    "resolve_groups": "grouping.wrappers",
+    "GroupedObservation": "grouping.wrappers",
+    "GroupedAction": "grouping.wrappers",
+    "GroupedMuscleParallelEnv": "grouping.multiagent",
+    "GroupedActorCriticPolicy": "grouping.policies",
+    "GroupedSACPolicy": "grouping.policies",
+    "grouped_policy_kwargs": "grouping.policies",
+    "count_parameters": "grouping.policies",
+    "run_parallel": "grouping.parallel",
+    "split_sizes": "grouping.ae_split",
+    "compare_split_autoencoders": "grouping.ae_split",
 }
 
 __all__ = sorted(_LAZY)

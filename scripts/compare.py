@@ -1,14 +1,16 @@
 """Grouped vs full policy on one env: K seeds each, the same step budget, one table and one figure.
 
 Every run is ``scripts/train.py`` in its own process (``--jobs`` at a time, one torch thread
-each). Learning curves are the training episodes' returns (``monitor.csv``), averaged over
-windows of ``--bin`` env steps. Outputs in ``<out>/``:
+each). Learning curves are deterministic evaluations every ``--eval-every`` env steps on the
+same ``--eval-episodes`` episodes (fixed reset seeds, hence the same Pose targets) for every
+run and checkpoint: training-episode returns are dominated by how hard each random target is.
+Outputs in ``<out>/``:
 
-* ``curves.csv``   — ``variant, seed, step, return`` (binned curve of every run),
+* ``curves.csv``   — ``variant, seed, step, return`` (evaluation curve of every run),
 * ``curves.png``   — mean over seeds and min–max spread, per variant,
-* ``results.md``   — final return (mean of the last 10 % of the budget's curve, and the
-  deterministic evaluation of the final model), env steps the grouped policy needs to reach the
-  full policy's final return, parameters, wall time,
+* ``results.md``   — final return (last evaluation; mean ± std over seeds), env steps each policy
+  needs to reach the full policy's final return (first checkpoint of the seed-mean curve at or
+  above it), parameters, wall time,
 * ``results.json`` — the same numbers, plus the exact command.
 
 Example::
@@ -57,8 +59,10 @@ class Args:
     """Hidden widths of the full policy (default: SB3's 64 64)."""
     n_steps: int = 2048
     """PPO rollout length per update."""
-    bin: int = 0
-    """Width in env steps of the curve bins (0: budget / 30)."""
+    eval_every: int = 0
+    """Env steps between evaluations (0: budget / 8)."""
+    eval_episodes: int = 4
+    """Evaluation episodes per checkpoint."""
     jobs: int = 2
     """Runs at a time (one process each)."""
     out: str = "runs/compare"
@@ -89,7 +93,8 @@ def run_one(args: Args, variant: str, seed: int, runs_dir: Path) -> Path:
         return run_dir
     cmd = [sys.executable, str(Path(__file__).resolve().parent / "train.py"), "--env", args.env, "--algo", args.algo,
            "--obs", variant, "--seed", str(seed), "--steps", str(args.steps), "--out", str(runs_dir),
-           "--run-name", name, "--n-steps", str(args.n_steps), "--no-progress", "--threads", "1"]
+           "--run-name", name, "--n-steps", str(args.n_steps), "--no-progress", "--threads", "1",
+           "--eval-every", str(args.eval_every or max(1, args.steps // 8)), "--eval-episodes", str(args.eval_episodes)]
     if variant == "grouped" and args.grouping:
         cmd += ["--grouping", args.grouping]
     arch = args.grouped_net_arch if variant == "grouped" else args.full_net_arch
@@ -101,23 +106,10 @@ def run_one(args: Args, variant: str, seed: int, runs_dir: Path) -> Path:
     return run_dir
 
 
-def _edges(steps: int, width: int) -> np.ndarray:
-    n = max(1, int(round(steps / width)))
-    return np.linspace(0, steps, n + 1)
-
-
-def binned_curve(monitor_csv: Path, steps: int, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean training-episode return per bin of env steps (an episode counts at its last step)."""
-    data = np.genfromtxt(monitor_csv, delimiter=",", skip_header=2, names=["r", "l", "t"], ndmin=1)
-    ends = np.cumsum(data["l"])
-    edges = _edges(steps, width)
-    centres, values = [], []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        sel = (ends > lo) & (ends <= hi)
-        if sel.any():
-            centres.append(hi)
-            values.append(float(data["r"][sel].mean()))
-    return np.asarray(centres), np.asarray(values)
+def eval_curve(eval_csv: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Checkpoint steps and deterministic evaluation returns of one run."""
+    data = np.genfromtxt(eval_csv, delimiter=",", names=True, ndmin=1)
+    return np.asarray(data["step"], dtype=float), np.asarray(data["return_mean"], dtype=float)
 
 
 def first_reach(steps: np.ndarray, values: np.ndarray, level: float) -> float | None:
@@ -131,7 +123,6 @@ def main(argv: list[str] | None = None) -> dict:
     out = Path(args.out)
     runs_dir = out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
-    width = args.bin or max(1, args.steps // 30)
 
     jobs = [(v, s) for s in range(args.seeds) for v in VARIANTS]
     start = time.perf_counter()
@@ -139,24 +130,24 @@ def main(argv: list[str] | None = None) -> dict:
         dirs = dict(zip(jobs, pool.map(lambda j: run_one(args, j[0], j[1], runs_dir), jobs)))
     logging.info("%d runs in %.0f s", len(jobs), time.perf_counter() - start)
 
-    # curves on a common grid of bin ends
-    grid = _edges(args.steps, width)[1:]
+    # every run evaluates at the same checkpoints; interpolate onto the first run's in case a
+    # run's last checkpoint differs (PPO's final rollout may overshoot the budget)
+    grid = eval_curve(next(iter(dirs.values())) / "eval.csv")[0]
     curves: dict[str, list[np.ndarray]] = {v: [] for v in VARIANTS}
     rows = ["variant,seed,step,return"]
     summaries: dict[str, list[dict]] = {v: [] for v in VARIANTS}
     for (variant, seed), run_dir in dirs.items():
-        x, y = binned_curve(run_dir / "monitor.csv", args.steps, width)
-        curve = np.interp(grid, x, y) if len(x) else np.full(len(grid), np.nan)
+        x, y = eval_curve(run_dir / "eval.csv")
+        curve = np.interp(grid, x, y)
         curves[variant].append(curve)
         rows += [f"{variant},{seed},{int(s)},{r:.6f}" for s, r in zip(x, y)]
         summaries[variant].append(json.loads((run_dir / "summary.json").read_text()))
     atomic_write_text(out / "curves.csv", "\n".join(rows) + "\n")
 
-    tail = max(1, int(round(0.1 * len(grid))))
     stats: dict[str, dict] = {}
     for v in VARIANTS:
         c = np.vstack(curves[v])
-        finals = c[:, -tail:].mean(axis=1)
+        finals = c[:, -1]
         evals = [s["eval_return_mean"] for s in summaries[v] if s["eval_return_mean"] is not None]
         stats[v] = dict(
             final_mean=float(finals.mean()), final_std=float(finals.std()),
@@ -183,7 +174,7 @@ def main(argv: list[str] | None = None) -> dict:
         ax.fill_between(grid, c.min(axis=0), c.max(axis=0), color=colour, alpha=0.2)
     ax.axhline(level, color="tab:gray", ls=":", lw=1)
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("training episode return")
+    ax.set_ylabel(f"evaluation return ({args.eval_episodes} fixed episodes)")
     ax.set_title(f"{args.env} ({args.algo.upper()}, {args.seeds} seeds, mean and min-max)")
     ax.legend()
     fig.tight_layout()
@@ -198,7 +189,7 @@ def main(argv: list[str] | None = None) -> dict:
         return "—" if x is None else format(x, spec)
 
     lines = [
-        f"| policy | final return (train, last 10 %) | eval return (deterministic) | steps to reach full's final | parameters (total) | parameters (actor) | wall s / run |",
+        "| policy | final eval return | final eval return (separate run of the final model) | steps to reach full's final | parameters (total) | parameters (actor) | wall s / run |",
         "|---|---|---|---|---|---|---|",
     ]
     for v in VARIANTS:
@@ -216,7 +207,8 @@ def main(argv: list[str] | None = None) -> dict:
         f"total parameters {g['parameters'] / f['parameters']:.3f}, "
         f"steps to reach the full policy's final return {fmt(ratio_steps, '.3f')} "
         f"(per seed: {g['seeds_steps_to_full_final']}).",
-        f"Curves: mean training-episode return per {width:,}-step bin; ± is the std over {args.seeds} seeds.",
+        f"Curves: deterministic return on {args.eval_episodes} fixed episodes at {len(grid)} checkpoints; "
+        f"± is the std over {args.seeds} seeds. Wall time includes the evaluations.",
         f"Command: `{command}`",
     ]
     atomic_write_text(out / "results.md", "\n".join(lines + notes) + "\n")

@@ -3,6 +3,7 @@
 One run = one (env, algo, policy kind, seed). The run folder ``<out>/<run_name>/`` holds:
 
 * ``monitor.csv``   — one row per training episode (return ``r``, length ``l``, time ``t``),
+* ``eval.csv``      — with ``--eval-every``: deterministic return on fixed evaluation episodes,
 * ``progress.csv`` and TensorBoard event files — SB3's training scalars,
 * ``model.zip``     — the trained model (``PPO.load`` / ``SAC.load``),
 * ``vecnormalize.pkl`` — observation-normalisation statistics (``VecNormalize.load``), unless
@@ -33,7 +34,6 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -81,7 +81,9 @@ class Args:
     normalize: bool = True
     """Normalise observations with running statistics (VecNormalize; saved beside the model as vecnormalize.pkl)."""
     eval_episodes: int = 5
-    """Deterministic evaluation episodes at the end (0: skip)."""
+    """Deterministic evaluation episodes (fixed reset seeds, so every run and checkpoint sees the same targets; 0: skip)."""
+    eval_every: int = 0
+    """Evaluate every this many env steps into eval.csv (0: only at the end)."""
     out: str = "runs"
     """Folder that receives the run folder."""
     run_name: str | None = None
@@ -134,6 +136,50 @@ class TqdmCallback(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.bar.close()
+
+
+def evaluate(model, env_id: str, vec_env, n_episodes: int, seed: int) -> tuple[float, float]:
+    """Mean and std of deterministic returns on episodes reset with seeds ``seed .. seed+n-1``."""
+    env = gym.make(env_id)
+    normalizer = vec_env if isinstance(vec_env, VecNormalize) else None
+    returns = []
+    for i in range(n_episodes):
+        obs, _ = env.reset(seed=seed + i)
+        done, total = False, 0.0
+        while not done:
+            x = normalizer.normalize_obs(obs) if normalizer is not None else obs
+            action, _ = model.predict(x, deterministic=True)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    env.close()
+    return float(np.mean(returns)), float(np.std(returns))
+
+
+class EvalCallback(BaseCallback):
+    """Deterministic evaluation every ``every`` env steps, appended to ``eval.csv``."""
+
+    def __init__(self, every: int, env_id: str, vec_env, n_episodes: int, seed: int, path: Path):
+        super().__init__()
+        self.every, self.env_id, self.vec_env, self.n, self.seed, self.path = every, env_id, vec_env, n_episodes, seed, path
+        self.next = every
+        path.write_text("step,return_mean,return_std\n")
+
+    def record(self, step: int) -> None:
+        mean, std = evaluate(self.model, self.env_id, self.vec_env, self.n, self.seed)
+        with open(self.path, "a") as f:
+            f.write(f"{step},{mean:.6f},{std:.6f}\n")
+        self.logger.record("eval/return_mean", mean)
+
+    def _on_training_start(self) -> None:
+        self.record(0)
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self.next:
+            self.record(self.model.num_timesteps)
+            self.next += self.every
+        return True
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -208,7 +254,11 @@ def main(argv: list[str] | None = None) -> dict:
     logging.info("%s: %s %s policy, %d parameters (%d in the actor)", run_name, args.algo, args.obs, n_params, n_actor)
 
     start = time.perf_counter()
-    model.learn(total_timesteps=args.steps, callback=TqdmCallback(args.steps, args.progress))
+    callbacks = [TqdmCallback(args.steps, args.progress)]
+    eval_seed = 10_000  # the same evaluation episodes (targets) for every run and seed
+    if args.eval_every > 0 and args.eval_episodes > 0:
+        callbacks.append(EvalCallback(args.eval_every, args.env, vec_env, args.eval_episodes, eval_seed, run_dir / "eval.csv"))
+    model.learn(total_timesteps=args.steps, callback=callbacks)
     seconds = time.perf_counter() - start
     model.save(run_dir / "model.zip")
     if args.normalize:
@@ -216,12 +266,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     eval_mean = eval_std = None
     if args.eval_episodes > 0:
-        eval_env = DummyVecEnv([lambda: Monitor(gym.make(args.env))])
-        eval_env.seed(args.seed + 10_000)
-        if args.normalize:
-            eval_env = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), eval_env)
-            eval_env.training = False
-        eval_mean, eval_std = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
+        eval_mean, eval_std = evaluate(model, args.env, vec_env, args.eval_episodes, eval_seed)
     summary = {
         "args": dataclasses.asdict(args), "run_name": run_name, "body": body, "grouping": grouping_source,
         "parameters": n_params, "actor_parameters": n_actor, "seconds": seconds,

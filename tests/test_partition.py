@@ -148,3 +148,24 @@ def test_estimator_checks():
         MuscleGrouper(n_groups=4, functional="correlation", connections="func").fit(X)
     with pytest.raises(ValueError, match="connections"):
         MuscleGrouper(connections="all").fit(X)
+
+
+def _run_script(name: str, *args: str) -> str:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / name
+    done = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout
+
+
+def test_bench_scripts_smoke():
+    out = _run_script("bench_partition.py", "--body", "arm", "--latent", "6", "--iterations", "500", "--repeats", "1")
+    assert out.count("True") == 3  # identical labels for both/func/spac
+    out = _run_script("bench_babbling.py", "--body", "arm", "--samples", "2000", "--dynamic-samples", "4")
+    assert "same lengths: True" in out and "dynamic" in out
+    out = _run_script("bench_autoencoder.py", "--body", "arm", "--samples", "2000", "--latent", "4",
+                      "--paper-epochs", "1")
+    assert "held-out MSE ratio" in out

@@ -200,12 +200,14 @@ def main(argv: list[str] | None = None) -> dict:
             f"{s['seconds_mean']:.0f} |"
         )
     g, f = stats["grouped"], stats["full"]
-    ratio_steps = None if g["steps_to_full_final"] is None else g["steps_to_full_final"] / f["steps_to_full_final"]
+    ratio_steps = (g["steps_to_full_final"] / f["steps_to_full_final"]
+                   if g["steps_to_full_final"] is not None and f["steps_to_full_final"] else None)
     notes = [
         "",
         f"Grouped/full: actor parameters {g['actor_parameters'] / f['actor_parameters']:.3f}, "
         f"total parameters {g['parameters'] / f['parameters']:.3f}, "
-        f"steps to reach the full policy's final return {fmt(ratio_steps, '.3f')} "
+        f"steps to reach the full policy's final return {fmt(ratio_steps, '.3f')} of the full policy's "
+        f"({fmt(None if g['steps_to_full_final'] is None else g['steps_to_full_final'] / args.steps, '.3f')} of the budget) "
         f"(per seed: {g['seeds_steps_to_full_final']}).",
         f"Curves: deterministic return on {args.eval_episodes} fixed episodes at {len(grid)} checkpoints; "
         f"± is the std over {args.seeds} seeds. Wall time includes the evaluations.",

@@ -24,12 +24,15 @@ def _run(script: str, *args: str, cwd: Path) -> str:
 @pytest.mark.parametrize("algo,obs", [("ppo", "grouped"), ("sac", "grouped"), ("ppo", "full")])
 def test_train(tmp_path, algo, obs):
     _run("train.py", "--env", "musclegym/ArmPose-v0", "--algo", algo, "--obs", obs, "--steps", "256",
-         "--n-steps", "128", "--learning-starts", "64", "--eval-episodes", "1", "--out", "runs", "--no-progress",
+         "--n-steps", "128", "--learning-starts", "64", "--eval-episodes", "1", "--eval-every", "128",
+         "--out", "runs", "--no-progress",
          cwd=tmp_path)
     run = tmp_path / "runs" / f"ArmPose-v0__{algo}_{obs}__0"
     summary = json.loads((run / "summary.json").read_text())
     assert summary["parameters"] > 0 and summary["eval_return_mean"] is not None
-    assert (run / "model.zip").is_file() and (run / "monitor.csv").is_file() and (run / "progress.csv").is_file()
+    for name in ("model.zip", "monitor.csv", "progress.csv", "eval.csv", "vecnormalize.pkl"):
+        assert (run / name).is_file(), name
+    assert len((run / "eval.csv").read_text().splitlines()) == 1 + 3  # header, steps 0, 128, 256
     assert any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
     if obs == "grouped":
         grouping = json.loads((run / "grouping.json").read_text())
@@ -40,12 +43,13 @@ def test_train(tmp_path, algo, obs):
 
 def test_compare(tmp_path):
     out = _run("compare.py", "--env", "musclegym/ArmPose-v0", "--seeds", "1", "--steps", "256", "--n-steps", "128",
-               "--out", "cmp", cwd=tmp_path)
+               "--eval-every", "128", "--eval-episodes", "1", "--out", "cmp", cwd=tmp_path)
     assert "| grouped |" in out and "| full |" in out
     for name in ("curves.csv", "curves.png", "results.md", "results.json"):
         assert (tmp_path / "cmp" / name).stat().st_size > 0
     result = json.loads((tmp_path / "cmp" / "results.json").read_text())
     assert result["grouped"]["actor_parameters"] < result["full"]["actor_parameters"]
+    assert result["grid"] == [0.0, 128.0, 256.0]  # evaluation checkpoints
 
 
 def test_ae_loss(tmp_path):

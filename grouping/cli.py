@@ -71,10 +71,10 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
     p.add_argument("--groups", type=int, default=None, help="number of groups (default: number of ground-truth groups)")
     p.add_argument("--latent", type=int, default=None,
                    help="AutoEncoder latent size N_z (default 30, fewer for bodies with < 30 + N_g muscles)")
-    p.add_argument("--epochs", type=int, default=None, help="AutoEncoder max epochs (default 40, early stopping)")
+    p.add_argument("--epochs", type=int, default=None, help="AutoEncoder max epochs (default 20, early stopping)")
     p.add_argument("--patience", type=int, default=5, help="early-stopping patience; 0 disables (paper: no early stopping)")
-    p.add_argument("--max-samples", type=int, default=20000, help="AutoEncoder training subset; 0 = all (paper)")
-    p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate (paper 1e-3)")
+    p.add_argument("--max-samples", type=int, default=0, help="AutoEncoder training subset size; 0 = all samples (default, as the paper)")
+    p.add_argument("--lr", type=float, default=2e-3, help="Adam learning rate (default 2e-3; paper 1e-3)")
     p.add_argument("--paper-schedule", action="store_true",
                    help="the paper's AutoEncoder schedule: 300 epochs, lr 1e-3, all samples, no early stopping (slow)")
     p.add_argument("--iterations", type=int, default=30000, help="Algorithm 1 N_iter (default 30000)")

@@ -74,8 +74,8 @@ class MuscleGrouper:
                  n_latent: int = 30, method: str = "paper", n_iter: int = 30000, alpha: float = 10.0,
                  min_x: int = 2, min_z: int = 1, use_abs: bool = True, distance_noise_std: float = 0.1,
                  beta_scale: float = 1.0,
-                 n_restarts: int = 1, restart_select: str = "objective", epochs: int = 40,
-                 patience: int | None = 5, max_samples: int | None = 20000, lr: float = 3e-3,
+                 n_restarts: int = 1, restart_select: str = "objective", epochs: int = 20,
+                 patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
                  batch_size: int = 100, hidden: int = 300, progress: bool = False, random_state=None):
         self.n_groups = n_groups
         self.connections = connections

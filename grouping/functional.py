@@ -36,9 +36,11 @@ __all__ = [
 PAPER_SCHEDULE = dict(epochs=300, batch_size=100, lr=1e-3, patience=None, max_samples=None)
 """The paper's training schedule (100,000 samples: hours on 2 CPU cores)."""
 
-FAST_SCHEDULE = dict(epochs=40, batch_size=100, lr=3e-3, patience=5, max_samples=20000)
-"""The default schedule: at most 20,000 samples, learning rate 3e-3, early stopping after 5
-epochs without a better test loss (measured in ``scripts/bench_babbling.py``/the report)."""
+FAST_SCHEDULE = dict(epochs=20, batch_size=100, lr=2e-3, patience=5, max_samples=None)
+"""The default schedule: the paper's data, split and batch size, but 20 epochs at learning rate
+2e-3 (early stopping after 5 epochs without a better test loss). On musashi (100,000 samples)
+it takes ~35 s on 2 busy cores and reaches a test MSE of ~0.017-0.019, vs ~0.015 for the
+paper's schedule at its best epoch (~8 min); see ``scripts/bench_autoencoder.py``."""
 
 
 def standardize(X: np.ndarray, muscle_names: list[str] | None = None) -> np.ndarray:
@@ -85,9 +87,9 @@ class AutoEncoderConnection:
         model_: the kept torch module (eval mode).
     """
 
-    def __init__(self, n_latent: int = 30, hidden: int = 300, epochs: int = 40,
-                 batch_size: int = 100, lr: float = 3e-3, patience: int | None = 5,
-                 max_samples: int | None = 20000, test_fraction: float = 0.2,
+    def __init__(self, n_latent: int = 30, hidden: int = 300, epochs: int = 20,
+                 batch_size: int = 100, lr: float = 2e-3, patience: int | None = 5,
+                 max_samples: int | None = None, test_fraction: float = 0.2,
                  fold_batchnorm: bool = False, n_threads: int | None = 1,
                  progress: bool = False, random_state: int | None = None):
         self.n_latent = n_latent

@@ -3,8 +3,8 @@
     python scripts/bench_autoencoder.py [--body musashi] [--paper-epochs 20]
 
 Paper: all 100,000 samples (80/20 split), 300 epochs, Adam lr 1e-3, batch 100, best test
-loss kept. Fast (the default of MuscleGrouper / musclegym group): a 20,000-sample subset,
-lr 3e-3, early stopping with patience 5, at most 40 epochs. The paper's schedule is run for
+loss kept. Fast (the default of MuscleGrouper / musclegym group): the same data, 20 epochs,
+lr 2e-3, early stopping with patience 5. The paper's schedule is run for
 ``--paper-epochs`` epochs only (its 300 would take ~half an hour on 2 cores); the script prints
 wall time and the MSE of both on a common held-out set (a separate babbling seed), and the
 paper schedule's extrapolated full time.

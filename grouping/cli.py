@@ -76,14 +76,16 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
     p.add_argument("--max-samples", type=int, default=0, help="AutoEncoder training subset size; 0 = all samples (default, as the paper)")
     p.add_argument("--lr", type=float, default=2e-3, help="Adam learning rate (default 2e-3; paper 1e-3)")
     p.add_argument("--paper-schedule", action="store_true",
-                   help="the paper's AutoEncoder schedule: 300 epochs, lr 1e-3, all samples, no early stopping (slow)")
+                   help="the paper's AutoEncoder schedule: 300 epochs, lr 1e-3, no early stopping (slow)")
+    p.add_argument("--paper", action="store_true",
+                   help="everything as literally in the paper: --paper-schedule, --restarts 1, --beta-scale 1")
     p.add_argument("--iterations", type=int, default=30000, help="Algorithm 1 N_iter (default 30000)")
     p.add_argument("--alpha", type=float, default=10.0, help="Algorithm 1 alpha (default 10)")
-    p.add_argument("--restarts", type=int, default=1, help="Algorithm 1 restarts, best objective kept (default 1)")
+    p.add_argument("--restarts", type=int, default=10, help="Algorithm 1 restarts, best objective kept (default 10; the paper: 1)")
     p.add_argument("--consensus", action="store_true", help="combine restarts by co-association consensus")
     p.add_argument("--distance-noise", type=float, default=0.1, help="distance noise std, model units (default 0.1 = 100 mm)")
     p.add_argument("--signed-weights", action="store_true", help="use the AutoEncoder's signed W instead of |W|")
-    p.add_argument("--beta-scale", type=float, default=1.0, help="multiply the spatial coefficient beta (default 1)")
+    p.add_argument("--beta-scale", type=float, default=0.3, help="multiply the spatial coefficient beta = mean|W|/mean d (default 0.3; literal reading: 1)")
     p.add_argument("--out", default=None, help="result JSON (default: <body>_groups.json); the PNG goes beside it")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
@@ -132,6 +134,8 @@ def run_group(args: argparse.Namespace) -> int:
             value = getattr(args, name, None)
             if value is not None and value < 1:
                 raise ValueError(f"--{name} must be ≥ 1, got {value}")
+        if args.paper:
+            args.paper_schedule, args.restarts, args.beta_scale = True, 1, 1.0
         paper = args.paper_schedule
         cfg = GroupingConfig(
             trials=args.trials, seed=args.seed, mode=args.mode, samples=args.samples, data=args.data,

@@ -47,9 +47,12 @@ class MuscleGrouper:
         use_abs: functional weights ``|W|`` (True) or signed ``W``.
         distance_noise_std: Gaussian noise (model units; paper 100 mm) added to the distances
             in ``fit`` (0 to use them as given).
-        beta_scale: multiplies β (default 1: β = mean|W| / mean d, see grouping.spatial); a
-            knob for the balance of the two terms besides ``alpha``.
-        n_restarts: Algorithm 1 runs with different seeds; with ``restart_select="objective"``
+        beta_scale: multiplies β = mean|W| / mean d (see grouping.spatial). Default 0.3: with
+            the literal β (``beta_scale=1``) the spatial term outweighs the functional one
+            ~50:1 at α = 10 (the paper says the spatial term should be "near 0" and α > 1
+            balances it); 0.3 measured best on musashi (see the report/README).
+        n_restarts: Algorithm 1 runs with different seeds (default 10, ~0.07 s each; the paper
+            runs once: ``n_restarts=1``); with ``restart_select="objective"``
             the run with the highest objective is kept, with ``"consensus"`` the muscles are
             cut by average linkage on how often two muscles share a group over the runs.
         epochs, patience, max_samples, lr, batch_size, hidden: AutoEncoder schedule (see
@@ -73,8 +76,8 @@ class MuscleGrouper:
     def __init__(self, n_groups: int = 14, connections: str = "both", functional: str = "autoencoder",
                  n_latent: int = 30, method: str = "paper", n_iter: int = 30000, alpha: float = 10.0,
                  min_x: int = 2, min_z: int = 1, use_abs: bool = True, distance_noise_std: float = 0.1,
-                 beta_scale: float = 1.0,
-                 n_restarts: int = 1, restart_select: str = "objective", epochs: int = 20,
+                 beta_scale: float = 0.3,
+                 n_restarts: int = 10, restart_select: str = "objective", epochs: int = 20,
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
                  batch_size: int = 100, hidden: int = 300, progress: bool = False, random_state=None):
         self.n_groups = n_groups

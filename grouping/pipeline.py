@@ -52,10 +52,10 @@ class GroupingConfig:
     ``N_g ≤ N_z ≤ M - N_g``)."""
     n_iter: int = 30000
     alpha: float = 10.0
-    n_restarts: int = 1
+    n_restarts: int = 10
     restart_select: str = "objective"
     distance_noise_std: float = 0.1
-    beta_scale: float = 1.0
+    beta_scale: float = 0.3
     use_abs: bool = True
     """Functional weights |W| (True) or the signed W."""
     epochs: int | None = None

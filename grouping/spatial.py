@@ -13,7 +13,10 @@ edge weight ``-β d``.
 * β: "a coefficient for aligning the averages of W and βd" — we take
   ``β = mean(|W|) / mean(d)``, the means over all entries of the functional weights and over
   the off-diagonal distances, so that the mean spatial weight is ``-mean(|W|)``
-  (:func:`spatial_weights`).
+  (:func:`spatial_weights`). Read literally this makes the spatial term of CalcEval (α = 10
+  times a *sum* over a group) dwarf the functional *mean*, while the paper describes it as
+  "negative near 0"; :class:`grouping.estimator.MuscleGrouper` therefore scales β by
+  ``beta_scale`` (default 0.3, measured on musashi; 1 = the literal reading).
 """
 from __future__ import annotations
 

@@ -71,7 +71,7 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
     p.add_argument("--groups", type=int, default=None, help="number of groups (default: number of ground-truth groups)")
     p.add_argument("--latent", type=int, default=None,
                    help="AutoEncoder latent size N_z (default 30, fewer for bodies with < 30 + N_g muscles)")
-    p.add_argument("--epochs", type=int, default=None, help="AutoEncoder max epochs (default 20, early stopping)")
+    p.add_argument("--epochs", type=int, default=None, help="AutoEncoder max epochs (default ~16,000 updates: 20 at 100,000 samples, ~670 at 3000)")
     p.add_argument("--patience", type=int, default=5, help="early-stopping patience; 0 disables (paper: no early stopping)")
     p.add_argument("--max-samples", type=int, default=0, help="AutoEncoder training subset size; 0 = all samples (default, as the paper)")
     p.add_argument("--lr", type=float, default=2e-3, help="Adam learning rate (default 2e-3; paper 1e-3)")

@@ -55,7 +55,10 @@ class MuscleGrouper:
             runs once: ``n_restarts=1``); with ``restart_select="objective"``
             the run with the highest objective is kept, with ``"consensus"`` the muscles are
             cut by average linkage on how often two muscles share a group over the runs.
-        epochs, patience, max_samples, lr, batch_size, hidden: AutoEncoder schedule (see
+        epochs: AutoEncoder epochs; None (default) = enough for ~16,000 updates, i.e. 20 at
+            100,000 samples and ~670 at 3000 (the paper used 3000 epochs for its 3000 robot
+            samples), between 20 and 3000; early-stopping patience then grows to epochs/20.
+        patience, max_samples, lr, batch_size, hidden: AutoEncoder schedule (see
             :class:`grouping.functional.AutoEncoderConnection`; the defaults are its fast
             schedule, ``epochs=300, patience=None, max_samples=None, lr=1e-3`` is the paper's).
         progress: tqdm bars for training.
@@ -77,7 +80,7 @@ class MuscleGrouper:
                  n_latent: int = 30, method: str = "paper", n_iter: int = 30000, alpha: float = 10.0,
                  min_x: int = 2, min_z: int = 1, use_abs: bool = True, distance_noise_std: float = 0.1,
                  beta_scale: float = 0.3,
-                 n_restarts: int = 10, restart_select: str = "objective", epochs: int = 20,
+                 n_restarts: int = 10, restart_select: str = "objective", epochs: int | None = None,
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
                  batch_size: int = 100, hidden: int = 300, progress: bool = False, random_state=None):
         self.n_groups = n_groups
@@ -184,9 +187,15 @@ class MuscleGrouper:
         from grouping.functional import AutoEncoderConnection, correlation_affinity, mutual_info_affinity
 
         if self.functional == "autoencoder":
+            epochs, patience = self.epochs, self.patience
+            if epochs is None:
+                n = len(X) if self.max_samples is None else min(len(X), int(self.max_samples))
+                epochs = auto_epochs(n, int(self.batch_size))
+                if patience is not None:
+                    patience = max(int(patience), epochs // 20)
             ae = AutoEncoderConnection(
-                n_latent=int(self.n_latent), hidden=int(self.hidden), epochs=int(self.epochs),
-                batch_size=int(self.batch_size), lr=float(self.lr), patience=self.patience,
+                n_latent=int(self.n_latent), hidden=int(self.hidden), epochs=epochs,
+                batch_size=int(self.batch_size), lr=float(self.lr), patience=patience,
                 max_samples=self.max_samples, progress=self.progress, random_state=seed)
             ae.fit(X, muscle_names=names)
             self.connection_ = ae
@@ -237,6 +246,13 @@ class MuscleGrouper:
         defaults = type(self)().get_params()
         changed = {k: v for k, v in self.get_params().items() if defaults.get(k) != v}
         return "MuscleGrouper(" + ", ".join(f"{k}={v!r}" for k, v in changed.items()) + ")"
+
+
+def auto_epochs(n_samples: int, batch_size: int = 100, updates: int = 16000,
+                test_fraction: float = 0.2) -> int:
+    """Epochs giving about ``updates`` optimizer steps, clipped to [20, 3000]."""
+    per_epoch = max(1, int(np.ceil((1 - test_fraction) * n_samples / batch_size)))
+    return int(np.clip(int(np.ceil(updates / per_epoch)), 20, 3000))
 
 
 def _relabel(labels: np.ndarray) -> np.ndarray:

@@ -59,7 +59,7 @@ class GroupingConfig:
     use_abs: bool = True
     """Functional weights |W| (True) or the signed W."""
     epochs: int | None = None
-    """AutoEncoder epochs (default 20, early stopping with patience 5)."""
+    """AutoEncoder epochs (default: ~16,000 updates, 20 epochs at 100,000 samples)."""
     patience: int | None = 5
     max_samples: int | None = None
     lr: float = 2e-3
@@ -112,7 +112,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
         n_groups=n_groups, connections=cfg.connections, functional=cfg.functional,
         n_latent=n_latent, method=cfg.method, n_iter=cfg.n_iter, alpha=cfg.alpha,
         distance_noise_std=cfg.distance_noise_std, beta_scale=cfg.beta_scale, use_abs=cfg.use_abs, n_restarts=cfg.n_restarts,
-        restart_select=cfg.restart_select, epochs=cfg.epochs if cfg.epochs is not None else 20,
+        restart_select=cfg.restart_select, epochs=cfg.epochs,
         patience=cfg.patience, max_samples=cfg.max_samples, lr=cfg.lr, batch_size=cfg.batch_size,
         progress=cfg.progress)
     estimator.check_feasible(len(names))  # fail before any babbling
@@ -147,7 +147,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
                                     "epochs_run": len(est.connection_.test_loss_)}
         trials.append(trial)
     config = {k: v for k, v in cfg.__dict__.items() if k != "progress"}
-    config.update(n_groups=n_groups, n_latent=n_latent, epochs=estimator.epochs, samples=None if data is not None else (
+    config.update(n_groups=n_groups, n_latent=n_latent, epochs=estimator.epochs if estimator.epochs is not None else "auto", samples=None if data is not None else (
         cfg.samples if cfg.samples is not None else (100_000 if cfg.mode == "posture" else 3000)),
         truth_source=truth_source, estimator=repr(estimator))
     return {"body": body, "muscles": names, "truth": {"groups": truth}, "trials": trials, "config": config}

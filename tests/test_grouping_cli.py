@@ -132,3 +132,15 @@ def test_third_party_fix_flags_are_named_when_missing(tmp_path, capsys):
            "--fix-lengthrange", out)
     _fails(capsys, ["group", str(SHARED_MODELS / "myoconverter_leg6dof9musc/leg6dof9musc_cvt3.xml"),
                     "--out", str(out), *FAST], "--strip-unknown-attributes", out)
+
+
+def test_plot_falls_back_without_opengl(tmp_path, monkeypatch):
+    import grouping.plotting as plotting
+
+    def no_gl(*args, **kwargs):
+        raise RuntimeError("no OpenGL here")
+
+    monkeypatch.setattr(plotting, "render_groups", no_gl)
+    out = tmp_path / "r.json"
+    assert main(["group", "arm", "--out", str(out), *FAST]) == 0
+    _check_result(out, 1)

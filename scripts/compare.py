@@ -71,9 +71,11 @@ class Args:
     """Reuse a run whose summary.json already exists."""
 
 
-def parse_args(argv: list[str] | None = None) -> Args:
+def parse_args(argv: list[str] | None = None) -> tuple[Args, list[str]]:
+    """The dataclass's flags; any other flags are passed to every train.py run (e.g. --gamma 0.9)."""
     docs = _field_docs(Args)
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     epilog="Other flags are passed on to scripts/train.py.")
     for f in dataclasses.fields(Args):
         flag = "--" + f.name.replace("_", "-")
         if f.type in ("bool", bool):
@@ -83,10 +85,11 @@ def parse_args(argv: list[str] | None = None) -> Args:
         else:
             kind = {"int": int, "float": float}.get(str(f.type).split(" ")[0], str)
             parser.add_argument(flag, type=kind, default=f.default, help=docs[f.name])
-    return Args(**vars(parser.parse_args(argv)))
+    known, extra = parser.parse_known_args(argv)
+    return Args(**vars(known)), extra
 
 
-def run_one(args: Args, variant: str, seed: int, runs_dir: Path) -> Path:
+def run_one(args: Args, variant: str, seed: int, runs_dir: Path, extra: list[str]) -> Path:
     name = f"{args.env.split('/')[-1]}__{args.algo}_{variant}__{seed}"
     run_dir = runs_dir / name
     if args.skip_existing and (run_dir / "summary.json").is_file():
@@ -100,6 +103,7 @@ def run_one(args: Args, variant: str, seed: int, runs_dir: Path) -> Path:
     arch = args.grouped_net_arch if variant == "grouped" else args.full_net_arch
     if arch:
         cmd += ["--net-arch", *map(str, arch)]
+    cmd += extra
     run_dir.mkdir(parents=True, exist_ok=True)
     with open(run_dir / "stdout.log", "w") as log:
         subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "OMP_NUM_THREADS": "1"})
@@ -118,7 +122,7 @@ def first_reach(steps: np.ndarray, values: np.ndarray, level: float) -> float | 
 
 
 def main(argv: list[str] | None = None) -> dict:
-    args = parse_args(argv)
+    args, extra = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     out = Path(args.out)
     runs_dir = out / "runs"
@@ -127,7 +131,7 @@ def main(argv: list[str] | None = None) -> dict:
     jobs = [(v, s) for s in range(args.seeds) for v in VARIANTS]
     start = time.perf_counter()
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        dirs = dict(zip(jobs, pool.map(lambda j: run_one(args, j[0], j[1], runs_dir), jobs)))
+        dirs = dict(zip(jobs, pool.map(lambda j: run_one(args, j[0], j[1], runs_dir, extra), jobs)))
     logging.info("%d runs in %.0f s", len(jobs), time.perf_counter() - start)
 
     # every run evaluates at the same checkpoints; interpolate onto the first run's in case a
@@ -183,6 +187,7 @@ def main(argv: list[str] | None = None) -> dict:
     os.replace(tmp, out / "curves.png")
     plt.close(fig)
 
+    improved = {v: bool(stats[v]["mean_curve"][-1] > stats[v]["mean_curve"][0]) for v in VARIANTS}
     command = "python scripts/compare.py " + " ".join(argv if argv is not None else sys.argv[1:])
 
     def fmt(x, spec=".2f"):
@@ -213,9 +218,14 @@ def main(argv: list[str] | None = None) -> dict:
         f"± is the std over {args.seeds} seeds. Wall time includes the evaluations.",
         f"Command: `{command}`",
     ]
+    for v in VARIANTS:
+        if not improved[v]:
+            notes.insert(2, f"Warning: the {v} policy's final return is not above its initial one "
+                            f"({stats[v]['mean_curve'][0]:.2f}): it did not learn within the budget"
+                            + (", so 'steps to reach' is not a measure of learning speed." if v == "full" else "."))
     atomic_write_text(out / "results.md", "\n".join(lines + notes) + "\n")
     result = {v: {k: (val.tolist() if isinstance(val, np.ndarray) else val) for k, val in stats[v].items()} for v in VARIANTS}
-    result.update(args=dataclasses.asdict(args), grid=grid.tolist(), command=command,
+    result.update(improved=improved, args=dataclasses.asdict(args), train_args=extra, grid=grid.tolist(), command=command,
                   ratio_actor_parameters=g["actor_parameters"] / f["actor_parameters"], ratio_steps=ratio_steps)
     atomic_write_json(out / "results.json", result)
     print("\n".join(lines + notes))  # a script: the table is its output

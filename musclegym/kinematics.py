@@ -65,16 +65,16 @@ def sample_postures(model: mujoco.MjModel, n: int, rng: np.random.Generator) -> 
 def _lengths_chunk(model: mujoco.MjModel, qpos: np.ndarray, tendon_ids: np.ndarray,
                    gear: np.ndarray, data: mujoco.MjData | None) -> np.ndarray:
     data = data if data is not None else mujoco.MjData(model)
-    out = np.empty((len(qpos), len(tendon_ids)))
+    out = np.empty((len(qpos), model.ntendon))
     kinematics, com_pos, tendon = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_tendon
-    ten_length = data.ten_length
-    for k, q in enumerate(qpos):
-        data.qpos[:] = q
+    ten_length, data_qpos = data.ten_length, data.qpos  # views, fetched once
+    for k in range(len(qpos)):
+        data_qpos[:] = qpos[k]
         kinematics(model, data)
         com_pos(model, data)
         tendon(model, data)
-        out[k] = ten_length[tendon_ids]
-    return out * gear
+        out[k] = ten_length
+    return out[:, tendon_ids] * gear
 
 
 def muscle_lengths_at(model: mujoco.MjModel, qpos: np.ndarray, actuator_ids: np.ndarray,

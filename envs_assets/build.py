@@ -642,9 +642,9 @@ def _groups_json(skel: Skeleton, links: list[_RLink], muscles: list[Muscle]) -> 
         "body": skel.name,
         "description": "Ground-truth joint groups: one group = the joints of one body (link). "
                        "A monoarticular muscle belongs to one group, a polyarticular one to the two it spans.",
-        "groups": {l.group: {"link": l.name, "joints": [j[0] for j in l.joints],
-                             "muscles": [m.name for m in muscles if l.group in m.groups]}
-                   for l in groups},
+        "groups": {l.group: [m.name for m in muscles if l.group in m.groups] for l in groups},
+        "links": {l.group: l.name for l in groups},
+        "joints": {l.group: [j[0] for j in l.joints] for l in groups},
         "muscles": {m.name: list(m.groups) for m in muscles},
         "polyarticular": [m.name for m in muscles if m.polyarticular],
         "n_muscles": len(muscles),
@@ -670,7 +670,7 @@ def _readme(skel: Skeleton, links: list[_RLink], muscles: list[Muscle], model: m
         "|---|---|",
         f"| `{skel.name}.xml` | the body: links, hinges, muscles (spatial tendons + MuJoCo muscle actuators), keyframes |",
         "| `scene.xml` | includes the body; floor, light, sky |",
-        "| `groups.json` | ground truth: group → link, joints, muscles; muscle → groups; polyarticular muscles |",
+        "| `groups.json` | ground truth: `groups` (group → muscles), `links` and `joints` of each group, muscle → groups, polyarticular muscles |",
         "| `muscles.csv` | the muscle table (source) |",
         "",
         "## Summary",

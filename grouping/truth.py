@@ -129,19 +129,9 @@ def bundled_truth(body: str) -> dict[str, list[str]] | None:
     path = body_groups_path(body)
     if path is None or not path.is_file():
         return None
-    import json
+    from grouping.io import load_truth_json
 
-    from grouping.io import GroupingFileError, load_truth_json
-
-    try:
-        return load_truth_json(path)
-    except GroupingFileError:
-        # tolerate the richer per-group layout {"group": {"muscles": [...], ...}}
-        data = json.loads(path.read_text())
-        groups = data.get("groups") if isinstance(data, dict) else None
-        if not isinstance(groups, dict) or not all(isinstance(g, dict) and "muscles" in g for g in groups.values()):
-            raise
-        return {str(k): list(v["muscles"]) for k, v in groups.items()}
+    return load_truth_json(path)
 
 
 def same_grouping(a: dict[str, list[str]], b: dict[str, list[str]]) -> bool:

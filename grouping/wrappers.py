@@ -53,22 +53,8 @@ def _as_mapping(groups: Any, muscle_names: Sequence[str]) -> dict[str, list[str]
     if isinstance(groups, Mapping):
         return {str(k): list(v) for k, v in groups.items()}
     if isinstance(groups, (str, os.PathLike)):
-        import json
-
         from grouping.io import load_groups
 
-        try:
-            data = json.loads(open(groups).read())
-        except (OSError, ValueError):
-            data = None  # let load_groups report the problem
-        if (
-            isinstance(data, Mapping)
-            and "trials" not in data
-            and isinstance(data.get("groups"), Mapping)
-            and all(isinstance(v, Mapping) and "muscles" in v for v in data["groups"].values())
-        ):
-            # a ground truth whose groups carry metadata: {"groups": {g: {"muscles": [...], ...}}}
-            return {str(g): list(v["muscles"]) for g, v in data["groups"].items()}
         return load_groups(groups, muscle_names=muscle_names)
     raise TypeError(f"groups must be a mapping of group name to muscle names or a file path, not {type(groups).__name__}")
 

@@ -126,21 +126,22 @@ def test_groups_json_well_formed(body):
         assert len(groups) == (2 if m in doc["polyarticular"] else 1), m
         assert set(groups) <= set(doc["groups"])
         for g in groups:
-            assert m in doc["groups"][g]["muscles"]
-    for g, info in doc["groups"].items():
-        assert set(info["muscles"]) == {m for m, gs in doc["muscles"].items() if g in gs}
-        body_id = model.body(info["link"]).id
-        assert info["joints"] == [model.joint(j).name for j in range(model.njnt)
-                                  if model.jnt_bodyid[j] == body_id], g
-    joints = [j for info in doc["groups"].values() for j in info["joints"]]
+            assert m in doc["groups"][g]
+    assert set(doc["links"]) == set(doc["joints"]) == set(doc["groups"])
+    for g, members in doc["groups"].items():
+        assert set(members) == {m for m, gs in doc["muscles"].items() if g in gs}
+        body_id = model.body(doc["links"][g]).id
+        assert doc["joints"][g] == [model.joint(j).name for j in range(model.njnt)
+                                    if model.jnt_bodyid[j] == body_id], g
+    joints = [j for js in doc["joints"].values() for j in js]
     assert sorted(joints) == sorted(model.joint(j).name for j in range(model.njnt))
 
 
 def test_spanned_joints_match_groups(body, moment_arms):
     model, ma = moment_arms
     doc = _groups(body)
-    group_dofs = {g: {int(model.jnt_dofadr[model.joint(j).id]) for j in info["joints"]}
-                  for g, info in doc["groups"].items()}
+    group_dofs = {g: {int(model.jnt_dofadr[model.joint(j).id]) for j in joints}
+                  for g, joints in doc["joints"].items()}
     spans = np.abs(ma).max(axis=0) > TOL  # muscles × dofs
     mono_sets: dict[str, set[int]] = {}
     for k in range(model.nu):
@@ -177,9 +178,9 @@ def test_muscle_length_changes_only_with_spanned_joints(body, moment_arms):
     data.qpos[:] = base
     mujoco.mj_fwdPosition(model, data)
     length0 = data.actuator_length.copy()
-    for g, info in doc["groups"].items():
+    for g, joints in doc["joints"].items():
         q = base.copy()
-        for j in info["joints"]:
+        for j in joints:
             jid = model.joint(j).id
             q[model.jnt_qposadr[jid]] = rng.uniform(*model.jnt_range[jid])
         data.qpos[:] = q

@@ -116,3 +116,17 @@ def test_no_grad_cache_follows_optimizer_steps():
         after = layer(x)
     th.testing.assert_close(after, layer(x).detach())  # cached == freshly built
     assert not th.allclose(before, after)
+
+
+def test_ppo_full_critic_and_overlap_duplicate():
+    env = gym.make("musclegym/ArmPose-v0")
+    kw = grouped_policy_kwargs(env, ARM_TRUTH, overlap="duplicate", critic="full", net_arch=dict(pi=[16], vf=[32, 32]))
+    model = PPO(GroupedActorCriticPolicy, env, policy_kwargs=kw, n_steps=64, batch_size=32, n_epochs=1, seed=0,
+                device="cpu").learn(64)
+    assert isinstance(model.policy.value_net, th.nn.Linear)
+    # biceps is observed by both the shoulder and the elbow sub-networks, actuated by the shoulder only
+    names = env.unwrapped.muscle_names
+    b = names.index("biceps")
+    obs_sets = [set(ix) for ix in kw["obs_indices"]]
+    assert b in obs_sets[0] and b in obs_sets[1]
+    assert b in kw["action_indices"][0] and b not in kw["action_indices"][1]

@@ -19,6 +19,7 @@ __all__ = ["add_group_parser", "add_babble_parser", "run_group", "run_babble", "
 # the MuJoCo GL backend is chosen when mujoco is first imported (MUJOCO_GL).
 FUNCTIONALS = ("autoencoder", "correlation", "mutual_info")
 METHODS = ("paper", "stoer_wagner", "kruskal", "spectral", "agglomerative", "kmedoids")
+COMBINES = ("gated", "mean")
 
 _USER_ERRORS = (ValueError, FileNotFoundError, KeyError, IsADirectoryError, PermissionError)
 
@@ -66,8 +67,14 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
     p.add_argument("--distances", default=None, help="muscle distance matrix (.npy/.csv) instead of the model's path centres")
     p.add_argument("--truth", default=None, help="ground-truth groups.json to score against (default: bundled or derived from the model)")
     p.add_argument("--connections", choices=("func", "spac", "both"), default="both")
-    p.add_argument("--functional", choices=FUNCTIONALS, default="autoencoder")
-    p.add_argument("--method", choices=METHODS, default="paper", help="paper = Algorithm 1; others are library baselines")
+    p.add_argument("--functional", choices=FUNCTIONALS, default="correlation",
+                   help="functional connection (default correlation; the paper: autoencoder)")
+    p.add_argument("--method", choices=METHODS, default="spectral",
+                   help="partitioner (default spectral; paper = Algorithm 1; others are library baselines)")
+    p.add_argument("--combine", choices=COMBINES, default="gated",
+                   help="how non-paper partitioners join the connections: gated (F + floor)·exp(-(d/σ)²) (default) or mean")
+    p.add_argument("--spatial-floor", type=float, default=0.2, help="gated: weight of space alone (default 0.2)")
+    p.add_argument("--spatial-scale", type=float, default=1.0, help="gated: σ in units of the median muscle distance (default 1)")
     p.add_argument("--groups", type=int, default=None, help="number of groups (default: number of ground-truth groups)")
     p.add_argument("--latent", type=int, default=None,
                    help="AutoEncoder latent size N_z (default 30, fewer for bodies with < 30 + N_g muscles)")
@@ -78,10 +85,10 @@ def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
     p.add_argument("--paper-schedule", action="store_true",
                    help="the paper's AutoEncoder schedule: 300 epochs, lr 1e-3, no early stopping (slow)")
     p.add_argument("--paper", action="store_true",
-                   help="everything as literally in the paper: --paper-schedule, --restarts 1, --beta-scale 1")
+                   help="the paper's method, literally: --functional autoencoder --method paper --paper-schedule --restarts 1 --beta-scale 1")
     p.add_argument("--iterations", type=int, default=30000, help="Algorithm 1 N_iter (default 30000)")
     p.add_argument("--alpha", type=float, default=10.0, help="Algorithm 1 alpha (default 10)")
-    p.add_argument("--restarts", type=int, default=10, help="Algorithm 1 restarts, best objective kept (default 10; the paper: 1)")
+    p.add_argument("--restarts", type=int, default=10, help="restarts of Algorithm 1 (best objective kept) or of a randomized partitioner such as spectral (lowest normalized cut kept); default 10, the paper: 1")
     p.add_argument("--consensus", action="store_true", help="combine restarts by co-association consensus")
     p.add_argument("--distance-noise", type=float, default=0.1, help="distance noise std, model units (default 0.1 = 100 mm)")
     p.add_argument("--signed-weights", action="store_true", help="use the AutoEncoder's signed W instead of |W|")
@@ -136,10 +143,12 @@ def run_group(args: argparse.Namespace) -> int:
                 raise ValueError(f"--{name} must be ≥ 1, got {value}")
         if args.paper:
             args.paper_schedule, args.restarts, args.beta_scale = True, 1, 1.0
+            args.functional, args.method = "autoencoder", "paper"
         paper = args.paper_schedule
         cfg = GroupingConfig(
             trials=args.trials, seed=args.seed, mode=args.mode, samples=args.samples, data=args.data,
             distances=args.distances, connections=args.connections, method=args.method,
+            combine=args.combine, spatial_floor=args.spatial_floor, spatial_scale=args.spatial_scale,
             functional=args.functional, n_groups=args.groups, n_latent=args.latent,
             n_iter=args.iterations, alpha=args.alpha, n_restarts=args.restarts,
             restart_select="consensus" if args.consensus else "objective",

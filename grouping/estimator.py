@@ -13,6 +13,8 @@ import numpy as np
 from grouping.babbling import check_lengths
 from grouping.partition import (
     BASELINES,
+    COMBINES,
+    RANDOMIZED_BASELINES,
     CONNECTIONS,
     PartitionError,
     baseline_partition,
@@ -21,6 +23,7 @@ from grouping.partition import (
     evaluate_objective,
     labels_to_groups,
     muscle_affinity,
+    normalized_cut,
     paper_partition,
 )
 
@@ -38,11 +41,17 @@ class MuscleGrouper:
     Args:
         n_groups: number of groups ``N_g``.
         connections: ``"both"`` (paper's Both), ``"func"`` or ``"spac"``.
-        functional: ``"autoencoder"`` (paper; bipartite x–z graph), ``"correlation"`` or
-            ``"mutual_info"`` (muscle–muscle affinities; no latent vertices).
+        functional: ``"correlation"`` (default: ``|corr(l_i, l_j)|``), ``"mutual_info"``
+            (muscle–muscle affinities; no latent vertices) or ``"autoencoder"`` (the paper's:
+            decoder weights, a bipartite x–z graph).
         n_latent: AutoEncoder bottleneck ``N_z``.
-        method: ``"paper"`` (Algorithm 1) or a library baseline: ``"stoer_wagner"``,
-            ``"kruskal"``, ``"spectral"``, ``"agglomerative"``, ``"kmedoids"``.
+        method: ``"spectral"`` (default; scikit-learn spectral clustering of the muscle
+            affinity), ``"paper"`` (Algorithm 1) or another library baseline:
+            ``"stoer_wagner"``, ``"kruskal"``, ``"agglomerative"``, ``"kmedoids"``.
+        combine, spatial_floor, spatial_scale: how the partitioners other than ``"paper"``
+            join the two connections (:func:`grouping.partition.muscle_affinity`): default
+            ``"gated"``, ``A = (F + spatial_floor) · exp(-(d/σ)²)`` with σ = ``spatial_scale``
+            × the median muscle distance; ``"mean"`` averages them.
         n_iter, alpha, min_x, min_z: Algorithm 1's ``N_iter``, ``α``, ``N_x^min``, ``N_z^min``.
         use_abs: functional weights ``|W|`` (True) or signed ``W``.
         distance_noise_std: Gaussian noise (model units; paper 100 mm) added to the distances
@@ -55,6 +64,8 @@ class MuscleGrouper:
             runs once: ``n_restarts=1``); with ``restart_select="objective"``
             the run with the highest objective is kept, with ``"consensus"`` the muscles are
             cut by average linkage on how often two muscles share a group over the runs.
+            Randomized baselines (spectral, kmedoids) restart too and keep the labels with
+            the lowest normalized cut (:func:`grouping.partition.normalized_cut`).
         epochs: AutoEncoder epochs; None (default) = enough for ~16,000 updates, i.e. 20 at
             100,000 samples and ~670 at 3000 (the paper used 3000 epochs for its 3000 robot
             samples), between 20 and 3000; early-stopping patience then grows to epochs/20.
@@ -76,8 +87,10 @@ class MuscleGrouper:
         connection_: the fitted AutoEncoder (or None).
     """
 
-    def __init__(self, n_groups: int = 14, connections: str = "both", functional: str = "autoencoder",
-                 n_latent: int = 30, method: str = "paper", n_iter: int = 30000, alpha: float = 10.0,
+    def __init__(self, n_groups: int = 14, connections: str = "both", functional: str = "correlation",
+                 n_latent: int = 30, method: str = "spectral", combine: str = "gated",
+                 spatial_floor: float = 0.2, spatial_scale: float = 1.0,
+                 n_iter: int = 30000, alpha: float = 10.0,
                  min_x: int = 2, min_z: int = 1, use_abs: bool = True, distance_noise_std: float = 0.1,
                  beta_scale: float = 0.3,
                  n_restarts: int = 10, restart_select: str = "objective", epochs: int | None = None,
@@ -88,6 +101,9 @@ class MuscleGrouper:
         self.functional = functional
         self.n_latent = n_latent
         self.method = method
+        self.combine = combine
+        self.spatial_floor = spatial_floor
+        self.spatial_scale = spatial_scale
         self.n_iter = n_iter
         self.alpha = alpha
         self.min_x = min_x
@@ -114,6 +130,8 @@ class MuscleGrouper:
             raise ValueError(f"functional must be one of {', '.join(FUNCTIONALS)}, got {self.functional!r}")
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.combine not in COMBINES:
+            raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {self.combine!r}")
         if self.restart_select not in ("objective", "consensus"):
             raise ValueError(f"restart_select must be 'objective' or 'consensus', got {self.restart_select!r}")
         if int(self.n_restarts) < 1:
@@ -121,8 +139,8 @@ class MuscleGrouper:
         if self.method == "paper":
             n_z = int(self.n_latent) if self._uses_latents() else 0
             check_feasible(n_muscles, n_z, int(self.n_groups), self.min_x, self.min_z)
-        elif not 1 <= int(self.n_groups) <= n_muscles:
-            raise PartitionError(f"cannot split {n_muscles} muscles into {self.n_groups} groups")
+        else:  # the paper's N_x^min holds for every partitioner: a group is an antagonist set
+            check_feasible(n_muscles, 0, int(self.n_groups), self.min_x, self.min_z)
 
     def _uses_latents(self) -> bool:
         return self.connections in ("func", "both") and self.functional == "autoencoder"
@@ -172,10 +190,10 @@ class MuscleGrouper:
         if self.method == "paper":
             self._fit_paper(W, seeds[3:])
         else:
-            A = muscle_affinity(W, self.distances_, self.connections)
-            self.labels_ = baseline_partition(self.method, A, int(self.n_groups), seeds[2])
-            self.latent_labels_ = None
-            self.score_ = _within_affinity(A, self.labels_)
+            A = muscle_affinity(W, self.distances_, self.connections, combine=self.combine,
+                                spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale))
+            self.affinity_ = A
+            self._fit_baseline(A, seeds[2:])
         self.labels_ = _relabel(self.labels_)
         idx_groups = labels_to_groups(self.labels_)
         self.groups_ = ([[muscle_names[i] for i in g] for g in idx_groups]
@@ -224,6 +242,19 @@ class MuscleGrouper:
         self.labels_ = lab[:m]
         self.latent_labels_ = lab[m:] if graph.n_z else None
         self.score_ = float(score)
+
+    def _fit_baseline(self, A: np.ndarray, seeds: list[int]) -> None:
+        # randomized partitioners restart; the lowest normalized cut wins
+        runs = seeds[: int(self.n_restarts)] if self.method in RANDOMIZED_BASELINES else seeds[:1]
+        results = []
+        for s in runs:
+            labels = baseline_partition(self.method, A, int(self.n_groups), s)
+            results.append((normalized_cut(A, labels), labels))
+        self.restart_scores_ = [-r[0] for r in results]
+        best = int(np.argmin([r[0] for r in results]))
+        self.labels_ = results[best][1]
+        self.latent_labels_ = None
+        self.score_ = _within_affinity(A, self.labels_)
 
     def fit_predict(self, lengths, distances=None, muscle_names=None) -> np.ndarray:
         return self.fit(lengths, distances, muscle_names).labels_

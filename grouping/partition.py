@@ -54,6 +54,9 @@ __all__ = [
     "paper_partition_reference",
     "evaluate_objective",
     "muscle_affinity",
+    "normalized_cut",
+    "functional_affinity",
+    "spatial_kernel",
     "baseline_partition",
     "BASELINES",
     "labels_to_groups",
@@ -363,31 +366,67 @@ def labels_to_groups(labels: np.ndarray, n_groups: int | None = None) -> list[li
 
 # ----------------------------------------------------------------------------- baselines
 
-def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray | None,
-                    connections: str = "both") -> np.ndarray:
-    """A non-negative ``M × M`` muscle affinity for the library baselines.
+COMBINES = ("gated", "mean")
 
-    Functional part: for ``W`` (``Nz × M``) the shared-latent strength ``|W|ᵀ|W|``, for an
-    ``M × M`` affinity itself; scaled to a maximum of 1. Spatial part: ``1 - d / max(d)``.
-    Both: their mean. Zero diagonal.
+
+def functional_affinity(functional_weights: np.ndarray) -> np.ndarray:
+    """``M × M`` functional affinity scaled to a maximum of 1, zero diagonal.
+
+    For AutoEncoder weights ``W`` (``Nz × M``) it is the shared-latent strength ``|W|ᵀ|W|``; an
+    ``M × M`` affinity (correlation, mutual information) is used as it is.
     """
-    parts = []
+    W = np.abs(np.asarray(functional_weights, dtype=float))
+    A = W if W.shape[0] == W.shape[1] and np.allclose(np.diag(W), 0) else W.T @ W
+    A = A.copy()
+    np.fill_diagonal(A, 0.0)
+    return A / max(float(A.max()), 1e-12)
+
+
+def spatial_kernel(distances: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """``exp(-(d/σ)²)`` with ``σ = scale × median`` off-diagonal distance (unit-free)."""
+    d = np.asarray(distances, dtype=float)
+    off = d[~np.eye(len(d), dtype=bool)]
+    sigma = float(scale) * float(np.median(off)) if off.size else 1.0
+    return np.exp(-((d / max(sigma, 1e-12)) ** 2))
+
+
+def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray | None,
+                    connections: str = "both", combine: str = "gated",
+                    spatial_floor: float = 0.1, spatial_scale: float = 1.0) -> np.ndarray:
+    """A non-negative, symmetric ``M × M`` muscle affinity (zero diagonal) for the partitioners.
+
+    Functional part ``F``: :func:`functional_affinity`. Spatial part: with ``combine="gated"``
+    the kernel ``K = exp(-(d/σ)²)`` (σ = ``spatial_scale`` × median distance); with ``"mean"``
+    ``1 - d / max(d)``. Both connections:
+
+    * ``"gated"`` (default): ``A = (F + spatial_floor) · K``. Space *gates* function: a
+      functional link between far-apart muscles (a dynamic coupling through the whole body)
+      is damped, and ``spatial_floor`` lets space alone join muscles of one group whose
+      lengths happen to be uncorrelated (two axes of a ball joint sampled independently).
+    * ``"mean"``: the mean of the two parts, each scaled to [0, 1].
+    """
+    if combine not in COMBINES:
+        raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
+    F = K = None
     if connections in ("func", "both"):
         if functional_weights is None:
             raise ValueError(f"connections={connections!r} needs functional weights")
-        W = np.abs(np.asarray(functional_weights, dtype=float))
-        A = W if W.shape[0] == W.shape[1] and np.allclose(np.diag(W), 0) else W.T @ W
-        A = A.copy()
-        np.fill_diagonal(A, 0.0)
-        parts.append(A / max(float(A.max()), 1e-12))
+        F = functional_affinity(functional_weights)
     if connections in ("spac", "both"):
         if distances is None:
             raise ValueError(f"connections={connections!r} needs distances")
         d = np.asarray(distances, dtype=float)
-        parts.append(1.0 - d / max(float(d.max()), 1e-12))
-    if not parts:
+        K = spatial_kernel(d, spatial_scale) if combine == "gated" else 1.0 - d / max(float(d.max()), 1e-12)
+    if F is None and K is None:
         raise ValueError(f"unknown connections {connections!r}")
-    A = np.mean(parts, axis=0)
+    if F is None:
+        A = K
+    elif K is None:
+        A = F
+    elif combine == "gated":
+        A = (F + float(spatial_floor)) * K
+    else:
+        A = 0.5 * (F + K)
     A = (A + A.T) / 2
     np.fill_diagonal(A, 0.0)
     return np.clip(A, 0.0, None)
@@ -486,6 +525,26 @@ BASELINES = {
     "agglomerative": _agglomerative,
     "kmedoids": _kmedoids,
 }
+
+
+#: Baselines whose result depends on their random state (restarts help them).
+RANDOMIZED_BASELINES = ("spectral", "kmedoids")
+
+
+def normalized_cut(affinity: np.ndarray, labels: np.ndarray) -> float:
+    """Shi–Malik normalized cut ``Σ_g cut(g, rest) / vol(g)`` (lower is better).
+
+    Spectral clustering solves a relaxation of it, so among restarts of a randomized
+    partitioner the labels with the lowest normalized cut are kept.
+    """
+    A = np.asarray(affinity, dtype=float)
+    labels = np.asarray(labels)
+    degree = A.sum(axis=1)
+    total = 0.0
+    for g in np.unique(labels):
+        inside = labels == g
+        total += float(A[np.ix_(inside, ~inside)].sum()) / max(float(degree[inside].sum()), 1e-12)
+    return total
 
 
 def baseline_partition(method: str, affinity: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:

@@ -43,8 +43,12 @@ class GroupingConfig:
     truth: str | None = None
     """A ground-truth ``groups.json`` to score against (default: the bundled one, or derived)."""
     connections: str = "both"
-    method: str = "paper"
-    functional: str = "autoencoder"
+    method: str = "spectral"
+    functional: str = "correlation"
+    combine: str = "gated"
+    """How non-paper partitioners join the connections (see ``MuscleGrouper``)."""
+    spatial_floor: float = 0.2
+    spatial_scale: float = 1.0
     n_groups: int | None = None
     """Default: the number of ground-truth groups."""
     n_latent: int | None = None
@@ -98,7 +102,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
     n_groups = cfg.n_groups
     if n_groups is None:
         n_groups = len(truth)
-        if cfg.method == "paper" and len(names) < 2 * n_groups:
+        if len(names) < 2 * n_groups:  # N_x^min = 2 holds for every partitioner
             n_groups = max(1, len(names) // 2)
             logger.warning("%s: %d muscles cannot fill %d ground-truth groups with ≥ 2 muscles "
                            "each; using %d groups", body, len(names), len(truth), n_groups)
@@ -110,7 +114,8 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
             logger.info("%s: latent size N_z=%d (30 needs ≥ %d muscles)", body, n_latent, 30 + n_groups)
     estimator = MuscleGrouper(
         n_groups=n_groups, connections=cfg.connections, functional=cfg.functional,
-        n_latent=n_latent, method=cfg.method, n_iter=cfg.n_iter, alpha=cfg.alpha,
+        n_latent=n_latent, method=cfg.method, combine=cfg.combine, spatial_floor=cfg.spatial_floor,
+        spatial_scale=cfg.spatial_scale, n_iter=cfg.n_iter, alpha=cfg.alpha,
         distance_noise_std=cfg.distance_noise_std, beta_scale=cfg.beta_scale, use_abs=cfg.use_abs, n_restarts=cfg.n_restarts,
         restart_select=cfg.restart_select, epochs=cfg.epochs,
         patience=cfg.patience, max_samples=cfg.max_samples, lr=cfg.lr, batch_size=cfg.batch_size,

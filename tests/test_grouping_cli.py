@@ -81,7 +81,8 @@ def test_bad_input(tmp_path, capsys):
                      '</worldbody><actuator><motor joint="j"/></actuator></mujoco>')
     _fails(capsys, ["group", str(motor), *base], "no muscle or tendon actuators", out)
     _fails(capsys, ["group", "arm", "--groups", "9", *base], "at least 18 muscles", out)
-    _fails(capsys, ["group", "arm", "--latent", "2", *base], "latent units", out)
+    _fails(capsys, ["group", "arm", "--latent", "2", "--functional", "autoencoder", "--method", "paper", *base],
+           "latent units", out)
     _fails(capsys, ["group", "nosuchbody", *base], "unknown body", out)
     _fails(capsys, ["group", "arm", "--trials", "0", *base], "--trials", out)
 

@@ -122,7 +122,7 @@ def test_estimator_on_planted_data():
     pos = np.repeat(rng.normal(size=(4, 3)) * 2, 5, axis=0) + 0.1 * rng.normal(size=(20, 3))
     d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
     names = [f"m{i}" for i in range(20)]
-    est = MuscleGrouper(n_groups=4, functional="correlation", n_iter=4000, n_restarts=3,
+    est = MuscleGrouper(n_groups=4, functional="correlation", method="paper", n_iter=4000, n_restarts=3,
                         beta_scale=0.2, distance_noise_std=0.0, random_state=0)
     est.fit(X, d, names)
     assert _same_partition(est.labels_, truth)
@@ -131,11 +131,12 @@ def test_estimator_on_planted_data():
     again = MuscleGrouper(**est.get_params()).fit(X, d, names)
     np.testing.assert_array_equal(again.labels_, est.labels_)
     ae = MuscleGrouper(n_groups=4, n_latent=4, epochs=3, hidden=16, n_iter=2000, connections="func",
+                       functional="autoencoder", method="paper",
                        random_state=0).fit(X, muscle_names=names)
     assert ae.functional_weights_.shape == (4, 20) and ae.latent_labels_.shape == (4,)
     base = MuscleGrouper(n_groups=4, functional="correlation", method="spectral", random_state=0).fit(X, d)
     assert base.labels_.shape == (20,) and base.groups_[0][0] == 0
-    cons = MuscleGrouper(n_groups=4, functional="correlation", n_iter=3000, n_restarts=3,
+    cons = MuscleGrouper(n_groups=4, functional="correlation", method="paper", n_iter=3000, n_restarts=3,
                          restart_select="consensus", random_state=0).fit(X, d)
     assert len(np.unique(cons.labels_)) == 4
 
@@ -169,3 +170,42 @@ def test_bench_scripts_smoke():
     out = _run_script("bench_autoencoder.py", "--body", "arm", "--samples", "2000", "--latent", "4",
                       "--paper-epochs", "1")
     assert "held-out MSE ratio" in out
+
+
+def test_default_estimator_recovers_planted_groups_with_uncorrelated_axes():
+    # Each group has two independent axes (like a 2-DOF joint): muscles of one axis are
+    # uncorrelated with those of the other, so function alone splits the group; the gated
+    # spatial floor must join them, and the far group must stay apart.
+    rng = np.random.default_rng(1)
+    z = rng.uniform(-1, 1, size=(3000, 6))
+    axis = np.repeat(np.arange(6), 3)  # 18 muscles, 3 per axis, 2 axes per group
+    truth = axis // 2
+    X = np.stack([np.sin(z[:, a] * (1 + k / 7)) for k, a in enumerate(axis)], axis=1)
+    X += 0.01 * rng.normal(size=X.shape)
+    pos = np.repeat(np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0]]), 6, axis=0) + 0.1 * rng.normal(size=(18, 3))
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    est = MuscleGrouper(n_groups=3, distance_noise_std=0.0, random_state=0).fit(X, d)
+    assert est.method == "spectral" and est.combine == "gated"
+    assert _same_partition(est.labels_, truth)
+    func_only = MuscleGrouper(n_groups=3, connections="func", random_state=0).fit(X, d)
+    assert not _same_partition(func_only.labels_, truth)  # function alone cannot tell
+
+
+def test_normalized_cut_prefers_the_planted_cut():
+    from grouping.partition import normalized_cut
+
+    A = np.full((6, 6), 0.05)
+    A[:3, :3] = A[3:, 3:] = 1.0
+    np.fill_diagonal(A, 0)
+    good, bad = np.array([0, 0, 0, 1, 1, 1]), np.array([0, 0, 1, 1, 1, 1])
+    assert normalized_cut(A, good) < normalized_cut(A, bad)
+
+
+def test_gated_affinity_damps_far_functional_links():
+    F = np.array([[0, 1.0, 1.0], [1.0, 0, 0], [1.0, 0, 0]])
+    d = np.array([[0, 0.1, 5.0], [0.1, 0, 5.0], [5.0, 5.0, 0]])
+    A = muscle_affinity(F, d, "both", combine="gated", spatial_floor=0.2)
+    M = muscle_affinity(F, d, "both", combine="mean")
+    # same function, far apart: gating damps the far link more than the mean does
+    assert A[0, 1] / A[0, 2] > 2 and A[0, 1] / A[0, 2] > 1.2 * M[0, 1] / M[0, 2]
+    assert 0 < A[1, 2] < A[0, 2]  # space alone still joins (the floor), less than function

@@ -151,13 +151,17 @@ class MuscleGrouper:
 
     # -- fit -------------------------------------------------------------------------
     def fit(self, lengths: np.ndarray, distances: np.ndarray | None = None,
-            muscle_names: list[str] | None = None) -> "MuscleGrouper":
+            muscle_names: list[str] | None = None,
+            functional_weights: np.ndarray | None = None) -> "MuscleGrouper":
         """Group the columns of ``lengths`` (samples × muscles).
 
         Args:
             lengths: babbling data.
             distances: ``M × M`` muscle path centre distances (needed for Spac/Both).
             muscle_names: names for ``groups_`` and error messages.
+            functional_weights: precomputed functional connection (``Nz × M`` AutoEncoder
+                ``W`` or ``M × M`` affinity, as ``functional_weights_`` of an earlier fit);
+                skips computing it, e.g. to compare Func and Both on one trained AutoEncoder.
         """
         from grouping.spatial import add_distance_noise, spatial_weights, validate_distances
 
@@ -171,7 +175,13 @@ class MuscleGrouper:
 
         self.connection_ = None
         W = None
-        if need_func:
+        if need_func and functional_weights is not None:
+            W = np.asarray(functional_weights, dtype=float)
+            if W.ndim != 2 or W.shape[1] != m or not np.all(np.isfinite(W)):
+                raise ValueError(f"functional_weights must be a finite (Nz or M) × {m} matrix, got shape {W.shape}")
+            if self._uses_latents() and W.shape[0] != int(self.n_latent):
+                raise ValueError(f"functional_weights has {W.shape[0]} latent rows, n_latent is {self.n_latent}")
+        elif need_func:
             W = self._functional(X, muscle_names, seeds[0])
         self.functional_weights_ = W
 

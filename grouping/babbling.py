@@ -40,7 +40,7 @@ import mujoco
 import numpy as np
 
 from musclegym.kinematics import muscle_lengths_at, sample_postures
-from musclegym.model import load_model, muscle_actuator_ids, muscle_names
+from musclegym.model import load_model, muscle_actuator_ids, muscle_names, mujoco_warnings_to_logging
 
 logger = logging.getLogger(__name__)
 
@@ -253,9 +253,10 @@ def _choose_timestep(model: mujoco.MjModel, cfg: DynamicConfig, seed: int | None
     probe = DynamicConfig(**{**asdict(cfg), "timestep": None, "noise_std": 0.0, "n_envs": 1})
     model.opt.timestep = cfg.coarse_timestep
     resets: list[int] = []
-    lengths = _dynamic_worker(model, n_probe, np.random.SeedSequence(seed), probe,
-                              lo + cfg.range_margin * span, hi - cfg.range_margin * span,
-                              resets_out=resets)
+    with mujoco_warnings_to_logging():  # instability is what the probe looks for
+        lengths = _dynamic_worker(model, n_probe, np.random.SeedSequence(seed), probe,
+                                  lo + cfg.range_margin * span, hi - cfg.range_margin * span,
+                                  resets_out=resets)
     stable = not resets[0] and np.all(lengths >= lo - 0.1 * span) and np.all(lengths <= hi + 0.1 * span)
     if not stable:
         model.opt.timestep = own
@@ -284,7 +285,9 @@ def babble_dynamic(model: mujoco.MjModel, n_samples: int, seed: int | None = 0,
     seqs = np.random.SeedSequence(seed).spawn(n_envs)
     from tqdm.auto import tqdm
 
-    with tqdm(total=n_samples, desc="babble (dynamic)", unit="target", disable=not progress) as bar:
+    # divergence is detected and reset by the workers (and logged); keep MUJOCO_LOG.TXT out of cwd
+    with mujoco_warnings_to_logging(logging.INFO), \
+            tqdm(total=n_samples, desc="babble (dynamic)", unit="target", disable=not progress) as bar:
         if n_envs == 1:
             parts = [_dynamic_worker(model, shares[0], seqs[0], cfg, lo, hi, bar)]
         else:

@@ -9,6 +9,7 @@ A model's *muscles* are its actuators with a tendon transmission that are MuJoCo
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import re
@@ -35,6 +36,8 @@ __all__ = [
     "muscle_actuator_ids",
     "muscle_names",
     "MuscleInfo",
+    "compile_spec",
+    "mujoco_warnings_to_logging",
 ]
 
 
@@ -222,8 +225,15 @@ def load_model(
         free_base=free_base,
     )
     path = resolve_model_path(body_or_path)
+    model = compile_spec(spec, path)
+    muscle_actuator_ids(model, source=path)  # fail early, naming the file, if it has no muscles
+    return model
+
+
+def compile_spec(spec: mujoco.MjSpec, path: os.PathLike | str) -> mujoco.MjModel:
+    """Compile ``spec`` (parsed from ``path``); errors name the file and the documented fix."""
     try:
-        model = spec.compile()
+        return spec.compile()
     except ValueError as err:
         message = str(err).strip()
         if "engthrange computation did not converge" in message:
@@ -233,8 +243,6 @@ def load_model(
                 "length ranges from joint ranges instead."
             ) from None
         raise ModelLoadError(f"{path}: MuJoCo {mujoco.__version__} cannot compile it: {message}") from None
-    muscle_actuator_ids(model, source=path)  # fail early, naming the file, if it has no muscles
-    return model
 
 
 def _is_muscle(model: mujoco.MjModel, i: int) -> bool:
@@ -284,3 +292,18 @@ class MuscleInfo:
 
     def __len__(self) -> int:
         return len(self.names)
+
+
+@contextlib.contextmanager
+def mujoco_warnings_to_logging(level: int = logging.DEBUG):
+    """Send MuJoCo's warnings (e.g. "simulation is unstable") to ``logging`` for a while.
+
+    By default MuJoCo prints them and appends them to ``MUJOCO_LOG.TXT`` in the working
+    directory; code that probes for instability on purpose (and handles it) uses this.
+    """
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: logger.log(level, "MuJoCo: %s", message))
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)

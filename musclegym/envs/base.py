@@ -27,8 +27,8 @@ from gymnasium.envs.mujoco.mujoco_env import DEFAULT_SIZE, MujocoEnv
 from envs_assets import ASSETS_DIR
 from musclegym.kinematics import apply_joint_equalities
 from musclegym.model import (
-    ModelLoadError,
     available_bodies,
+    compile_spec,
     load_spec,
     muscle_actuator_ids,
     muscle_names,
@@ -45,21 +45,6 @@ MUSCLE_BLOCKS = ("muscle_length", "muscle_velocity", "muscle_force", "muscle_act
 
 _SCALAR_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
-
-
-def _compile(spec: mujoco.MjSpec, path: os.PathLike) -> mujoco.MjModel:
-    """Compile ``spec`` with the same error messages (and fixes) as ``musclegym.model.load_model``."""
-    try:
-        return spec.compile()
-    except ValueError as err:
-        message = str(err).strip()
-        if "engthrange computation did not converge" in message:
-            raise ModelLoadError(
-                f"{path}: MuJoCo {mujoco.__version__} cannot compile this model: {message}. "
-                "Pass fix_lengthrange=True to compute muscle length ranges from joint ranges "
-                "instead."
-            ) from None
-        raise ModelLoadError(f"{path}: MuJoCo {mujoco.__version__} cannot compile it: {message}") from None
 
 
 class MuscleEnv(MujocoEnv, utils.EzPickle):
@@ -222,7 +207,7 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
             free_base=self._free_base,
         )
         self._edit_spec(spec)
-        model = _compile(spec, self._model_path)
+        model = compile_spec(spec, self._model_path)
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
         return model, mujoco.MjData(model)

@@ -46,29 +46,28 @@ def _cmd_bodies(args: argparse.Namespace) -> int:
 def _cmd_render(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium as gym
-    import mujoco
 
     import musclegym  # noqa: F401  (registers the environments)
     from grouping.io import atomic_write_bytes
+    from musclegym.model import load_spec
 
+    keys = [k.name for k in load_spec(args.body, strip_unknown_attributes=args.strip_unknown_attributes).keys]
+    if args.keyframe is None:
+        args.keyframe = "spread" if "spread" in keys else "home"
+    elif args.keyframe not in keys:
+        raise ValueError(f"{args.body}: no keyframe {args.keyframe!r}; it has: {', '.join(keys) or 'none'}")
     env = gym.make(
         "musclegym/Babble-v0",
         body=args.body,
         render_mode="rgb_array",
         width=args.width,
         height=args.height,
+        keyframe=args.keyframe,
+        reset_noise_scale=0.0,
         fix_lengthrange=args.fix_lengthrange,
         strip_unknown_attributes=args.strip_unknown_attributes,
     )
     env.reset(seed=0)
-    base = env.unwrapped
-    if args.keyframe:
-        key = mujoco.mj_name2id(base.model, mujoco.mjtObj.mjOBJ_KEY, args.keyframe)
-        if key < 0:
-            names = [base.model.key(i).name for i in range(base.model.nkey)]
-            raise ValueError(f"{args.body}: no keyframe {args.keyframe!r}; it has: {', '.join(names) or 'none'}")
-        mujoco.mj_resetDataKeyframe(base.model, base.data, key)
-        mujoco.mj_forward(base.model, base.data)
     image = env.render()
     env.close()
     import io
@@ -105,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="render a body to a PNG")
     p.add_argument("body", help="bundled body name or MJCF path")
     p.add_argument("--out", help="PNG path (default: BODY.png)")
-    p.add_argument("--keyframe", default="spread", help="keyframe to show if the model has it (default: spread)")
+    p.add_argument("--keyframe", default=None, help="keyframe to show (default: spread if the model has it, else home/qpos0)")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=640)
     _add_model_fix_flags(p)
@@ -122,8 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    if getattr(args, "command", None) == "render" and args.keyframe == "spread":
-        args.keyframe = _keyframe_if_present(args)
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)
     try:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, KeyError) as err:
@@ -132,17 +130,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.verbose:
             raise
         return 2
-
-
-def _keyframe_if_present(args: argparse.Namespace) -> str | None:
-    """Use the 'spread' keyframe by default, but only when the model has one."""
-    try:
-        from musclegym.model import load_spec
-
-        spec = load_spec(args.body, strip_unknown_attributes=args.strip_unknown_attributes)
-        return "spread" if any(k.name == "spread" for k in spec.keys) else None
-    except ValueError:
-        return "spread"  # let the command itself report the loading error
 
 
 if __name__ == "__main__":

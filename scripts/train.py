@@ -72,6 +72,12 @@ class Args:
     """Adam learning rate."""
     n_steps: int = 2048
     """PPO rollout length per update."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """PPO: GAE lambda."""
+    n_epochs: int = 10
+    """PPO: optimisation epochs per rollout."""
     batch_size: int = 64
     """Mini-batch size (PPO and SAC)."""
     learning_starts: int = 1000
@@ -239,9 +245,10 @@ def main(argv: list[str] | None = None) -> dict:
 
     if args.algo == "ppo":
         model = PPO(policy, vec_env, learning_rate=args.learning_rate, n_steps=args.n_steps, batch_size=args.batch_size,
+                    gamma=args.gamma, gae_lambda=args.gae_lambda, n_epochs=args.n_epochs,
                     policy_kwargs=policy_kwargs, seed=args.seed, device="cpu", verbose=0)
     else:
-        model = SAC(policy, vec_env, learning_rate=args.learning_rate, batch_size=args.batch_size,
+        model = SAC(policy, vec_env, learning_rate=args.learning_rate, batch_size=args.batch_size, gamma=args.gamma,
                     learning_starts=args.learning_starts, policy_kwargs=policy_kwargs, seed=args.seed, device="cpu",
                     verbose=0)
     model.set_logger(configure(str(run_dir), ["csv", "tensorboard"]))

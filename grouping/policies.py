@@ -258,6 +258,24 @@ def _split_arch(net_arch: Any, default: list[int]) -> tuple[list[int], list[int]
     return list(net_arch), list(net_arch)
 
 
+def _init_groups(policy, observation_space, action_space, obs_indices, action_indices, group_names,
+                 critic: str, use_sde: bool) -> None:
+    """Checks and group attributes shared by the grouped PPO and SAC policies."""
+    name = type(policy).__name__
+    if not isinstance(action_space, spaces.Box) or not isinstance(observation_space, spaces.Box):
+        raise TypeError(f"{name} needs a flat Box observation and a Box action space")
+    if use_sde:
+        raise ValueError(f"{name} does not support use_sde")
+    if critic not in ("grouped", "full"):
+        raise ValueError(f"critic must be 'grouped' or 'full', not {critic!r}")
+    policy.obs_indices, policy.action_indices = _check_indices(
+        obs_indices, action_indices, int(np.prod(observation_space.shape)), int(action_space.shape[0])
+    )
+    policy.group_names = (list(group_names) if group_names is not None
+                          else [f"group{g}" for g in range(len(policy.obs_indices))])
+    policy.critic_kind = critic
+
+
 class GroupedActorCriticPolicy(ActorCriticPolicy):
     """PPO/A2C policy with one actor sub-network (and by default one critic) per muscle group.
 
@@ -288,17 +306,8 @@ class GroupedActorCriticPolicy(ActorCriticPolicy):
         critic: Literal["grouped", "full"] = "grouped",
         **kwargs: Any,
     ):
-        if not isinstance(action_space, spaces.Box) or not isinstance(observation_space, spaces.Box):
-            raise TypeError("GroupedActorCriticPolicy needs a flat Box observation and a Box action space")
-        if kwargs.get("use_sde"):
-            raise ValueError("GroupedActorCriticPolicy does not support use_sde")
-        if critic not in ("grouped", "full"):
-            raise ValueError(f"critic must be 'grouped' or 'full', not {critic!r}")
-        self.obs_indices, self.action_indices = _check_indices(
-            obs_indices, action_indices, int(np.prod(observation_space.shape)), int(action_space.shape[0])
-        )
-        self.group_names = list(group_names) if group_names is not None else [f"group{g}" for g in range(len(self.obs_indices))]
-        self.critic_kind = critic
+        _init_groups(self, observation_space, action_space, obs_indices, action_indices, group_names, critic,
+                     kwargs.get("use_sde", False))
         self.pi_arch, self.vf_arch = _split_arch(net_arch, [24])
         super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, vf=self.vf_arch), activation_fn, *args, **kwargs)
 
@@ -397,17 +406,8 @@ class GroupedSACPolicy(SACPolicy):
         critic: Literal["grouped", "full"] = "grouped",
         **kwargs: Any,
     ):
-        if not isinstance(action_space, spaces.Box) or not isinstance(observation_space, spaces.Box):
-            raise TypeError("GroupedSACPolicy needs a flat Box observation and a Box action space")
-        if kwargs.get("use_sde"):
-            raise ValueError("GroupedSACPolicy does not support use_sde")
-        if critic not in ("grouped", "full"):
-            raise ValueError(f"critic must be 'grouped' or 'full', not {critic!r}")
-        self.obs_indices, self.action_indices = _check_indices(
-            obs_indices, action_indices, int(np.prod(observation_space.shape)), int(action_space.shape[0])
-        )
-        self.group_names = list(group_names) if group_names is not None else [f"group{g}" for g in range(len(self.obs_indices))]
-        self.critic_kind = critic
+        _init_groups(self, observation_space, action_space, obs_indices, action_indices, group_names, critic,
+                     kwargs.get("use_sde", False))
         self.pi_arch, self.qf_arch = _split_arch(net_arch, [64, 64])
         super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, qf=self.qf_arch), *args, **kwargs)
 

@@ -11,8 +11,10 @@ AutoEncoder and the partitioner with it):
      ``musclegym group``).
    Func and Both share one trained AutoEncoder per trial.
 2. The N_z sweep {20, 30, 40, 50} for Func and Both (``paper``) on musashi.
-3. Dynamic babbling (3000 noisy samples at 2 Hz) on musashi: ``paper`` (batch 50) and ``ours``.
+3. Dynamic babbling (3000 noisy samples at 2 Hz) on every body: ``paper`` (batch 50) and ``ours``.
 4. Library baselines on the same affinity as ``ours`` (musashi, posture, Both).
+5. Functional measures side by side (correlation, mutual information, the AutoEncoder's
+   |W|ᵀ|W|) with the same partitioner as ``ours``.
 
 Writes the "Grouping" section of docs/results.md (between markers, the rest of the file is
 kept) and PNG figures into docs/figures/. Run:
@@ -187,6 +189,7 @@ def main() -> int:
 
     # 1. Func / Spac / Both x methods, posture babbling
     all_summaries = {}
+    ae_weights: dict[tuple, np.ndarray] = {}
     for body in args.bodies:
         model = load_model(body)
         names, truth, D = muscle_names(model), bundled_truth(body), muscle_distances(model)
@@ -201,6 +204,7 @@ def main() -> int:
                     fitted, row = run_trial(est, conn, seed, X, D, names, truth, W=w_in)
                     if method == "paper" and conn == "func":
                         W = fitted.functional_weights_  # one AutoEncoder per trial for paper/paper+
+                        ae_weights[(body, seed)] = W
                     rows.setdefault(f"{method} {conn.capitalize()}", []).append(row)
         summaries = {k: summarize(v) for k, v in rows.items()}
         all_summaries[body] = summaries
@@ -228,30 +232,58 @@ def main() -> int:
     md += table(sweep_s, ("ae_test_loss",))
     md += ["", "![N_z sweep](figures/grouping_musashi_nz_sweep.png)", ""]
 
-    # 3. dynamic babbling on musashi
-    dyn_rows: dict[str, list] = {}
-    ests = estimators(body, len(truth), args.quick)
-    ests["paper"].set_params(batch_size=50)
-    ests = {"paper": ests["paper"], "ours": ests["ours"]}
-    babble_seconds = []
-    for seed in tqdm(range(args.trials), desc="musashi dynamic", unit="trial"):
-        t0 = time.perf_counter()
-        X = data(body, model, "dynamic", seed)
-        babble_seconds.append(time.perf_counter() - t0)
-        for method, est in ests.items():
-            W = None
-            for conn in ("func", "spac", "both"):
-                fitted, row = run_trial(est, conn, seed, X, D, names, truth, W=W if conn == "both" else None)
-                if conn == "func":
-                    W = fitted.functional_weights_
-                dyn_rows.setdefault(f"{method} {conn.capitalize()}", []).append(row)
-    dyn_s = {k: summarize(v) for k, v in dyn_rows.items()}
-    bar_figure(figures / "grouping_musashi_dynamic.png", f"musashi: dynamic babbling, {args.trials} trials", dyn_s)
-    md += [f"### musashi: dynamic babbling ({args.dynamic_samples} samples with 1 mm encoder noise; "
-           f"babbling took {np.mean(babble_seconds):.1f} s per trial; paper AutoEncoder batch 50)", ""]
-    md += table(dyn_s, ("seconds", "ae_test_loss"))
-    md += ["", "![dynamic](figures/grouping_musashi_dynamic.png)", ""]
+    # 3. dynamic babbling on every body
+    dyn_all = {}
+    for body in args.bodies:
+        model = load_model(body)
+        names, truth, D = muscle_names(model), bundled_truth(body), muscle_distances(model)
+        dyn_rows: dict[str, list] = {}
+        ests = estimators(body, len(truth), args.quick)
+        ests["paper"].set_params(batch_size=50)
+        ests = {"paper": ests["paper"], "ours": ests["ours"]}
+        babble_seconds = []
+        for seed in tqdm(range(args.trials), desc=f"{body} dynamic", unit="trial"):
+            t0 = time.perf_counter()
+            X = data(body, model, "dynamic", seed)
+            babble_seconds.append(time.perf_counter() - t0)
+            for method, est in ests.items():
+                W = None
+                for conn in ("func", "spac", "both"):
+                    fitted, row = run_trial(est, conn, seed, X, D, names, truth, W=W if conn == "both" else None)
+                    if conn == "func":
+                        W = fitted.functional_weights_
+                    dyn_rows.setdefault(f"{method} {conn.capitalize()}", []).append(row)
+        dyn_s = {k: summarize(v) for k, v in dyn_rows.items()}
+        dyn_all[body] = dyn_s
+        bar_figure(figures / f"grouping_{body}_dynamic.png", f"{body}: dynamic babbling, {args.trials} trials", dyn_s)
+        md += [f"### {body}: dynamic babbling ({args.dynamic_samples} samples with 1 mm encoder noise; "
+               f"babbling took {np.mean(babble_seconds):.1f} s per trial; paper AutoEncoder batch 50)", ""]
+        md += table(dyn_s, ("seconds", "ae_test_loss"))
+        md += ["", f"![{body} dynamic](figures/grouping_{body}_dynamic.png)", ""]
 
+    # 5. functional measures side by side, same partitioner (ours), posture babbling
+    func_rows: dict[str, list] = {}
+    for body in args.bodies:
+        model = load_model(body)
+        names, truth, D = muscle_names(model), bundled_truth(body), muscle_distances(model)
+        for seed in range(args.trials):
+            X = data(body, model, "posture", seed)
+            for functional in ("correlation", "mutual_info", "autoencoder"):
+                est = MuscleGrouper(n_groups=len(truth), functional=functional, n_latent=PAPER_LATENT.get(body, 30))
+                W = ae_weights.get((body, seed)) if functional == "autoencoder" else None
+                _, row = run_trial(est, "both", seed, X, D, names, truth, W=W)
+                func_rows.setdefault(f"{body} {functional}", []).append(row)
+    func_s = {k: summarize(v) for k, v in func_rows.items()}
+    bar_figure(figures / "grouping_functional_measures.png", "functional measures, gated spectral, Both", func_s)
+    md += ["### Functional measures side by side (posture, Both, gated spectral partitioner)", "",
+           "The AutoEncoder rows reuse the AutoEncoder trained for `paper` in the same trial "
+           "(affinity |W|ᵀ|W|).", ""]
+    md += table(func_s)
+    md += ["", "![functional measures](figures/grouping_functional_measures.png)", ""]
+
+    body = "musashi"
+    model = load_model(body)
+    names, truth, D = muscle_names(model), bundled_truth(body), muscle_distances(model)
     # 4. library baselines on our affinity (musashi, posture, Both)
     base_rows: dict[str, list] = {}
     for method in ("spectral", "agglomerative", "kmedoids", "kruskal", "stoer_wagner"):
@@ -277,7 +309,8 @@ def main() -> int:
         text = text.rstrip("\n") + "\n\n" + section + "\n"
     atomic_write_text(out, text)
     json_path = figures / "grouping_results.json"
-    payload = {"posture": all_summaries, "nz_sweep": sweep_s, "dynamic": dyn_s, "baselines": base_s,
+    payload = {"posture": all_summaries, "nz_sweep": sweep_s, "dynamic": dyn_all, "functional": func_s,
+               "baselines": base_s,
                "args": vars(args)}
     atomic_write_text(json_path, json.dumps(payload, indent=1))
     print(f"wrote {out} and figures in {figures}")

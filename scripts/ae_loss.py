@@ -15,7 +15,6 @@ Example::
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import logging
 import os
@@ -27,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train import _field_docs  # noqa: E402
+from train import dataclass_parser  # noqa: E402
 
 from grouping.ae_split import compare_split_autoencoders, fit_group_autoencoders  # noqa: E402
 from grouping.babbling import babble  # noqa: E402
@@ -67,16 +66,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    docs = _field_docs(Args)
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        if f.type in ("bool", bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default, help=docs[f.name])
-        else:
-            kind = {"int": int, "float": float}.get(str(f.type).split(" ")[0], str)
-            parser.add_argument(flag, type=kind, default=f.default, help=docs[f.name])
-    return Args(**vars(parser.parse_args(argv)))
+    return Args(**vars(dataclass_parser(Args, __doc__.split("\n\n")[0]).parse_args(argv)))
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train import _field_docs  # noqa: E402  (same folder; argparse-from-dataclass helper)
+from train import dataclass_parser  # noqa: E402  (same folder; argparse-from-dataclass helper)
 
 from grouping.io import atomic_write_json, atomic_write_text  # noqa: E402
 
@@ -73,18 +73,7 @@ class Args:
 
 def parse_args(argv: list[str] | None = None) -> tuple[Args, list[str]]:
     """The dataclass's flags; any other flags are passed to every train.py run (e.g. --gamma 0.9)."""
-    docs = _field_docs(Args)
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     epilog="Other flags are passed on to scripts/train.py.")
-    for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        if f.type in ("bool", bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default, help=docs[f.name])
-        elif "list" in str(f.type):
-            parser.add_argument(flag, type=int, nargs="+", default=None, help=docs[f.name])
-        else:
-            kind = {"int": int, "float": float}.get(str(f.type).split(" ")[0], str)
-            parser.add_argument(flag, type=kind, default=f.default, help=docs[f.name])
+    parser = dataclass_parser(Args, __doc__.split("\n\n")[0], epilog="Other flags are passed on to scripts/train.py.")
     known, extra = parser.parse_known_args(argv)
     return Args(**vars(known)), extra
 

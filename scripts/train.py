@@ -100,20 +100,27 @@ class Args:
     """Show a progress bar."""
 
 
-def parse_args(argv: list[str] | None = None) -> Args:
-    """argparse built from the dataclass: one flag per field, help = the field's docstring."""
-    docs = _field_docs(Args)
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    for f in dataclasses.fields(Args):
+def dataclass_parser(cls, description: str, epilog: str | None = None) -> argparse.ArgumentParser:
+    """argparse built from a dataclass: one flag per field, help = the field's docstring.
+
+    Shared by the scripts in this folder (``from train import dataclass_parser``).
+    """
+    docs = _field_docs(cls)
+    parser = argparse.ArgumentParser(description=description, epilog=epilog)
+    for f in dataclasses.fields(cls):
         flag = "--" + f.name.replace("_", "-")
         if f.type in ("bool", bool):
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default, help=docs[f.name])
-        elif f.name == "net_arch":
+        elif "list" in str(f.type):
             parser.add_argument(flag, type=int, nargs="+", default=None, help=docs[f.name])
         else:
             kind = {"int": int, "float": float}.get(str(f.type).split(" ")[0], str)
             parser.add_argument(flag, type=kind, default=f.default, help=docs[f.name])
-    return Args(**vars(parser.parse_args(argv)))
+    return parser
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    return Args(**vars(dataclass_parser(Args, __doc__.split("\n\n")[0]).parse_args(argv)))
 
 
 def _field_docs(cls) -> dict[str, str]:

@@ -16,7 +16,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import musclegym
-from musclegym.model import ModelLoadError, available_bodies
+from musclegym.model import ModelLoadError
 
 SHARED_MODELS = Path(__file__).resolve().parents[1].parent / "shared" / "models"
 MYO_FINGER = SHARED_MODELS / "myo_finger" / "myofinger_v0.xml"
@@ -26,14 +26,7 @@ ALL_IDS = musclegym.registered_ids()
 TASK_IDS = [i for i in ALL_IDS if "Babble" not in i]
 
 
-def _body(env_id: str) -> str:
-    return gym.spec(env_id).kwargs.get("body", "arm")
-
-
 def _make(env_id: str, **kwargs) -> gym.Env:
-    body = kwargs.get("body", _body(env_id))
-    if isinstance(body, str) and not os.path.sep in body and body not in available_bodies():
-        pytest.skip(f"body {body!r} is not in envs_assets yet")
     return gym.make(env_id, **kwargs)
 
 
@@ -304,8 +297,6 @@ def _run_script(*argv: str, timeout: float = 120) -> str:
 
 
 def test_ppo_smoke_script_runs(tmp_path):
-    if "arm" not in available_bodies():
-        pytest.skip("body 'arm' is not in envs_assets yet")
     out = _run_script("ppo_smoke.py", "--steps", "1024", "--n-envs", "2", "--n-steps", "256",
                       "--n-epochs", "1", "--eval-episodes", "2", "--output-dir", str(tmp_path))
     assert "untrained policy: mean return" in out and "trained policy" in out
@@ -317,8 +308,6 @@ def test_ppo_smoke_script_runs(tmp_path):
 
 
 def test_bench_script_runs():
-    if "arm" not in available_bodies():
-        pytest.skip("body 'arm' is not in envs_assets yet")
     out = _run_script("bench_env_step.py", "--bodies", "arm", "--tasks", "Pose", "--steps", "20", "--repeats", "1")
     (row,) = [line for line in out.splitlines() if line.startswith("arm")]
     assert float(row.split()[-1]) > 0

@@ -276,6 +276,14 @@ def _init_groups(policy, observation_space, action_space, obs_indices, action_in
     policy.critic_kind = critic
 
 
+def _with_group_parameters(policy, data: dict[str, Any], **critic_arch: list[int]) -> dict[str, Any]:
+    """Constructor parameters (for saving/loading) plus the grouped policies' own."""
+    data.update(net_arch=dict(pi=policy.pi_arch, **critic_arch), obs_indices=policy.obs_indices,
+                action_indices=policy.action_indices, group_names=policy.group_names,
+                critic=policy.critic_kind)
+    return data
+
+
 class GroupedActorCriticPolicy(ActorCriticPolicy):
     """PPO/A2C policy with one actor sub-network (and by default one critic) per muscle group.
 
@@ -336,15 +344,7 @@ class GroupedActorCriticPolicy(ActorCriticPolicy):
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
-        data.update(
-            net_arch=dict(pi=self.pi_arch, vf=self.vf_arch),
-            obs_indices=self.obs_indices,
-            action_indices=self.action_indices,
-            group_names=self.group_names,
-            critic=self.critic_kind,
-        )
-        return data
+        return _with_group_parameters(self, super()._get_constructor_parameters(), vf=self.vf_arch)
 
 
 class _GroupedActor(Actor):
@@ -422,15 +422,7 @@ class GroupedSACPolicy(SACPolicy):
         return _GroupedCritic(**critic_kwargs, obs_indices=self.obs_indices, action_indices=self.action_indices).to(self.device)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
-        data.update(
-            net_arch=dict(pi=self.pi_arch, qf=self.qf_arch),
-            obs_indices=self.obs_indices,
-            action_indices=self.action_indices,
-            group_names=self.group_names,
-            critic=self.critic_kind,
-        )
-        return data
+        return _with_group_parameters(self, super()._get_constructor_parameters(), qf=self.qf_arch)
 
 
 def grouped_policy_kwargs(

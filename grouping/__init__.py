@@ -1,9 +1,16 @@
 """Automatic muscle grouping from random babbling (Kawaharazuka et al.), and grouped learning.
 
-Pipeline: :mod:`grouping.babbling` (data) → :mod:`grouping.functional` and
-:mod:`grouping.spatial` (connections) → :mod:`grouping.partition` (Algorithm 1, baselines)
-→ :mod:`grouping.truth` / :mod:`grouping.metrics` (scoring); :class:`MuscleGrouper` wraps the
-middle, :func:`run_grouping` all of it (``musclegym group``).
+Two layers (see docs/architecture.md):
+
+* :mod:`grouping.discovery` — finding the groups: babbling (data) → functional and spatial
+  connections → partition → truth / metrics; :class:`MuscleGrouper` wraps the middle,
+  :func:`run_grouping` all of it (``musclegym group``).
+* :mod:`grouping.learn` — using them: per-group observation/action wrappers, per-group SB3
+  policies, the PettingZoo multi-agent view, parallel per-group learners.
+
+``grouping.learn`` may import ``grouping.discovery``, never the reverse; both sit on
+``musclegym`` (envs, model loading, kinematics). :mod:`grouping.cli` is the ``musclegym``
+command, on top of everything.
 
 Names are imported lazily (``grouping.X`` loads its module on first use), so importing
 ``grouping`` loads neither torch nor MuJoCo.
@@ -15,43 +22,45 @@ import importlib
 # name -> module. Each owner keeps one block; add yours below.
 _LAZY = {
     # --- grouping core (babbling, connections, partition, truth, metrics, estimator, pipeline)
-    "BabblingData": "grouping.babbling",
-    "DynamicConfig": "grouping.babbling",
-    "babble": "grouping.babbling",
-    "save_babbling": "grouping.babbling",
-    "load_babbling": "grouping.babbling",
-    "AutoEncoderConnection": "grouping.functional",
-    "correlation_affinity": "grouping.functional",
-    "mutual_info_affinity": "grouping.functional",
-    "muscle_distances": "grouping.spatial",
-    "add_distance_noise": "grouping.spatial",
-    "spatial_weights": "grouping.spatial",
-    "build_graph": "grouping.partition",
-    "paper_partition": "grouping.partition",
-    "baseline_partition": "grouping.partition",
-    "muscle_affinity": "grouping.partition",
-    "derive_truth": "grouping.truth",
-    "bundled_truth": "grouping.truth",
-    "consistency_rates": "grouping.metrics",
-    "accuracy": "grouping.metrics",
-    "adjusted_rand": "grouping.metrics",
-    "MuscleGrouper": "grouping.estimator",
-    "GroupingConfig": "grouping.pipeline",
-    "run_grouping": "grouping.pipeline",
-    "plot_result": "grouping.plotting",
+    "BabblingData": "grouping.discovery.babbling_data",
+    "DynamicConfig": "grouping.discovery.babbling",
+    "babble": "grouping.discovery.babbling",
+    "save_babbling": "grouping.discovery.babbling_data",
+    "load_babbling": "grouping.discovery.babbling_data",
+    "check_lengths": "grouping.discovery.validate",
+    "load_groups": "grouping.discovery.schemas",
+    "AutoEncoderConnection": "grouping.discovery.functional",
+    "correlation_affinity": "grouping.discovery.functional",
+    "mutual_info_affinity": "grouping.discovery.functional",
+    "muscle_distances": "grouping.discovery.spatial",
+    "add_distance_noise": "grouping.discovery.spatial",
+    "spatial_weights": "grouping.discovery.spatial",
+    "build_graph": "grouping.discovery.partition",
+    "paper_partition": "grouping.discovery.partition",
+    "baseline_partition": "grouping.discovery.partition",
+    "muscle_affinity": "grouping.discovery.partition",
+    "derive_truth": "grouping.discovery.truth",
+    "bundled_truth": "grouping.discovery.truth",
+    "consistency_rates": "grouping.discovery.metrics",
+    "accuracy": "grouping.discovery.metrics",
+    "adjusted_rand": "grouping.discovery.metrics",
+    "MuscleGrouper": "grouping.discovery.estimator",
+    "GroupingConfig": "grouping.discovery.pipeline",
+    "run_grouping": "grouping.discovery.pipeline",
+    "plot_result": "grouping.discovery.plotting",
     # --- grouped learning (wrappers, multi-agent view, per-group policies, parallel learners, AE split)
-    "GroupLayout": "grouping.wrappers",
-    "resolve_groups": "grouping.wrappers",
-    "GroupedObservation": "grouping.wrappers",
-    "GroupedAction": "grouping.wrappers",
-    "GroupedMuscleParallelEnv": "grouping.multiagent",
-    "GroupedActorCriticPolicy": "grouping.policies",
-    "GroupedSACPolicy": "grouping.policies",
-    "grouped_policy_kwargs": "grouping.policies",
-    "count_parameters": "grouping.policies",
-    "run_parallel": "grouping.parallel",
-    "split_sizes": "grouping.ae_split",
-    "compare_split_autoencoders": "grouping.ae_split",
+    "GroupLayout": "grouping.learn.wrappers",
+    "resolve_groups": "grouping.learn.wrappers",
+    "GroupedObservation": "grouping.learn.wrappers",
+    "GroupedAction": "grouping.learn.wrappers",
+    "GroupedMuscleParallelEnv": "grouping.learn.multiagent",
+    "GroupedActorCriticPolicy": "grouping.learn.policies",
+    "GroupedSACPolicy": "grouping.learn.policies",
+    "grouped_policy_kwargs": "grouping.learn.policies",
+    "count_parameters": "grouping.learn.policies",
+    "run_parallel": "grouping.learn.parallel",
+    "split_sizes": "grouping.learn.autoencoders",
+    "compare_split_autoencoders": "grouping.learn.autoencoders",
 }
 
 __all__ = sorted(_LAZY)

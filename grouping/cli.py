@@ -1,8 +1,13 @@
-"""``musclegym babble`` and ``musclegym group``: parsers and runners for ``musclegym.cli``.
+"""The ``musclegym`` command — the top of the stack, so it may use every layer below.
 
-``musclegym.cli`` calls :func:`add_babble_parser` and :func:`add_group_parser` on its
-subparsers; the runners return an exit status and turn bad input into a one-line message
-(status 2) without a traceback and without leaving a half-written file.
+    musclegym bodies                 list the bundled bodies           (musclegym.commands)
+    musclegym envs                   list the registered env ids       (musclegym.commands)
+    musclegym render BODY [--out F]  render a body to a PNG            (musclegym.commands)
+    musclegym babble BODY [...]      record random-babbling muscle lengths to an .npz
+    musclegym group BODY [...]       babble -> connections -> groups -> metrics (+ JSON, PNG)
+
+Runners return an exit status and turn bad input into a one-line message (status 2) without
+a traceback and without leaving a half-written file.
 """
 from __future__ import annotations
 
@@ -15,7 +20,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["add_group_parser", "add_babble_parser", "run_group", "run_babble", "main"]
 
-# kept here (not imported from grouping.estimator) so building the parser imports no MuJoCo:
+# kept here (not imported from grouping.discovery.estimator) so building the parser imports no MuJoCo:
 # the MuJoCo GL backend is chosen when mujoco is first imported (MUJOCO_GL).
 FUNCTIONALS = ("autoencoder", "correlation", "mutual_info")
 METHODS = ("paper", "stoer_wagner", "kruskal", "spectral", "agglomerative", "kmedoids")
@@ -110,7 +115,8 @@ def _error(command: str, err: BaseException) -> int:
 
 def run_babble(args: argparse.Namespace) -> int:
     try:
-        from grouping.babbling import DynamicConfig, babble, save_babbling
+        from grouping.discovery.babbling import DynamicConfig, babble
+        from grouping.discovery.babbling_data import save_babbling
 
         dyn = None
         noise = 0.0
@@ -134,7 +140,7 @@ def run_group(args: argparse.Namespace) -> int:
 
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering of the PNG
     try:
-        from grouping.pipeline import GroupingConfig, run_grouping, write_result
+        from grouping.discovery.pipeline import GroupingConfig, run_grouping, write_result
         from musclegym.model import load_model
 
         for name in ("trials", "samples", "groups", "latent", "epochs", "iterations", "restarts"):
@@ -171,15 +177,30 @@ def run_group(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Standalone entry point (``python -m grouping.cli group ...``)."""
-    parser = argparse.ArgumentParser(prog="musclegym")
+def build_parser() -> argparse.ArgumentParser:
+    from musclegym.commands import add_env_commands, add_model_fix_flags
+
+    parser = argparse.ArgumentParser(prog="musclegym", description="MuJoCo muscle bodies, environments and muscle grouping.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="command", required=True)
-    add_babble_parser(sub)
-    add_group_parser(sub)
+    add_env_commands(sub)
+    add_babble_parser(sub, add_model_fix_flags)
+    add_group_parser(sub, add_model_fix_flags)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``musclegym`` console script."""
+    parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    return int(args.func(args))
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)
+    try:
+        return int(args.func(args) or 0)
+    except _USER_ERRORS as err:
+        if args.verbose:
+            raise
+        return _error(args.command, err)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Random postures within joint ranges, and muscle lengths at given postures (no dynamics).
 
-Shared by the environments (Pose targets) and ``grouping.babbling`` (posture mode).
+Shared by the environments (Pose targets) and ``grouping.discovery.babbling`` (posture mode).
 """
 from __future__ import annotations
 

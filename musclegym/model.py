@@ -10,6 +10,7 @@ A model's *muscles* are its actuators with a tendon transmission that are MuJoCo
 from __future__ import annotations
 
 import contextlib
+import importlib.resources
 import logging
 import os
 import re
@@ -21,7 +22,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from envs_assets import ASSETS_DIR
+
+# The bundled bodies are package data of ``envs_assets``; found as files, never imported, so
+# the env layer does not depend on the body generator.
+ASSETS_DIR = Path(str(importlib.resources.files("envs_assets")))
 
 logger = logging.getLogger(__name__)
 

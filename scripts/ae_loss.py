@@ -2,7 +2,7 @@
 
 Posture-babble ``--samples`` muscle-length vectors of ``--body``, train one AutoEncoder over all
 muscles (``M-300-Nz-300-M``) and one per group (``M_g-h_g-z_g-h_g-M_g``, the same total number of
-weights; see :mod:`grouping.ae_split`) on the same 80/20 split, and plot train/test loss per
+weights; see :mod:`grouping.learn.autoencoders`) on the same 80/20 split, and plot train/test loss per
 epoch (grouped loss = average of the groups' losses weighted by muscle count). With ``--bench``
 the per-group networks are also trained one after another in this process, and the wall-clock
 speed-up of training them concurrently (``--jobs`` processes) is reported.
@@ -28,10 +28,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from train import dataclass_parser  # noqa: E402
 
-from grouping.ae_split import compare_split_autoencoders, fit_group_autoencoders  # noqa: E402
-from grouping.babbling import babble  # noqa: E402
-from grouping.io import atomic_write_json, atomic_write_text  # noqa: E402
-from grouping.wrappers import resolve_groups  # noqa: E402
+from grouping.learn.autoencoders import compare_split_autoencoders, fit_group_autoencoders  # noqa: E402
+from grouping.discovery.babbling import babble  # noqa: E402
+from musclegym.io import atomic_write_json, atomic_write_text  # noqa: E402
+from grouping.learn.wrappers import resolve_groups  # noqa: E402
 from musclegym.model import body_groups_path  # noqa: E402
 
 

@@ -45,8 +45,8 @@ def main() -> None:
         parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=type(value), default=value)
     args = Args(**vars(parser.parse_args()))
     torch.set_num_threads(1)
-    from grouping.babbling import babble
-    from grouping.functional import FAST_SCHEDULE, PAPER_SCHEDULE, AutoEncoderConnection
+    from grouping.discovery.babbling import babble
+    from grouping.discovery.functional import FAST_SCHEDULE, PAPER_SCHEDULE, AutoEncoderConnection
 
     X = babble(args.body, args.samples, seed=args.seed).lengths
     X_eval = babble(args.body, 10_000, seed=args.seed + 1000).lengths

@@ -41,7 +41,7 @@ def main() -> None:
     for name, value in Args().__dict__.items():
         parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=type(value), default=value)
     args = Args(**vars(parser.parse_args()))
-    from grouping.babbling import DynamicConfig, babble_dynamic
+    from grouping.discovery.babbling import DynamicConfig, babble_dynamic
     from musclegym.kinematics import muscle_lengths_at, sample_postures
     from musclegym.model import available_bodies, load_model, muscle_actuator_ids
 

@@ -1,4 +1,4 @@
-"""Benchmark: Algorithm 1, vectorised (grouping.partition.paper_partition) vs a plain
+"""Benchmark: Algorithm 1, vectorised (grouping.discovery.partition.paper_partition) vs a plain
 per-vertex Python loop (paper_partition_reference), same seed → same labels.
 
     python scripts/bench_partition.py [--body musashi] [--latent 30] [--iterations 30000]
@@ -37,11 +37,11 @@ def main() -> None:
         parser.add_argument(f"--{name}", type=type(value) if value is not None else int, default=value)
     args = Args(**vars(parser.parse_args()))
     torch.set_num_threads(1)
-    from grouping.babbling import babble
-    from grouping.functional import AutoEncoderConnection
-    from grouping.partition import build_graph, paper_partition, paper_partition_reference
-    from grouping.spatial import add_distance_noise, muscle_distances, spatial_weights
-    from grouping.truth import bundled_truth, derive_truth
+    from grouping.discovery.babbling import babble
+    from grouping.discovery.functional import AutoEncoderConnection
+    from grouping.discovery.partition import build_graph, paper_partition, paper_partition_reference
+    from grouping.discovery.spatial import add_distance_noise, muscle_distances, spatial_weights
+    from grouping.discovery.truth import bundled_truth, derive_truth
     from musclegym.model import available_bodies, load_model
 
     body = args.body if args.body in available_bodies() or "/" in args.body else "arm"

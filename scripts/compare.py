@@ -36,7 +36,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from train import dataclass_parser  # noqa: E402  (same folder; argparse-from-dataclass helper)
 
-from grouping.io import atomic_write_json, atomic_write_text  # noqa: E402
+from musclegym.io import atomic_write_json, atomic_write_text  # noqa: E402
 
 VARIANTS = ("full", "grouped")
 

@@ -42,12 +42,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
-from grouping.babbling import DynamicConfig, babble  # noqa: E402
-from grouping.estimator import MuscleGrouper  # noqa: E402
-from grouping.io import atomic_write_bytes, atomic_write_text  # noqa: E402
-from grouping.metrics import consistency_rates  # noqa: E402
-from grouping.spatial import muscle_distances  # noqa: E402
-from grouping.truth import bundled_truth  # noqa: E402
+from grouping.discovery.babbling import DynamicConfig, babble  # noqa: E402
+from grouping.discovery.estimator import MuscleGrouper  # noqa: E402
+from musclegym.io import atomic_write_bytes, atomic_write_text  # noqa: E402
+from grouping.discovery.metrics import consistency_rates  # noqa: E402
+from grouping.discovery.spatial import muscle_distances  # noqa: E402
+from grouping.discovery.truth import bundled_truth  # noqa: E402
 from musclegym.model import load_model, muscle_names  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -174,7 +174,7 @@ def main() -> int:
            "AutoEncoder and the partitioner with it. `paper` = the paper's AutoEncoder + Algorithm 1 "
            "with literal settings; `paper+` = the same with β × 0.3 and 10 restarts; `ours` = "
            "`musclegym group`'s default (|corr| + gated spatial affinity + spectral clustering with "
-           "normalized-cut restarts). The AutoEncoder uses the fast schedule of `grouping.functional` "
+           "normalized-cut restarts). The AutoEncoder uses the fast schedule of `grouping.discovery.functional` "
            "(about 16,000 Adam updates, early stopping), not the paper's 300 epochs.", ""]
 
     cache: dict[tuple, np.ndarray] = {}

@@ -40,9 +40,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from tqdm.auto import tqdm
 
 import musclegym  # noqa: F401  (registers the env ids)
-from grouping.io import atomic_write_json
-from grouping.policies import GroupedActorCriticPolicy, GroupedSACPolicy, count_parameters
-from grouping.wrappers import GroupLayout
+from musclegym.io import atomic_write_json
+from grouping.learn.policies import GroupedActorCriticPolicy, GroupedSACPolicy, count_parameters
+from grouping.learn.wrappers import GroupLayout
 from musclegym.model import body_groups_path
 
 
@@ -229,7 +229,7 @@ def main(argv: list[str] | None = None) -> dict:
             grouping_source = str(path)
         groups = grouping_source
         if args.trial is not None:
-            from grouping.io import load_groups
+            from grouping.discovery.schemas import load_groups
 
             groups = load_groups(grouping_source, trial=args.trial, muscle_names=env.unwrapped.muscle_names)
         layout = GroupLayout.from_env(env, groups, overlap=args.overlap)

@@ -7,16 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from grouping.babbling import (
-    BabblingError,
-    DynamicConfig,
-    babble,
-    babble_dynamic,
-    babbling_ranges,
-    check_lengths,
-    load_babbling,
-    save_babbling,
-)
+from grouping.discovery.babbling import DynamicConfig, babble, babble_dynamic, babbling_ranges
+from grouping.discovery.babbling_data import load_babbling, save_babbling
+from grouping.discovery.validate import BabblingError, check_lengths
 from musclegym.kinematics import muscle_lengths_at, sample_postures
 from musclegym.model import NoMusclesError, load_model, muscle_actuator_ids
 

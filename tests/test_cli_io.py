@@ -1,4 +1,4 @@
-"""The musclegym command (bodies, render), model loading errors and grouping.io."""
+"""The musclegym command (bodies, render), model loading errors and grouping.discovery.schemas."""
 from __future__ import annotations
 
 import json
@@ -9,14 +9,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import pytest
 
-from grouping.io import (
-    GroupingFileError,
-    atomic_write_json,
-    best_trial_index,
-    load_groups,
-    load_truth_json,
-)
-from musclegym.cli import main
+from grouping.cli import main
+from grouping.discovery.schemas import GroupingFileError, best_trial_index, load_groups, load_truth_json
+from musclegym.io import atomic_write_json
 from musclegym.model import ModelLoadError, NoMusclesError, load_model, resolve_model_path
 
 

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 import torch
 
-from grouping.babbling import BabblingError, babble
-from grouping.functional import AutoEncoderConnection, correlation_affinity, mutual_info_affinity, standardize
-from grouping.spatial import (
+from grouping.discovery.babbling import babble
+from grouping.discovery.validate import BabblingError
+from grouping.discovery.functional import AutoEncoderConnection, correlation_affinity, mutual_info_affinity, standardize
+from grouping.discovery.spatial import (
     DistanceError,
     add_distance_noise,
     load_distances,

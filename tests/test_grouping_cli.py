@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from musclegym.cli import main
+from grouping.cli import main
 
 SHARED_MODELS = Path(__file__).resolve().parents[1].parent / "shared" / "models"
 needs_shared = pytest.mark.skipif(not SHARED_MODELS.is_dir(), reason="../shared/models absent")
@@ -86,7 +86,8 @@ def test_bad_input(tmp_path, capsys):
     _fails(capsys, ["group", "nosuchbody", *base], "unknown body", out)
     _fails(capsys, ["group", "arm", "--trials", "0", *base], "--trials", out)
 
-    from grouping.babbling import babble, save_babbling
+    from grouping.discovery.babbling import babble
+    from grouping.discovery.babbling_data import save_babbling
 
     data = babble("arm", 100, seed=0)
     data.lengths[3, 2] = np.nan
@@ -136,7 +137,7 @@ def test_third_party_fix_flags_are_named_when_missing(tmp_path, capsys):
 
 
 def test_plot_falls_back_without_opengl(tmp_path, monkeypatch):
-    import grouping.plotting as plotting
+    import grouping.discovery.plotting as plotting
 
     def no_gl(*args, **kwargs):
         raise RuntimeError("no OpenGL here")

@@ -7,7 +7,7 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 import musclegym  # noqa: F401
-from grouping.multiagent import GroupedMuscleParallelEnv
+from grouping.learn.multiagent import GroupedMuscleParallelEnv
 from musclegym.model import body_groups_path
 
 ARM_TRUTH = body_groups_path("arm")

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grouping.estimator import MuscleGrouper
-from grouping.partition import (
+from grouping.discovery.estimator import MuscleGrouper
+from grouping.discovery.partition import (
     BASELINES,
     PartitionError,
     baseline_partition,
@@ -192,7 +192,7 @@ def test_default_estimator_recovers_planted_groups_with_uncorrelated_axes():
 
 
 def test_normalized_cut_prefers_the_planted_cut():
-    from grouping.partition import normalized_cut
+    from grouping.discovery.partition import normalized_cut
 
     A = np.full((6, 6), 0.05)
     A[:3, :3] = A[3:, 3:] = 1.0

@@ -8,7 +8,7 @@ import torch as th
 from stable_baselines3 import PPO, SAC
 
 import musclegym  # noqa: F401
-from grouping.policies import (
+from grouping.learn.policies import (
     GroupedActorCriticPolicy,
     GroupedLinear,
     GroupedSACPolicy,

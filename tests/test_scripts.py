@@ -63,7 +63,7 @@ def test_ae_loss(tmp_path):
 
 
 def test_split_sizes_match_the_full_weight_count():
-    from grouping.ae_split import autoencoder_weight_count, split_sizes
+    from grouping.learn.autoencoders import autoencoder_weight_count, split_sizes
 
     group_sizes = [7, 8, 6, 10, 12, 5, 9, 9, 4, 4]
     sizes = split_sizes(group_sizes, n_latent=30, hidden=300)

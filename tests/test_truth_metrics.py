@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grouping.metrics import accuracy, adjusted_rand, as_groups, consistency_rates, group_differences
-from grouping.truth import bundled_truth, derive_truth, joint_groups, polyarticular, same_grouping
+from grouping.discovery.metrics import accuracy, adjusted_rand, as_groups, consistency_rates, group_differences
+from grouping.discovery.truth import bundled_truth, derive_truth, joint_groups, polyarticular, same_grouping
 from musclegym.model import available_bodies, load_model
 
 SHARED_MODELS = Path(__file__).resolve().parents[1].parent / "shared" / "models"

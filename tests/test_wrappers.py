@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import musclegym  # noqa: F401  (registers the ids)
-from grouping.wrappers import SHARED_KEY, GroupedAction, GroupedObservation, GroupLayout, resolve_groups
+from grouping.learn.wrappers import SHARED_KEY, GroupedAction, GroupedObservation, GroupLayout, resolve_groups
 from musclegym.model import body_groups_path
 
 ARM_TRUTH = body_groups_path("arm")

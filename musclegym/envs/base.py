@@ -24,9 +24,9 @@ import numpy as np
 from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import DEFAULT_SIZE, MujocoEnv
 
-from envs_assets import ASSETS_DIR
 from musclegym.kinematics import apply_joint_equalities
 from musclegym.model import (
+    ASSETS_DIR,
     available_bodies,
     compile_spec,
     load_spec,

@@ -20,7 +20,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from grouping.babbling import check_lengths
+from grouping.discovery.validate import check_lengths
 
 logger = logging.getLogger(__name__)
 

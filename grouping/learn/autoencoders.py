@@ -7,12 +7,12 @@ proportion to group size too (``h_g = α·M_g``, at least 1) with ``α`` set so 
 number of *weights* (the linear layers' matrices, ``2·h·(M + Nz)`` for one network) is the same
 as the full network's — to within rounding, reported exactly by :func:`split_sizes`.
 
-Both sides are trained with :class:`grouping.functional.AutoEncoderConnection` (same code,
+Both sides are trained with :class:`grouping.discovery.functional.AutoEncoderConnection` (same code,
 normalisation, schedule and seed, so the same 80/20 split of samples); the loss after
 grouping is the average of the groups' losses weighted by their muscle counts, which is the
 mean squared error over all muscles — directly comparable with the full network's.
 Per-group networks are independent learners and can be trained concurrently
-(:func:`grouping.parallel.run_parallel`).
+(:func:`grouping.learn.parallel.run_parallel`).
 """
 from __future__ import annotations
 
@@ -70,11 +70,11 @@ def split_sizes(group_sizes: Sequence[int], n_latent: int = 30, hidden: int = 30
 
 
 def fit_autoencoder(X: np.ndarray, params: Mapping[str, Any]) -> dict[str, Any]:
-    """Train one :class:`~grouping.functional.AutoEncoderConnection` on ``X``; return its curves.
+    """Train one :class:`~grouping.discovery.functional.AutoEncoderConnection` on ``X``; return its curves.
 
     Module-level so it can run in a worker process.
     """
-    from grouping.functional import AutoEncoderConnection
+    from grouping.discovery.functional import AutoEncoderConnection
 
     ae = AutoEncoderConnection(**params).fit(X)
     n_weights = sum(int(mod.weight.numel()) for mod in ae.model_ if type(mod).__name__ == "Linear")
@@ -113,7 +113,7 @@ def fit_group_autoencoders(
 
     Returns per-group results of :func:`fit_autoencoder` and each job's seconds.
     """
-    from grouping.parallel import run_parallel
+    from grouping.learn.parallel import run_parallel
 
     jobs = [
         ((np.ascontiguousarray(X[:, idx]), _params(h, z, epochs, batch_size, lr, seed)), {})
@@ -168,9 +168,9 @@ def compare_split_autoencoders(
     """Train the full AutoEncoder and the per-group ones on the same samples and split.
 
     ``groups`` must partition ``muscle_names`` (resolve overlaps first, e.g. with
-    :func:`grouping.wrappers.resolve_groups`).
+    :func:`grouping.learn.wrappers.resolve_groups`).
     """
-    from grouping.wrappers import resolve_groups
+    from grouping.learn.wrappers import resolve_groups
 
     X = np.asarray(X, dtype=float)
     names = list(muscle_names)

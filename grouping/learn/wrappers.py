@@ -3,7 +3,7 @@
 A musclegym env describes its observation with ``observation_structure`` (ordered block name →
 size) and ``per_muscle_observations`` (the blocks holding one value per muscle in model order).
 :class:`GroupLayout` turns that description and a grouping (group name → muscle names) into
-index arrays; the wrappers and :mod:`grouping.policies` only use those arrays.
+index arrays; the wrappers and :mod:`grouping.learn.policies` only use those arrays.
 
 Overlapping groups (a ground truth lists a polyarticular muscle in both of its groups) are
 resolved by the ``overlap`` rule:
@@ -53,7 +53,7 @@ def _as_mapping(groups: Any, muscle_names: Sequence[str]) -> dict[str, list[str]
     if isinstance(groups, Mapping):
         return {str(k): list(v) for k, v in groups.items()}
     if isinstance(groups, (str, os.PathLike)):
-        from grouping.io import load_groups
+        from grouping.discovery.schemas import load_groups
 
         return load_groups(groups, muscle_names=muscle_names)
     raise TypeError(f"groups must be a mapping of group name to muscle names or a file path, not {type(groups).__name__}")
@@ -232,7 +232,7 @@ class GroupLayout:
         return np.concatenate([self.obs_indices[group], self.shared_indices])
 
     def policy_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments for :mod:`grouping.policies` (plain lists, so models pickle)."""
+        """Keyword arguments for :mod:`grouping.learn.policies` (plain lists, so models pickle)."""
         return dict(
             group_names=list(self.group_names),
             obs_indices=[self.agent_obs_indices(g).tolist() for g in self.group_names],
@@ -257,7 +257,7 @@ class GroupedObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs
 
     Args:
         env: a musclegym env (flat ``Box`` observation following the env contract).
-        groups: group name → muscle names, or a grouping file (see :func:`grouping.io.load_groups`).
+        groups: group name → muscle names, or a grouping file (see :func:`grouping.discovery.schemas.load_groups`).
         overlap: rule for muscles listed in two groups (module docstring).
     """
 

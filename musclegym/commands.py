@@ -1,11 +1,8 @@
-"""The ``musclegym`` command.
+"""The environment layer's subcommands of ``musclegym``: ``bodies``, ``envs``, ``render``.
 
-    musclegym bodies                 list the bundled bodies
-    musclegym render BODY [--out F]  render a body (bundled name or MJCF path) to a PNG
-    musclegym babble BODY [...]      record random-babbling muscle lengths to an .npz
-    musclegym group BODY [...]       babble -> connections -> groups -> metrics (+ JSON, PNG)
-
-Errors in the user's input end with a one-line message and exit status 2, never a traceback.
+The ``musclegym`` command itself lives at the top of the stack (:mod:`grouping.cli`), which
+adds these to its own (``babble``, ``group``, ``synth``); this module imports nothing from
+``grouping``.
 """
 from __future__ import annotations
 
@@ -16,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["main", "build_parser"]
+__all__ = ["add_env_commands", "add_model_fix_flags"]
 
 logger = logging.getLogger("musclegym")
 
@@ -43,12 +40,28 @@ def _cmd_bodies(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_envs(args: argparse.Namespace) -> int:
+    from gymnasium.envs.registration import registry
+
+    import musclegym
+
+    rows = [(i, registry[i].max_episode_steps, registry[i].kwargs.get("body", "body=")) for i in musclegym.registered_ids()]
+    if args.json:
+        print(json.dumps([{"id": i, "max_episode_steps": n, "body": b} for i, n, b in rows], indent=2))
+        return 0
+    width = max(len(i) for i, _, _ in rows)
+    print(f"{'id':<{width}} {'steps':>5}  body")
+    for i, n, b in rows:
+        print(f"{i:<{width}} {n:>5}  {b}")
+    return 0
+
+
 def _cmd_render(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium as gym
 
     import musclegym  # noqa: F401  (registers the environments)
-    from grouping.io import atomic_write_bytes
+    from musclegym.io import atomic_write_bytes
     from musclegym.model import load_spec
 
     keys = [k.name for k in load_spec(args.body, strip_unknown_attributes=args.strip_unknown_attributes).keys]
@@ -85,21 +98,22 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_model_fix_flags(parser: argparse.ArgumentParser) -> None:
+def add_model_fix_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fix-lengthrange", action="store_true",
                         help="compute muscle length ranges from joint ranges (fix for 'Lengthrange computation did not converge')")
     parser.add_argument("--strip-unknown-attributes", action="store_true",
                         help="drop MJCF attributes this MuJoCo no longer knows (fix for 'unrecognized attribute')")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="musclegym", description=__doc__.split("\n\n")[0])
-    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def add_env_commands(sub) -> None:
+    """Add ``bodies``, ``envs`` and ``render`` to an argparse subparsers object."""
     p = sub.add_parser("bodies", help="list the bundled bodies")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_bodies)
+
+    p = sub.add_parser("envs", help="list the registered environment ids")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=_cmd_envs)
 
     p = sub.add_parser("render", help="render a body to a PNG")
     p.add_argument("body", help="bundled body name or MJCF path")
@@ -107,30 +121,5 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keyframe", default=None, help="keyframe to show (default: spread if the model has it, else home/qpos0)")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=640)
-    _add_model_fix_flags(p)
+    add_model_fix_flags(p)
     p.set_defaults(func=_cmd_render)
-
-    from grouping import cli as grouping_cli
-
-    grouping_cli.add_babble_parser(sub, _add_model_fix_flags)
-    grouping_cli.add_group_parser(sub, _add_model_fix_flags)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    logging.getLogger("OpenGL").setLevel(logging.WARNING)
-    try:
-        return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, KeyError) as err:
-        message = err.args[0] if isinstance(err, KeyError) and err.args else err
-        print(f"musclegym {args.command}: error: {message}", file=sys.stderr)
-        if args.verbose:
-            raise
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

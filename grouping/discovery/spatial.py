@@ -15,7 +15,7 @@ edge weight ``-β d``.
   the off-diagonal distances, so that the mean spatial weight is ``-mean(|W|)``
   (:func:`spatial_weights`). Read literally this makes the spatial term of CalcEval (α = 10
   times a *sum* over a group) dwarf the functional *mean*, while the paper describes it as
-  "negative near 0"; :class:`grouping.estimator.MuscleGrouper` therefore scales β by
+  "negative near 0"; :class:`grouping.discovery.estimator.MuscleGrouper` therefore scales β by
   ``beta_scale`` (default 0.3, measured on musashi; 1 = the literal reading).
 """
 from __future__ import annotations

@@ -9,11 +9,11 @@ job order; ``n_jobs=1`` runs them one after another in this process, with the sa
 thread setting, which is the baseline ``scripts/ae_loss.py --bench`` compares against.
 
 Design note (independent RL learners): per-group *policies* are trained as one batched learner
-(:mod:`grouping.policies`): that is both simpler and faster than G processes exchanging
+(:mod:`grouping.learn.policies`): that is both simpler and faster than G processes exchanging
 rollouts over pipes every step, because the groups share one simulator. Process-level
 parallelism is used where learners are truly independent — per-group AutoEncoders and other
 per-group supervised networks trained on each group's slice of the data
-(:func:`grouping.ae_split.fit_group_autoencoders`).
+(:func:`grouping.learn.autoencoders.fit_group_autoencoders`).
 """
 from __future__ import annotations
 

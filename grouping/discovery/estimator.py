@@ -2,7 +2,7 @@
 
 Like :class:`sklearn.cluster.FeatureAgglomeration` it groups the *columns* of the data: one
 label per muscle. The model-derived distance matrix is passed to :meth:`MuscleGrouper.fit` as
-data (see :func:`grouping.spatial.muscle_distances`), never a model to ``__init__``.
+data (see :func:`grouping.discovery.spatial.muscle_distances`), never a model to ``__init__``.
 """
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import logging
 
 import numpy as np
 
-from grouping.babbling import check_lengths
-from grouping.partition import (
+from grouping.discovery.validate import check_lengths
+from grouping.discovery.partition import (
     BASELINES,
     COMBINES,
     RANDOMIZED_BASELINES,
@@ -49,14 +49,14 @@ class MuscleGrouper:
             affinity), ``"paper"`` (Algorithm 1) or another library baseline:
             ``"stoer_wagner"``, ``"kruskal"``, ``"agglomerative"``, ``"kmedoids"``.
         combine, spatial_floor, spatial_scale: how the partitioners other than ``"paper"``
-            join the two connections (:func:`grouping.partition.muscle_affinity`): default
+            join the two connections (:func:`grouping.discovery.partition.muscle_affinity`): default
             ``"gated"``, ``A = (F + spatial_floor) · exp(-(d/σ)²)`` with σ = ``spatial_scale``
             × the median muscle distance; ``"mean"`` averages them.
         n_iter, alpha, min_x, min_z: Algorithm 1's ``N_iter``, ``α``, ``N_x^min``, ``N_z^min``.
         use_abs: functional weights ``|W|`` (True) or signed ``W``.
         distance_noise_std: Gaussian noise (model units; paper 100 mm) added to the distances
             in ``fit`` (0 to use them as given).
-        beta_scale: multiplies β = mean|W| / mean d (see grouping.spatial). Default 0.3: with
+        beta_scale: multiplies β = mean|W| / mean d (see grouping.discovery.spatial). Default 0.3: with
             the literal β (``beta_scale=1``) the spatial term outweighs the functional one
             ~50:1 at α = 10 (the paper says the spatial term should be "near 0" and α > 1
             balances it); 0.3 measured best on musashi (see the report/README).
@@ -65,12 +65,12 @@ class MuscleGrouper:
             the run with the highest objective is kept, with ``"consensus"`` the muscles are
             cut by average linkage on how often two muscles share a group over the runs.
             Randomized baselines (spectral, kmedoids) restart too and keep the labels with
-            the lowest normalized cut (:func:`grouping.partition.normalized_cut`).
+            the lowest normalized cut (:func:`grouping.discovery.partition.normalized_cut`).
         epochs: AutoEncoder epochs; None (default) = enough for ~16,000 updates, i.e. 20 at
             100,000 samples and ~670 at 3000 (the paper used 3000 epochs for its 3000 robot
             samples), between 20 and 3000; early-stopping patience then grows to epochs/20.
         patience, max_samples, lr, batch_size, hidden: AutoEncoder schedule (see
-            :class:`grouping.functional.AutoEncoderConnection`; the defaults are its fast
+            :class:`grouping.discovery.functional.AutoEncoderConnection`; the defaults are its fast
             schedule, ``epochs=300, patience=None, max_samples=None, lr=1e-3`` is the paper's).
         progress: tqdm bars for training.
         random_state: seed (int, Generator or None), resolved in ``fit``.
@@ -163,7 +163,7 @@ class MuscleGrouper:
                 ``W`` or ``M × M`` affinity, as ``functional_weights_`` of an earlier fit);
                 skips computing it, e.g. to compare Func and Both on one trained AutoEncoder.
         """
-        from grouping.spatial import add_distance_noise, spatial_weights, validate_distances
+        from grouping.discovery.spatial import add_distance_noise, spatial_weights, validate_distances
 
         X = check_lengths(lengths, muscle_names)
         m = X.shape[1]
@@ -212,7 +212,7 @@ class MuscleGrouper:
         return self
 
     def _functional(self, X: np.ndarray, names, seed: int) -> np.ndarray:
-        from grouping.functional import AutoEncoderConnection, correlation_affinity, mutual_info_affinity
+        from grouping.discovery.functional import AutoEncoderConnection, correlation_affinity, mutual_info_affinity
 
         if self.functional == "autoencoder":
             epochs, patience = self.epochs, self.patience

@@ -75,7 +75,7 @@ def render_groups(model, groups: list[list[str]], width: int = 640, height: int 
 
     _prefer_egl()
 
-    from grouping.spatial import reference_qpos
+    from grouping.discovery.spatial import reference_qpos
 
     info, per_muscle, _ = _muscle_colors(model, groups)
     m = copy.copy(model)
@@ -126,7 +126,7 @@ def _camera_facing_muscles(m, data, tendon_ids):
 
 
 def _scatter(ax, model, groups) -> None:
-    from grouping.spatial import path_centers
+    from grouping.discovery.spatial import path_centers
 
     info, per_muscle, _ = _muscle_colors(model, groups)
     c = path_centers(model)
@@ -148,7 +148,8 @@ def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, tri
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    from grouping.io import atomic_write_bytes, best_trial_index
+    from musclegym.io import atomic_write_bytes
+    from grouping.discovery.schemas import best_trial_index
 
     if model is None:
         from musclegym.model import load_model

@@ -129,7 +129,7 @@ def bundled_truth(body: str) -> dict[str, list[str]] | None:
     path = body_groups_path(body)
     if path is None or not path.is_file():
         return None
-    from grouping.io import load_truth_json
+    from grouping.discovery.schemas import load_truth_json
 
     return load_truth_json(path)
 

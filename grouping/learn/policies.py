@@ -435,9 +435,9 @@ def grouped_policy_kwargs(
     """``policy_kwargs`` for :class:`GroupedActorCriticPolicy` / :class:`GroupedSACPolicy`.
 
     ``groups`` is a mapping or a grouping file; ``overlap`` resolves muscles listed in two
-    groups (see :mod:`grouping.wrappers`); ``extra`` (e.g. ``net_arch``, ``critic``) is added.
+    groups (see :mod:`grouping.learn.wrappers`); ``extra`` (e.g. ``net_arch``, ``critic``) is added.
     """
-    from grouping.wrappers import GroupLayout
+    from grouping.learn.wrappers import GroupLayout
 
     kwargs = GroupLayout.from_env(env, groups, overlap=overlap).policy_kwargs()
     kwargs.update(extra)

@@ -23,8 +23,8 @@ Two modes, both working on any model with muscle or tendon actuators (bundled bo
   environment is reset to its reference pose; if it stops moving for ``stall_targets``
   targets (e.g. trapped at a joint limit) it restarts from a random posture; both are logged.
 
-Data are saved as ``.npz`` (atomically) with ``lengths``, ``muscle_names``, ``model``,
-``mode``, ``seed`` and ``config`` (a JSON string) and read back with :func:`load_babbling`.
+The result is a :class:`~grouping.discovery.babbling_data.BabblingData` (stored by
+:mod:`grouping.discovery.babbling_data`, validated by :mod:`grouping.discovery.validate`).
 """
 from __future__ import annotations
 
@@ -42,46 +42,19 @@ import numpy as np
 from musclegym.kinematics import muscle_lengths_at, sample_postures
 from musclegym.model import load_model, muscle_actuator_ids, muscle_names, mujoco_warnings_to_logging
 
+from grouping.discovery.babbling_data import BabblingData
+
 logger = logging.getLogger(__name__)
 
 __all__ = [
-    "BabblingData",
-    "BabblingError",
     "DynamicConfig",
     "babble",
     "babble_postures",
     "babble_dynamic",
     "babbling_ranges",
-    "save_babbling",
-    "load_babbling",
-    "check_lengths",
 ]
 
 MODES = ("posture", "dynamic")
-
-
-class BabblingError(ValueError):
-    """Babbling data are unusable (NaN, constant columns, mismatched names, bad file)."""
-
-
-@dataclass
-class BabblingData:
-    """Muscle lengths recorded by babbling, with their provenance."""
-
-    lengths: np.ndarray  # (n_samples, n_muscles)
-    muscle_names: list[str]
-    model: str
-    mode: str
-    seed: int | None
-    config: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def n_samples(self) -> int:
-        return int(self.lengths.shape[0])
-
-    @property
-    def n_muscles(self) -> int:
-        return int(self.lengths.shape[1])
 
 
 @dataclass
@@ -125,34 +98,6 @@ def babbling_ranges(model: mujoco.MjModel, n: int = 2000, seed: int = 0,
     lo, hi = lengths.min(axis=0), lengths.max(axis=0)
     span = hi - lo
     return lo + margin * span, hi - margin * span
-
-
-def check_lengths(lengths: np.ndarray, names: list[str] | None = None, where: str = "babbling data") -> np.ndarray:
-    """Validate a (samples × muscles) array: 2-D, finite, no constant column.
-
-    Raises:
-        BabblingError: naming the first offending muscle.
-    """
-    lengths = np.asarray(lengths, dtype=float)
-    if lengths.ndim != 2 or lengths.shape[0] < 2 or lengths.shape[1] < 1:
-        raise BabblingError(f"{where}: expected a (samples × muscles) array with ≥ 2 samples, got shape {lengths.shape}")
-    names = list(names) if names is not None else [f"muscle {i}" for i in range(lengths.shape[1])]
-    if len(names) != lengths.shape[1]:
-        raise BabblingError(f"{where}: {lengths.shape[1]} columns but {len(names)} muscle names")
-    bad = ~np.isfinite(lengths).all(axis=0)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise BabblingError(f"{where}: muscle {names[i]!r} has NaN or infinite lengths "
-                            f"({int((~np.isfinite(lengths[:, i])).sum())} samples)")
-    std = lengths.std(axis=0)
-    scale = np.maximum(np.abs(lengths).mean(axis=0), 1e-12)
-    const = std <= 1e-9 * scale
-    if const.any():
-        i = int(np.flatnonzero(const)[0])
-        raise BabblingError(f"{where}: muscle {names[i]!r} has constant length {lengths[0, i]:.6g} "
-                            "(it never moves: a locked joint or a tendon no joint changes); "
-                            "remove it or babble differently")
-    return lengths
 
 
 def babble_postures(model: mujoco.MjModel, n_samples: int, seed: int | None = 0, *,
@@ -344,51 +289,3 @@ def babble(body_or_path: str | os.PathLike | mujoco.MjModel, n_samples: int | No
         lengths = babble_dynamic(model, n_samples, seed, cfg, progress=progress)
         config["dynamic"] = asdict(cfg)
     return BabblingData(lengths, names, name, mode, seed, config)
-
-
-def save_babbling(path: str | os.PathLike, data: BabblingData) -> Path:
-    """Write babbling data to ``.npz`` atomically."""
-    from grouping.io import atomic_savez
-
-    return atomic_savez(
-        path,
-        lengths=np.asarray(data.lengths, dtype=float),
-        muscle_names=np.asarray(data.muscle_names, dtype=str),
-        model=np.asarray(data.model),
-        mode=np.asarray(data.mode),
-        seed=np.asarray(-1 if data.seed is None else int(data.seed)),
-        config=np.asarray(json.dumps(data.config)),
-    )
-
-
-def load_babbling(path: str | os.PathLike, muscle_names: list[str] | None = None) -> BabblingData:
-    """Read a babbling ``.npz``; with ``muscle_names`` check they match the file's, in order.
-
-    Raises:
-        BabblingError: not a babbling file, missing keys, bad lengths, or mismatched names.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise BabblingError(f"{path}: no such file")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in ("lengths", "muscle_names", "model", "mode", "seed", "config") if k not in z]
-            if missing:
-                raise BabblingError(f"{path}: not a babbling file (missing {', '.join(missing)})")
-            lengths = np.array(z["lengths"], dtype=float)
-            names = [str(n) for n in z["muscle_names"]]
-            model, mode = str(z["model"]), str(z["mode"])
-            seed = int(z["seed"])
-            config = json.loads(str(z["config"]))
-    except BabblingError:
-        raise
-    except Exception as err:  # zipfile/pickle/JSON errors: a foreign or corrupt file
-        raise BabblingError(f"{path}: not a readable babbling .npz ({type(err).__name__}: {err})") from None
-    check_lengths(lengths, names, where=str(path))
-    if muscle_names is not None and list(muscle_names) != names:
-        extra = sorted(set(names) - set(muscle_names))
-        absent = sorted(set(muscle_names) - set(names))
-        detail = (f"file has {extra[:5]} the model lacks; model has {absent[:5]} the file lacks"
-                  if extra or absent else "same muscles in a different order")
-        raise BabblingError(f"{path}: muscle names do not match the model ({detail})")
-    return BabblingData(lengths, names, model, mode, None if seed < 0 else seed, config)

@@ -1,7 +1,7 @@
 """A musclegym env seen as a PettingZoo ``ParallelEnv``: every muscle group is an agent.
 
 Agent ``g`` observes its muscles' per-muscle observations followed by the task-level ("shared")
-ones (the same vector a group's sub-network reads in :mod:`grouping.policies`), acts on its own
+ones (the same vector a group's sub-network reads in :mod:`grouping.learn.policies`), acts on its own
 muscles, and is rewarded:
 
 ``reward="muscle"``
@@ -27,7 +27,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from grouping.wrappers import GroupLayout, OverlapRule
+from grouping.learn.wrappers import GroupLayout, OverlapRule
 
 logger = logging.getLogger(__name__)
 
@@ -39,8 +39,8 @@ class GroupedMuscleParallelEnv(ParallelEnv):
 
     Args:
         env_or_id: a musclegym env instance or a registered id (``musclegym/MusashiPose-v0``).
-        groups: group name → muscle names, or a grouping file (see :func:`grouping.io.load_groups`).
-        overlap: rule for muscles in two groups (:mod:`grouping.wrappers`).
+        groups: group name → muscle names, or a grouping file (see :func:`grouping.discovery.schemas.load_groups`).
+        overlap: rule for muscles in two groups (:mod:`grouping.learn.wrappers`).
         reward: ``"auto"``, ``"muscle"`` or ``"shared"`` (module docstring).
         **make_kwargs: passed to ``gymnasium.make`` when ``env_or_id`` is an id.
     """

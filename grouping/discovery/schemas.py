@@ -1,13 +1,12 @@
-"""Reading and writing the files a user keeps: groupings, ground truths, results.
+"""The file schemas of group discovery: ground-truth ``groups.json``, grouping results.
 
-Writes are atomic (a temporary file in the destination folder, then ``os.replace``), so a
-crash or a bad input never leaves a half-written file behind.
+Readers check the shape and name the file and field that is wrong; writing goes through
+:mod:`musclegym.io` (atomic).
 """
 from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -16,10 +15,6 @@ import numpy as np
 
 __all__ = [
     "GroupingFileError",
-    "atomic_write_bytes",
-    "atomic_write_text",
-    "atomic_write_json",
-    "atomic_savez",
     "load_truth_json",
     "load_result_json",
     "best_trial_index",
@@ -30,54 +25,6 @@ __all__ = [
 
 class GroupingFileError(ValueError):
     """A grouping/truth/result file or mapping is malformed; the message names file and field."""
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; creates the parent folder."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    return atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"cannot write {type(obj).__name__} to JSON")
-
-
-def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
-    """Serialise first (so a bad object leaves no file), then write atomically."""
-    text = json.dumps(obj, indent=2, default=_json_default) + "\n"
-    return atomic_write_text(path, text)
-
-
-def atomic_savez(path: str | os.PathLike, **arrays: Any) -> Path:
-    """``np.savez_compressed`` to ``path`` atomically (``path`` should end in ``.npz``)."""
-    import io
-
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
-    return atomic_write_bytes(path, buffer.getvalue())
 
 
 def _read_json(path: str | os.PathLike) -> Any:

@@ -13,11 +13,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from grouping.babbling import BabblingData, DynamicConfig, babble, load_babbling
-from grouping.estimator import MuscleGrouper
-from grouping.metrics import consistency_rates
-from grouping.spatial import load_distances, muscle_distances
-from grouping.truth import bundled_truth, derive_truth
+from grouping.discovery.babbling import DynamicConfig, babble
+from grouping.discovery.babbling_data import BabblingData, load_babbling
+from grouping.discovery.estimator import MuscleGrouper
+from grouping.discovery.metrics import consistency_rates
+from grouping.discovery.spatial import load_distances, muscle_distances
+from grouping.discovery.truth import bundled_truth, derive_truth
 from musclegym.model import available_bodies, load_model, muscle_names
 
 logger = logging.getLogger(__name__)
@@ -89,7 +90,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
     model = load_model(body, **cfg.model_kwargs)
     names = muscle_names(model)
     if cfg.truth is not None:
-        from grouping.io import load_truth_json
+        from grouping.discovery.schemas import load_truth_json
 
         truth, truth_source = load_truth_json(cfg.truth), str(cfg.truth)
     else:
@@ -160,13 +161,13 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
 
 def write_result(result: dict[str, Any], out: str | os.PathLike, model=None, plot: bool = True) -> tuple[Path, Path | None]:
     """Write the result JSON (atomically) and, beside it, ``<stem>.png``."""
-    from grouping.io import atomic_write_json
+    from musclegym.io import atomic_write_json
 
     out = Path(out)
     path = atomic_write_json(out, result)
     png = None
     if plot:
-        from grouping.plotting import plot_result
+        from grouping.discovery.plotting import plot_result
 
         png = plot_result(result, out.with_suffix(".png"), model=model)
     return path, png

@@ -106,7 +106,6 @@ def fit_group_autoencoders(
     lr: float = 1e-3,
     seed: int = 0,
     n_jobs: int = 1,
-    start_method: str = "spawn",
     progress: bool = False,
 ) -> tuple[list[dict[str, Any]], list[float]]:
     """Train one AutoEncoder per group (``(h_g, z_g)`` from ``sizes``), concurrently if ``n_jobs > 1``.
@@ -120,7 +119,7 @@ def fit_group_autoencoders(
         for idx, (h, z) in zip(group_indices, sizes)
     ]
     costs = [autoencoder_weight_count(len(idx), h, z) for idx, (h, z) in zip(group_indices, sizes)]
-    out = run_parallel(fit_autoencoder, jobs, n_jobs=n_jobs, start_method=start_method, progress=progress,
+    out = run_parallel(fit_autoencoder, jobs, n_jobs=n_jobs, progress=progress,
                        desc="group autoencoders", costs=costs)
     return [r for r, _ in out], [s for _, s in out]
 

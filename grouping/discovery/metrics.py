@@ -15,8 +15,27 @@ muscle takes whichever of its true groups overlaps most with the proposed group 
 (ties: the first listed), so it is never penalised for either choice; a muscle of no true
 group gets a label of its own.
 
+For polyarticular bodies, where A_k alone is fooled (one small proposed group can "match"
+many true groups at once), two more measures:
+
+* *pair consistency* (PC, :func:`pair_consistency`): balanced accuracy over the muscle pairs
+  the truth decides. A *positive* pair is two monoarticular muscles of one true group: they
+  must share a proposed group. A *negative* pair is two muscles that share no true group
+  (a muscle of no true group is negative with every other): they must share no proposed
+  group. Every other pair (a polyarticular muscle with a member of one of its groups) is
+  free. "Share" means any common group, so overlapping proposals are judged fairly.
+  PC = ½ (positives kept together / positives + negatives kept apart / negatives); with only
+  one kind of pair it is that kind's rate. One big group scores exactly 0.5, all singletons
+  0.5 too.
+* *matched A_k* (mA_k, :func:`matched_accuracy`): A_k where each proposed group serves at
+  most one true group. The one-to-one matching minimises the total difference count (the
+  A_k difference above: missing monoarticular muscles + intruders) with
+  ``scipy.optimize.linear_sum_assignment``; with fewer proposed groups than true ones, the
+  true groups left without a partner count as misses.
+
 Arguments follow scikit-learn's order: ``(truth_groups, proposed_groups)``; proposed groups are
-lists of muscle names (or a label array with ``muscle_names``).
+lists of muscle names (or a label array with ``muscle_names``), or a mapping name → muscles
+(a muscle may be in several groups).
 """
 from __future__ import annotations
 
@@ -24,7 +43,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["group_differences", "accuracy", "adjusted_rand", "consistency_rates", "as_groups"]
+__all__ = ["group_differences", "accuracy", "adjusted_rand", "consistency_rates", "as_groups",
+           "pair_consistency", "matched_differences", "matched_accuracy", "polyarticular_rates",
+           "all_rates"]
 
 
 def as_groups(proposed, muscle_names: Sequence[str] | None = None) -> list[list[str]]:
@@ -111,4 +132,139 @@ def consistency_rates(truth_groups: Mapping[str, Sequence[str]], proposed_groups
     vals = np.array(list(diffs.values()))
     out = {f"A{k}": float(np.mean(vals <= k)) for k in (0, 1, 2)}
     out["ARI"] = adjusted_rand(truth_groups, proposed_groups)
+    return out
+
+
+def _universe(truth_groups: Mapping[str, Sequence[str]], proposed: list[list[str]],
+              muscle_names: Sequence[str] | None) -> list[str]:
+    if muscle_names is not None:
+        names = [str(m) for m in muscle_names]
+        if len(set(names)) != len(names):
+            dup = next(m for m in names if names.count(m) > 1)
+            raise ValueError(f"muscle_names lists muscle {dup!r} twice")
+        known = set(names)
+        for g, ms in truth_groups.items():
+            for m in ms:
+                if m not in known:
+                    raise ValueError(f"true group {g!r} holds muscle {m!r}, not in muscle_names")
+        for p in proposed:
+            for m in p:
+                if m not in known:
+                    raise ValueError(f"a proposed group holds muscle {m!r}, not in muscle_names")
+        return names
+    seen: dict[str, None] = {}
+    for ms in truth_groups.values():
+        seen.update(dict.fromkeys(ms))
+    for p in proposed:
+        seen.update(dict.fromkeys(p))
+    return list(seen)
+
+
+def _indicator(groups: list[Sequence[str]], index: dict[str, int]):
+    """Sparse ``muscles × groups`` 0/1 membership matrix (float32)."""
+    from scipy import sparse
+
+    rows, cols = [], []
+    for k, g in enumerate(groups):
+        for m in set(g):
+            rows.append(index[m])
+            cols.append(k)
+    data = np.ones(len(rows), dtype=np.float32)
+    return sparse.csr_matrix((data, (rows, cols)), shape=(len(index), len(groups)), dtype=np.float32)
+
+
+def pair_consistency(truth_groups: Mapping[str, Sequence[str]], proposed_groups,
+                     muscle_names: Sequence[str] | None = None, *, chunk: int = 2048) -> float:
+    """Pair consistency (PC): balanced accuracy over the pairs the truth decides (module doc).
+
+    ``muscle_names`` is the set of muscles judged (default: every muscle named in the truth or
+    the proposal); a label array as ``proposed_groups`` needs it. Pairs are counted in row
+    blocks of ``chunk`` muscles, so memory stays ``O(chunk × n)`` for 10,000 muscles.
+    Raises ``ValueError`` if the truth decides no pair at all.
+    """
+    proposed = as_groups(proposed_groups, muscle_names)
+    names = _universe(truth_groups, proposed, muscle_names)
+    index = {m: i for i, m in enumerate(names)}
+    T = _indicator([list(ms) for ms in truth_groups.values()], index)
+    P = _indicator(proposed, index)
+    n_true = np.asarray(T.sum(axis=1)).ravel()
+    Td, Pd = T.toarray(), P.toarray()
+    mono = np.where(n_true == 1, Td.argmax(axis=1), -1)  # the one true group of a monoarticular
+    pos = pos_ok = neg = neg_ok = 0
+    iu_all = np.arange(len(names))
+    for a in range(0, len(names), chunk):
+        b = min(a + chunk, len(names))
+        upper = iu_all[None, :] > iu_all[a:b, None]  # each pair once, no diagonal
+        share_t = (Td[a:b] @ Td.T) > 0
+        share_p = (Pd[a:b] @ Pd.T) > 0
+        m = mono[a:b, None]
+        positive = upper & (m >= 0) & (m == mono[None, :])
+        negative = upper & ~share_t
+        pos += int(positive.sum())
+        pos_ok += int((positive & share_p).sum())
+        neg += int(negative.sum())
+        neg_ok += int((negative & ~share_p).sum())
+    rates = [x / n for x, n in ((pos_ok, pos), (neg_ok, neg)) if n]
+    if not rates:
+        raise ValueError("pair consistency: the truth decides no muscle pair "
+                         f"({len(names)} muscle(s), no two monoarticular in one group, none apart)")
+    return float(np.mean(rates))
+
+
+def matched_differences(truth_groups: Mapping[str, Sequence[str]], proposed_groups,
+                        muscle_names: Sequence[str] | None = None) -> dict[str, tuple[int | None, int | None]]:
+    """One-to-one matching of true to proposed groups: ``{true group: (proposed index, diff)}``.
+
+    ``diff`` is the A_k difference count (missing monoarticular muscles + intruders); the
+    matching minimises the total over the matched pairs (``linear_sum_assignment``). With
+    fewer proposed groups than true ones, the true groups left over get ``(None, None)``:
+    they are matched to nothing and count as misses in :func:`matched_accuracy`.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    proposed = as_groups(proposed_groups, muscle_names)
+    if not truth_groups:
+        return {}
+    names = _universe(truth_groups, proposed, muscle_names)
+    index = {m: i for i, m in enumerate(names)}
+    tnames = list(truth_groups)
+    T = _indicator([list(truth_groups[g]) for g in tnames], index)
+    P = _indicator(proposed, index)
+    n_true = np.asarray(T.sum(axis=1)).ravel()
+    Tmono = T.multiply((n_true == 1)[:, None].astype(np.float32)).tocsc()
+    mono_size = np.asarray(Tmono.sum(axis=0)).ravel()
+    p_size = np.asarray(P.sum(axis=0)).ravel()
+    mono_in = (Tmono.T @ P).toarray()  # |mono(G) ∩ P|
+    all_in = (T.T.tocsr() @ P).toarray()  # |G ∩ P|
+    diff = (mono_size[:, None] - mono_in) + (p_size[None, :] - all_in)
+    rows, cols = linear_sum_assignment(diff)
+    out: dict[str, tuple[int | None, int | None]] = {g: (None, None) for g in tnames}
+    for r, c in zip(rows, cols):
+        out[tnames[r]] = (int(c), int(round(diff[r, c])))
+    return out
+
+
+def matched_accuracy(truth_groups: Mapping[str, Sequence[str]], proposed_groups, k: int = 0,
+                     muscle_names: Sequence[str] | None = None) -> float:
+    """Matched ``A_k`` (mA_k): fraction of true groups whose one-to-one partner differs by ≤ k."""
+    diffs = matched_differences(truth_groups, proposed_groups, muscle_names)
+    return float(np.mean([d is not None and d <= k for _, d in diffs.values()])) if diffs else 0.0
+
+
+def polyarticular_rates(truth_groups: Mapping[str, Sequence[str]], proposed_groups,
+                        muscle_names: Sequence[str] | None = None) -> dict[str, float]:
+    """``{"PC", "mA0", "mA1", "mA2"}`` for a proposed grouping (overlapping or not)."""
+    diffs = np.array([np.inf if d is None else d
+                      for _, d in matched_differences(truth_groups, proposed_groups, muscle_names).values()])
+    out = {"PC": pair_consistency(truth_groups, proposed_groups, muscle_names)}
+    out.update({f"mA{k}": float(np.mean(diffs <= k)) if diffs.size else 0.0 for k in (0, 1, 2)})
+    return out
+
+
+def all_rates(truth_groups: Mapping[str, Sequence[str]], proposed_groups,
+              muscle_names: Sequence[str] | None = None) -> dict[str, float]:
+    """The paper's A0/A1/A2 and ARI (:func:`consistency_rates`) plus PC and mA0/mA1/mA2."""
+    groups = as_groups(proposed_groups, muscle_names)
+    out = consistency_rates(truth_groups, groups)
+    out.update(polyarticular_rates(truth_groups, groups, muscle_names))
     return out

@@ -54,3 +54,30 @@ def test_reach_shares_the_reward_and_episode_ends_together():
         bad = GroupedMuscleParallelEnv("musclegym/ArmReach-v0", ARM_TRUTH, reward="muscle")
         bad.reset(seed=0)
         bad.step({g: bad.action_space(g).sample() for g in bad.agents})
+
+
+def test_unmoved_agent_and_primary_partition():
+    """A hand-made result with unmoved muscles and overlapping groups: agents = primary groups + 'unmoved'."""
+    names = list(gym.make("musclegym/ArmPose-v0").unwrapped.muscle_names)
+    unmoved, rest = names[:2], names[2:]
+    primary = [rest[0::2], rest[1::2]]
+    result = {"muscles": names, "unmoved": unmoved,
+              "trials": [{"groups": [primary[0] + [primary[1][0]], primary[1]], "primary": primary}]}
+    ma = GroupedMuscleParallelEnv("musclegym/ArmPose-v0", result)
+    assert ma.possible_agents == ["group0", "group1", "unmoved"]
+    assert [names[i] for i in ma.layout.action_indices["unmoved"]] == unmoved
+    parallel_api_test(ma, num_cycles=20)
+    ref = gym.make("musclegym/ArmPose-v0")
+    ma.reset(seed=2)
+    ref.reset(seed=2)
+    rng = np.random.default_rng(1)
+    actions = {g: rng.uniform(0, 1, ma.action_space(g).shape).astype(np.float32) for g in ma.agents}
+    vec = np.empty(ref.action_space.shape, np.float32)
+    for g, a in actions.items():
+        vec[ma.layout.action_indices[g]] = a
+    _, rewards, *_ = ma.step(actions)
+    _, r, *_ = ref.step(vec)
+    assert sum(rewards.values()) == pytest.approx(r, abs=1e-12)
+    # a plain mapping is a partition: a muscle in two agents is an error naming it
+    with pytest.raises(ValueError, match=f"{primary[1][0]}.*more than one group"):
+        GroupedMuscleParallelEnv("musclegym/ArmPose-v0", {"a": primary[0] + [primary[1][0]], "b": primary[1], "u": unmoved})

@@ -1,13 +1,23 @@
 """GroupedObservation / GroupedAction on the real registered envs."""
 from __future__ import annotations
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 import musclegym  # noqa: F401  (registers the ids)
-from grouping.learn.wrappers import SHARED_KEY, GroupedAction, GroupedObservation, GroupLayout, resolve_groups
+from grouping.learn.wrappers import (
+    SHARED_KEY,
+    UNMOVED_GROUP,
+    GroupedAction,
+    GroupedObservation,
+    GroupLayout,
+    read_grouping,
+    resolve_groups,
+)
 from musclegym.model import body_groups_path
 
 ARM_TRUTH = body_groups_path("arm")
@@ -22,36 +32,43 @@ def _partition(names, n_groups=3):
 
 
 @pytest.mark.parametrize("overlap", ["first", "duplicate"])
-def test_observation_round_trip_with_every_block(overlap):
+def test_grouped_observation_matches_the_simulator(overlap):
     env = _arm(observe_velocity=True, observe_force=True, observe_activation=True)
     wrapped = GroupedObservation(env, ARM_TRUTH, overlap=overlap)
     base = env.unwrapped
+    assert base.n_muscles == base.model.nu  # the arm is all muscles: actuator arrays are per muscle
     grouped, _ = wrapped.reset(seed=0)
     for _ in range(3):
         grouped, *_ = wrapped.step(env.action_space.sample())
     assert wrapped.observation_space.contains(grouped)
-    flat = wrapped.ungroup_observation(grouped)
-    # the same flat observation, rebuilt from the env itself
-    np.testing.assert_array_equal(wrapped.observation(flat)[SHARED_KEY], grouped[SHARED_KEY])
-    np.testing.assert_array_equal(wrapped.ungroup_observation(wrapped.observation(flat)), flat)
-    # each group's entry is its muscles' slices of every per-muscle block, in block order
-    offsets, start = {}, 0
-    for block, size in base.observation_structure.items():
-        offsets[block] = start
-        start += size
+    # every per-muscle block of a group's entry is read against MuJoCo's own arrays, not the flat obs
+    d = base.data
+    truth = {
+        "muscle_length": d.actuator_length,
+        "muscle_velocity": d.actuator_velocity,
+        "muscle_force": -d.actuator_force,
+        "muscle_activation": base.muscle_activation,
+    }
+    blocks = [b for b in base.observation_structure if b in base.per_muscle_observations]
+    assert set(truth) <= set(blocks)
     for g, idx in wrapped.group_indices.items():
-        expected = np.concatenate([flat[offsets[b] + idx] for b in base.observation_structure if b in base.per_muscle_observations])
-        np.testing.assert_array_equal(grouped[g], expected)
-    shared = [b for b in base.observation_structure if b not in base.per_muscle_observations]
-    assert shared, "Reach has task observations"
-    np.testing.assert_array_equal(
-        grouped[SHARED_KEY], np.concatenate([flat[offsets[b]: offsets[b] + base.observation_structure[b]] for b in shared])
-    )
-    # muscle lengths recovered exactly from the groups
-    lengths = np.empty(base.n_muscles)
+        parts = np.split(grouped[g], len(blocks))
+        for block, part in zip(blocks, parts):
+            if block in truth:
+                np.testing.assert_allclose(part, truth[block][idx], rtol=0, atol=1e-12, err_msg=f"{g}/{block}")
+    # the task blocks: target and hand positions, from the env's own state
+    hand = d.site_xpos[[base.model.site(s).id for s in base.hand_sites]].ravel()
+    np.testing.assert_allclose(grouped[SHARED_KEY], np.concatenate([base.target_pos.ravel(), hand]), atol=1e-12)
+    # lengths of all muscles recovered from the groups alone
+    lengths = np.full(base.n_muscles, np.nan)
     for g, idx in wrapped.group_indices.items():
         lengths[idx] = grouped[g][: len(idx)]
-    np.testing.assert_array_equal(lengths, flat[: base.n_muscles])
+    np.testing.assert_allclose(lengths, d.actuator_length, rtol=0, atol=1e-12)
+    # the inverse puts every value back where the env had it
+    flat = wrapped.ungroup_observation(grouped)
+    np.testing.assert_allclose(flat[: base.n_muscles], d.actuator_length, rtol=0, atol=1e-12)
+    for g in wrapped.layout.group_names:
+        np.testing.assert_array_equal(wrapped.observation(flat)[g], grouped[g])
 
 
 def test_overlap_rules_on_ground_truth():
@@ -98,6 +115,11 @@ def test_validation_names_muscle_and_group():
     twice = {**groups, "g2": groups["g2"] + [groups["g0"][0]]}
     with pytest.raises(ValueError, match=f"{groups['g0'][0]}.*g0, g2"):
         GroupedAction(_arm(), twice, overlap="error")
+    # a partition (plain mapping) may not list a muscle in two groups unless a rule is asked for
+    for wrapper in (GroupedObservation, GroupedAction):
+        with pytest.raises(ValueError, match=f"{groups['g0'][0]}.*in more than one group: g0, g2.*partition"):
+            wrapper(_arm(), twice)
+    assert GroupedAction(_arm(), twice, overlap="first").layout.groups_by_name()["g0"][0] == groups["g0"][0]
     with pytest.raises(ValueError, match="shared"):
         GroupedObservation(_arm(), {"shared": names})
     with pytest.raises(TypeError, match="not a musclegym env"):
@@ -121,3 +143,90 @@ def test_layout_policy_kwargs_cover_everything():
     names = env.unwrapped.muscle_names
     elbow = [m for m in names if m in ("brachialis", "brachioradialis", "triceps_lateral", "flexor_digitorum")]
     assert layout.groups_by_name()["elbow"] == elbow  # biceps/triceps_long stay with the shoulder
+
+
+def test_dict_keys_follow_group_order_not_sorted():
+    """12 singleton groups g0..g11: sorted keys would be g0, g1, g10, g11, g2, ...; they are not."""
+    env = _arm()
+    names = list(env.unwrapped.muscle_names)
+    groups = {f"g{k}": [m] for k, m in enumerate(reversed(names))}
+    assert len(groups) >= 11
+    obs_w = GroupedObservation(env, groups)
+    act_w = GroupedAction(obs_w, groups)
+    order = list(groups) + [SHARED_KEY]
+    assert list(obs_w.observation_space.spaces) == order
+    assert list(act_w.action_space.spaces) == list(groups)
+    assert list(obs_w.layout.group_names) == list(groups)
+    obs, _ = act_w.reset(seed=1)
+    assert list(obs) == order
+    # gymnasium's flatten (what a flat learner or SB3's CombinedExtractor sees) = groups in order
+    flat = gym.spaces.flatten(obs_w.observation_space, obs)
+    np.testing.assert_array_equal(flat, np.concatenate([obs[k] for k in order]))
+    lengths = env.unwrapped.data.actuator_length
+    n_blocks = len(env.unwrapped.per_muscle_observations)
+    np.testing.assert_allclose(flat[: len(groups) * n_blocks : n_blocks], lengths[::-1], atol=1e-12)
+    sample = act_w.action_space.sample()
+    assert list(sample) == list(groups)
+
+
+def test_pose_has_no_shared_key():
+    wrapped = GroupedObservation(gym.make("musclegym/ArmPose-v0"), ARM_TRUTH)
+    assert SHARED_KEY not in wrapped.observation_space.spaces
+    obs, _ = wrapped.reset(seed=0)
+    assert list(obs) == ["shoulder", "elbow", "wrist"]
+
+
+def _with_unmoved(names):
+    """A hand-made result: 2 muscles unmoved, overlapping groups (first muscle in both), a primary partition."""
+    unmoved, rest = names[:2], names[2:]
+    primary = [rest[0::2], rest[1::2]]
+    overlapping = [primary[0] + [primary[1][0]], primary[1]]
+    return unmoved, primary, overlapping
+
+
+@pytest.mark.parametrize("as_file", [False, True])
+def test_unmoved_muscles_get_their_own_group_and_primary_is_used(tmp_path, as_file):
+    env = gym.make("musclegym/ArmPose-v0")
+    names = list(env.unwrapped.muscle_names)
+    unmoved, primary, overlapping = _with_unmoved(names)
+    result = {"body": "arm", "muscles": names, "unmoved": unmoved,
+              "trials": [{"seed": 0, "groups": overlapping, "primary": primary, "metrics": {"A0": 1.0}}]}
+    source = result
+    if as_file:
+        source = tmp_path / "result.json"
+        source.write_text(json.dumps(result))
+    for wrapper in (GroupedObservation(env, source), GroupedAction(env, source)):
+        layout = wrapper.layout
+        assert layout.group_names == ("group0", "group1", UNMOVED_GROUP)
+        assert layout.groups_by_name() == {"group0": sorted(primary[0], key=names.index),
+                                           "group1": sorted(primary[1], key=names.index), UNMOVED_GROUP: unmoved}
+    # the overlapping groups on request: a documented overlap, resolved by the first-group rule by default
+    over = read_grouping(source, partition="groups")
+    assert over.overlapping and over.unmoved == tuple(unmoved)
+    first = GroupLayout.from_env(env, over)
+    assert primary[1][0] in first.groups_by_name()["group0"]
+    dup = GroupLayout.from_env(env, over, overlap="duplicate")
+    i = names.index(primary[1][0])
+    assert i in dup.group_indices["group0"] and i in dup.group_indices["group1"]
+    with pytest.raises(ValueError, match=f"{primary[1][0]}.*group0, group1"):
+        GroupLayout.from_env(env, over, overlap="error")
+
+
+def test_unmoved_in_plain_and_result_shaped_mappings():
+    env = gym.make("musclegym/ArmPose-v0")
+    names = list(env.unwrapped.muscle_names)
+    unmoved, primary, _ = _with_unmoved(names)
+    plain = {"a": primary[0], "b": primary[1], "unmoved": unmoved}  # a plain mapping may name the group itself
+    shaped = {"groups": {"a": primary[0], "b": primary[1]}, "unmoved": unmoved}
+    for source in (plain, shaped):
+        layout = GroupLayout.from_env(env, source)
+        assert layout.group_names == ("a", "b", UNMOVED_GROUP)
+        assert layout.groups_by_name()[UNMOVED_GROUP] == unmoved
+    with pytest.raises(ValueError, match=f"{unmoved[0]}.*unmoved and in group 'a'"):
+        GroupLayout.from_env(env, {"groups": {"a": primary[0] + [unmoved[0]], "b": primary[1]}, "unmoved": unmoved})
+    with pytest.raises(ValueError, match="named 'unmoved'"):
+        GroupLayout.from_env(env, {"groups": {"unmoved": primary[0], "b": primary[1]}, "unmoved": unmoved})
+    with pytest.raises(ValueError, match="in no group"):  # unmoved muscles still have to be listed somewhere
+        GroupLayout.from_env(env, {"a": primary[0], "b": primary[1]})
+    with pytest.raises(ValueError, match="partition='primary'.*no 'primary'"):
+        read_grouping(shaped, partition="primary")

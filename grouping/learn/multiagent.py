@@ -12,7 +12,8 @@ muscles, and is rewarded:
 ``reward="auto"`` (default)
     ``"muscle"`` when the env reports ``info["muscle_reward"]``, else ``"shared"``.
 
-All agents end together: when the env terminates or truncates, every agent does.
+All agents end together: when the env terminates or truncates, every agent does. Agents are
+the groups in grouping order (``possible_agents``), the unmoved group, if any, last.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from grouping.learn.wrappers import GroupLayout, OverlapRule
+from grouping.learn.wrappers import Grouping, GroupLayout, OverlapRule
 
 logger = logging.getLogger(__name__)
 
@@ -39,8 +40,11 @@ class GroupedMuscleParallelEnv(ParallelEnv):
 
     Args:
         env_or_id: a musclegym env instance or a registered id (``musclegym/MusashiPose-v0``).
-        groups: group name → muscle names, or a grouping file (see :func:`grouping.discovery.schemas.load_groups`).
+        groups: group name → muscle names, a grouping file or a :class:`~grouping.learn.wrappers.Grouping`
+            (:mod:`grouping.learn.wrappers`: unmoved muscles are one more agent, ``"unmoved"``; a
+            result's ``primary`` partition is used when its groups overlap).
         overlap: rule for muscles in two groups (:mod:`grouping.learn.wrappers`).
+        trial: trial of a result file (default: the best).
         reward: ``"auto"``, ``"muscle"`` or ``"shared"`` (module docstring).
         **make_kwargs: passed to ``gymnasium.make`` when ``env_or_id`` is an id.
     """
@@ -50,9 +54,10 @@ class GroupedMuscleParallelEnv(ParallelEnv):
     def __init__(
         self,
         env_or_id: gym.Env | str,
-        groups: Mapping[str, Sequence[str]] | str | os.PathLike,
+        groups: Mapping[str, Any] | str | os.PathLike | Grouping,
         *,
-        overlap: OverlapRule = "first",
+        overlap: OverlapRule = "auto",
+        trial: int | None = None,
         reward: Literal["auto", "muscle", "shared"] = "auto",
         **make_kwargs: Any,
     ):
@@ -64,7 +69,7 @@ class GroupedMuscleParallelEnv(ParallelEnv):
             if make_kwargs:
                 raise TypeError("keyword arguments are for gymnasium.make; pass them only with an env id")
             self.env = env_or_id
-        self.layout = GroupLayout.from_env(self.env, groups, overlap=overlap)
+        self.layout = GroupLayout.from_env(self.env, groups, overlap=overlap, trial=trial)
         self.reward_mode = reward
         self.possible_agents = list(self.layout.group_names)
         self.agents: list[str] = []

@@ -5,27 +5,57 @@ size) and ``per_muscle_observations`` (the blocks holding one value per muscle i
 :class:`GroupLayout` turns that description and a grouping (group name → muscle names) into
 index arrays; the wrappers and :mod:`grouping.learn.policies` only use those arrays.
 
-Overlapping groups (a ground truth lists a polyarticular muscle in both of its groups) are
-resolved by the ``overlap`` rule:
+Groupings
+---------
+A grouping is a plain mapping group name → muscle names, a grouping file (a ``musclegym group``
+result JSON — its best trial unless ``trial`` is given — or a ``groups.json`` ground truth), a
+result-shaped mapping (``{"groups": ..., "primary": ..., "unmoved": [...]}``) or a
+:class:`Grouping` from :func:`read_grouping`.
 
-``"first"`` (default)
+* **Unmoved muscles.** Muscles a result lists as ``unmoved`` (their length never changed during
+  babbling, so they were set aside before grouping) form one more group of their own, named
+  :data:`UNMOVED_GROUP` (``"unmoved"``), placed after the others. A muscle listed as unmoved
+  and in a group is an error.
+* **Primary partition.** A result whose ``groups`` overlap (a polyarticular muscle in each group
+  it moves) also carries a ``primary`` partition (every muscle in exactly one group); the
+  partition is used unless ``read_grouping(..., partition="groups")`` asks for the overlapping
+  groups.
+
+Overlap rules
+-------------
+A muscle listed in two groups is resolved by ``overlap``:
+
+``"auto"`` (default)
+    ``"error"`` for a partition (a plain mapping, a result's ``primary``), ``"first"`` for a
+    grouping documented to overlap (a ``groups.json`` ground truth, a result's ``groups``
+    read with ``partition="groups"``).
+``"first"``
     the muscle belongs to the first group (in the grouping's order) that lists it, for both
     observations and actions; the later groups lose it.
 ``"duplicate"``
     the muscle's observations go to every group that lists it; its action still belongs to the
     first group (each muscle is actuated exactly once).
 ``"error"``
-    a muscle in two groups raises :class:`ValueError`.
+    a muscle in two groups raises :class:`ValueError` naming the muscle and the groups.
 
-Muscles inside a group are always ordered as in the model, so the layout does not depend on the
-order in which a grouping file lists them.
+Order
+-----
+Groups keep the grouping's order everywhere: ``GroupLayout.group_names``, the keys of the
+``Dict`` observation and action spaces (built from an ``OrderedDict``, so Gymnasium does *not*
+sort them — ``group2`` stays before ``group10``), the dicts the wrappers return, and therefore
+``gymnasium.spaces.flatten`` of a grouped observation: the groups in grouping order, then
+:data:`SHARED_KEY`. Muscles inside a group are always ordered as in the model, so the layout does
+not depend on the order in which a grouping file lists them.
 """
 from __future__ import annotations
 
+import json
 import logging
 import os
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -37,51 +67,197 @@ logger = logging.getLogger(__name__)
 __all__ = [
     "OverlapRule",
     "SHARED_KEY",
+    "UNMOVED_GROUP",
+    "Grouping",
+    "read_grouping",
     "GroupLayout",
     "resolve_groups",
     "GroupedObservation",
     "GroupedAction",
 ]
 
-OverlapRule = Literal["first", "duplicate", "error"]
+OverlapRule = Literal["auto", "first", "duplicate", "error"]
 SHARED_KEY = "shared"
-_OVERLAP_RULES = ("first", "duplicate", "error")
+UNMOVED_GROUP = "unmoved"
+_OVERLAP_RULES = ("auto", "first", "duplicate", "error")
+_PARTITIONS = ("auto", "primary", "groups")
 
 
-def _as_mapping(groups: Any, muscle_names: Sequence[str]) -> dict[str, list[str]]:
-    """A plain mapping from a mapping or a grouping file (result JSON or groups.json)."""
-    if isinstance(groups, Mapping):
-        return {str(k): list(v) for k, v in groups.items()}
-    if isinstance(groups, (str, os.PathLike)):
-        from grouping.discovery.schemas import load_groups
+@dataclass(frozen=True)
+class Grouping:
+    """A grouping as read from a mapping or a file.
 
-        return load_groups(groups, muscle_names=muscle_names)
-    raise TypeError(f"groups must be a mapping of group name to muscle names or a file path, not {type(groups).__name__}")
+    Attributes:
+        groups: group name → muscle names, in the grouping's order (without the unmoved group).
+        unmoved: muscles set aside as unmoved; they become the :data:`UNMOVED_GROUP` group.
+        overlapping: the source documents overlapping groups (a ground truth, a result's
+            ``groups``), so ``overlap="auto"`` resolves them with ``"first"``.
+        source: where it came from (a path, or ``"mapping"``), for messages.
+    """
+
+    groups: dict[str, list[str]]
+    unmoved: tuple[str, ...] = ()
+    overlapping: bool = False
+    source: str = "mapping"
+
+    def with_unmoved(self) -> dict[str, list[str]]:
+        """``groups`` plus the unmoved group (last) when there are unmoved muscles."""
+        out = {g: list(m) for g, m in self.groups.items()}
+        if self.unmoved:
+            if UNMOVED_GROUP in out:
+                raise ValueError(
+                    f"{self.source}: a group is named {UNMOVED_GROUP!r} and the grouping also lists unmoved muscles; "
+                    "rename the group"
+                )
+            in_groups = {m: g for g, ms in out.items() for m in ms}
+            for m in self.unmoved:
+                if m in in_groups:
+                    raise ValueError(f"{self.source}: muscle {m!r} is listed as unmoved and in group {in_groups[m]!r}")
+            if len(set(self.unmoved)) != len(self.unmoved):
+                dup = sorted({m for m in self.unmoved if self.unmoved.count(m) > 1})
+                raise ValueError(f"{self.source}: 'unmoved' lists {', '.join(dup)} more than once")
+            out[UNMOVED_GROUP] = list(self.unmoved)
+        return out
+
+
+def _name_lists(value: Any, where: str, key: str) -> dict[str, list[str]]:
+    """A result's ``groups``/``primary``: a list of muscle lists (named group0, group1, ...) or a mapping."""
+    if isinstance(value, Mapping):
+        return {str(k): list(v) for k, v in value.items()}
+    if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
+        if not all(isinstance(g, Sequence) and not isinstance(g, (str, bytes)) for g in value):
+            raise ValueError(f"{where}: {key!r} must be a list of muscle-name lists or a mapping")
+        return {f"group{i}": list(g) for i, g in enumerate(value)}
+    raise ValueError(f"{where}: {key!r} must be a list of muscle-name lists or a mapping, not {type(value).__name__}")
+
+
+def _unmoved_list(value: Any, where: str) -> tuple[str, ...]:
+    if value is None:
+        return ()
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or not all(isinstance(m, str) for m in value):
+        raise ValueError(f"{where}: 'unmoved' must be a list of muscle names")
+    return tuple(value)
+
+
+def _from_structured(data: Mapping[str, Any], where: str, partition: str, *, truth: bool,
+                     outer: Mapping[str, Any] | None = None) -> Grouping:
+    """A result trial (or a result-shaped mapping) or a ground truth: groups / primary / unmoved."""
+    unmoved = _unmoved_list(data.get("unmoved", (outer or {}).get("unmoved")), where)
+    has_primary = data.get("primary") is not None
+    if partition == "primary" and not has_primary:
+        raise ValueError(f"{where}: partition='primary' requested but there is no 'primary' partition")
+    if partition != "groups" and has_primary:
+        groups, overlapping = _name_lists(data["primary"], where, "primary"), False
+    else:
+        if data.get("groups") is None:
+            raise ValueError(f"{where}: no 'groups'")
+        groups = _name_lists(data["groups"], where, "groups")
+        # a truth documents overlap; so does a result that says so by carrying a primary partition
+        overlapping = truth or has_primary or bool(data.get("overlapping", False))
+    return Grouping(groups=groups, unmoved=unmoved, overlapping=overlapping, source=where)
+
+
+def _read_json(path: str | os.PathLike) -> Any:
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such grouping file")
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: not a valid JSON grouping file ({err})") from None
+
+
+def read_grouping(
+    source: Mapping[str, Any] | str | os.PathLike | Grouping,
+    *,
+    trial: int | None = None,
+    partition: Literal["auto", "primary", "groups"] = "auto",
+) -> Grouping:
+    """Read a grouping from a mapping, a result JSON, a ``groups.json`` or a :class:`Grouping`.
+
+    Args:
+        source: a plain mapping group → muscles; a result-shaped mapping (with ``"trials"``, or
+            with ``"groups"`` / ``"primary"`` / ``"unmoved"`` holding lists); a file path.
+        trial: trial of a result (default: the best one, :func:`grouping.discovery.schemas.best_trial_index`).
+        partition: ``"auto"`` — the ``primary`` partition when present, else ``groups``;
+            ``"primary"`` — require it; ``"groups"`` — the (possibly overlapping) groups.
+
+    Raises:
+        ValueError: malformed content, naming the file (or ``mapping``) and the field.
+    """
+    if partition not in _PARTITIONS:
+        raise ValueError(f"partition must be one of {', '.join(_PARTITIONS)}, not {partition!r}")
+    if isinstance(source, Grouping):
+        return source
+    if isinstance(source, (str, os.PathLike)):
+        from grouping.discovery.schemas import best_trial_index, load_result_json
+
+        where = str(source)
+        data = _read_json(source)
+        if isinstance(data, Mapping) and "trials" in data:
+            data = load_result_json(source)  # checks the result's shape, naming file and field
+        elif not (isinstance(data, Mapping) and "groups" in data):
+            raise ValueError(f"{where}: neither a musclegym grouping result (with 'trials') nor a groups.json (with 'groups')")
+        truth = "trials" not in data
+    elif isinstance(source, Mapping):
+        from grouping.discovery.schemas import best_trial_index
+
+        where, data, truth = "mapping", source, False
+        structured = "trials" in data or any(
+            k in data and not (isinstance(data[k], Sequence) and all(isinstance(m, str) for m in data[k]))
+            for k in ("groups", "primary")
+        )
+        if not structured:
+            return Grouping(groups={str(k): list(v) if not isinstance(v, (str, bytes)) else v for k, v in data.items()})
+    else:
+        raise TypeError(
+            f"groups must be a mapping of group name to muscle names, a grouping file or a Grouping, not {type(source).__name__}"
+        )
+    if "trials" in data:
+        trials = data["trials"]
+        if not isinstance(trials, Sequence) or not trials:
+            raise ValueError(f"{where}: 'trials' must be a non-empty list")
+        n = len(trials)
+        if trial is None:
+            trial = best_trial_index(data)
+        if not -n <= trial < n:
+            raise ValueError(f"{where}: trial {trial} requested, file has {n} trial(s)")
+        return _from_structured(trials[trial], f"{where} trial {trial}", partition, truth=False, outer=data)
+    if trial is not None:
+        raise ValueError(f"{where}: trial {trial} requested, but this is not a result with trials")
+    return _from_structured(data, where, partition, truth=truth)
 
 
 def resolve_groups(
-    groups: Mapping[str, Sequence[str]] | str | os.PathLike,
+    groups: Mapping[str, Any] | str | os.PathLike | Grouping,
     muscle_names: Sequence[str],
     *,
-    overlap: OverlapRule = "first",
+    overlap: OverlapRule = "auto",
+    trial: int | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Validate ``groups`` against ``muscle_names`` and return (observation, action) indices.
 
+    Unmoved muscles become the last group, :data:`UNMOVED_GROUP` (module docstring).
+
     Returns:
-        Two dicts group name → muscle indices (sorted, model order). The first says which
-        muscles each group *observes* (overlapping under ``overlap="duplicate"``); the second
-        which muscles each group *actuates* (a partition of all muscles).
+        Two dicts group name → muscle indices (sorted, model order), in grouping order. The first
+        says which muscles each group *observes* (overlapping under ``overlap="duplicate"``);
+        the second which muscles each group *actuates* (a partition of all muscles).
 
     Raises:
         ValueError: an unknown muscle, a muscle in no group, a muscle listed twice in a group, a
-            group named ``"shared"``, or (``overlap="error"``) a muscle in two groups; the
+            group named ``"shared"``, a muscle both unmoved and grouped, or a muscle in two
+            groups of a partition (``overlap="auto"`` on a partition, or ``"error"``); the
             message names the muscle and group(s).
     """
     if overlap not in _OVERLAP_RULES:
         raise ValueError(f"overlap must be one of {', '.join(_OVERLAP_RULES)}, not {overlap!r}")
-    mapping = _as_mapping(groups, muscle_names)
+    grouping = read_grouping(groups, trial=trial)
+    mapping = grouping.with_unmoved()
+    if overlap == "auto":
+        overlap = "first" if grouping.overlapping else "error"
     if not mapping:
-        raise ValueError("grouping is empty: it names no group")
+        raise ValueError(f"{grouping.source}: grouping is empty: it names no group")
     index = {name: i for i, name in enumerate(muscle_names)}
     if len(index) != len(muscle_names):
         raise ValueError("the env's muscle names are not unique")
@@ -105,7 +281,10 @@ def resolve_groups(
     shared = {m: g for m, g in owners.items() if len(g) > 1}
     if shared and overlap == "error":
         m, g = next(iter(shared.items()))
-        raise ValueError(f"muscle {m!r} is in more than one group: {', '.join(g)} (pass overlap='first' or 'duplicate')")
+        raise ValueError(
+            f"muscle {m!r} is in more than one group: {', '.join(g)} (a partition lists every muscle once; "
+            "pass overlap='first' or 'duplicate' to allow overlapping groups)"
+        )
     if shared:
         logger.info("%d muscle(s) in two groups; rule %r: %s", len(shared), overlap, ", ".join(sorted(shared)))
 
@@ -140,7 +319,7 @@ class GroupLayout:
         obs_size: length of the flat observation.
     """
 
-    group_names: tuple[str, ...]
+    group_names: tuple[str, ...]  # grouping order; the unmoved group, if any, last
     muscle_names: tuple[str, ...]
     group_indices: dict[str, np.ndarray]
     action_indices: dict[str, np.ndarray]
@@ -151,16 +330,17 @@ class GroupLayout:
     @classmethod
     def from_structure(
         cls,
-        groups: Mapping[str, Sequence[str]] | str | os.PathLike,
+        groups: Mapping[str, Any] | str | os.PathLike | Grouping,
         muscle_names: Sequence[str],
         observation_structure: Mapping[str, int],
         per_muscle_observations: Sequence[str],
         *,
-        overlap: OverlapRule = "first",
+        overlap: OverlapRule = "auto",
+        trial: int | None = None,
     ) -> "GroupLayout":
         muscle_names = tuple(muscle_names)
         n = len(muscle_names)
-        group_idx, act_idx = resolve_groups(groups, muscle_names, overlap=overlap)
+        group_idx, act_idx = resolve_groups(groups, muscle_names, overlap=overlap, trial=trial)
         per_muscle = set(per_muscle_observations)
         unknown = per_muscle - set(observation_structure)
         if unknown:
@@ -193,14 +373,16 @@ class GroupLayout:
     def from_env(
         cls,
         env: gym.Env,
-        groups: Mapping[str, Sequence[str]] | str | os.PathLike,
+        groups: Mapping[str, Any] | str | os.PathLike | Grouping,
         *,
-        overlap: OverlapRule = "first",
+        overlap: OverlapRule = "auto",
+        trial: int | None = None,
         check_observation: bool = True,
         check_action: bool = True,
     ) -> "GroupLayout":
         """The layout of a musclegym env (anything with the env contract's attributes).
 
+        ``groups``, ``overlap``, ``trial``: see the module docstring and :func:`read_grouping`.
         ``check_observation`` / ``check_action``: verify that ``env``'s (possibly already
         wrapped) observation / action space is the flat one the layout describes.
         """
@@ -209,7 +391,8 @@ class GroupLayout:
             if not hasattr(base, attr):
                 raise TypeError(f"{type(base).__name__} has no {attr!r}: not a musclegym env")
         layout = cls.from_structure(
-            groups, base.muscle_names, base.observation_structure, base.per_muscle_observations, overlap=overlap
+            groups, base.muscle_names, base.observation_structure, base.per_muscle_observations, overlap=overlap,
+            trial=trial,
         )
         obs_space = env.observation_space
         if check_observation and (not isinstance(obs_space, spaces.Box) or obs_space.shape != (layout.obs_size,)):
@@ -249,28 +432,32 @@ def _box_part(box: spaces.Box, idx: np.ndarray) -> spaces.Box:
 
 
 class GroupedObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
-    """Observation as a ``Dict``: one entry per group plus ``"shared"`` for task observations.
+    """Observation as a ``Dict``: one entry per group, plus ``"shared"`` if the env has task blocks.
 
     A group's entry is its slice of every per-muscle block (e.g. lengths, velocities, targets),
-    concatenated in ``observation_structure`` order; ``"shared"`` concatenates every other block
-    (absent when the env has none). :meth:`ungroup_observation` is the exact inverse.
+    concatenated in ``observation_structure`` order. ``"shared"`` concatenates every other block
+    (Reach: target and hand positions); it is absent when the env has none — Pose envs, whose
+    targets are per-muscle, have no ``"shared"`` key. Keys follow the grouping's order (unmoved
+    group last, then ``"shared"``); Gymnasium does not sort them, so ``spaces.flatten`` of the
+    ``Dict`` is the groups' entries in that order. :meth:`ungroup_observation` is the exact inverse.
 
     Args:
         env: a musclegym env (flat ``Box`` observation following the env contract).
-        groups: group name → muscle names, or a grouping file (see :func:`grouping.discovery.schemas.load_groups`).
+        groups: a mapping, a grouping file or a :class:`Grouping` (module docstring).
         overlap: rule for muscles listed in two groups (module docstring).
+        trial: trial of a result file (default: the best).
     """
 
-    def __init__(self, env: gym.Env, groups: Any, *, overlap: OverlapRule = "first"):
-        gym.utils.RecordConstructorArgs.__init__(self, groups=groups, overlap=overlap)
+    def __init__(self, env: gym.Env, groups: Any, *, overlap: OverlapRule = "auto", trial: int | None = None):
+        gym.utils.RecordConstructorArgs.__init__(self, groups=groups, overlap=overlap, trial=trial)
         super().__init__(env)
-        self.layout = GroupLayout.from_env(env, groups, overlap=overlap, check_action=False)
+        self.layout = GroupLayout.from_env(env, groups, overlap=overlap, trial=trial, check_action=False)
         self.group_indices = self.layout.group_indices
         box = env.observation_space
-        parts = {g: _box_part(box, self.layout.obs_indices[g]) for g in self.layout.group_names}
+        parts = OrderedDict((g, _box_part(box, self.layout.obs_indices[g])) for g in self.layout.group_names)
         if self.layout.shared_indices.size:
             parts[SHARED_KEY] = _box_part(box, self.layout.shared_indices)
-        self.observation_space = spaces.Dict(parts)
+        self.observation_space = spaces.Dict(parts)  # an OrderedDict: Gymnasium keeps the order
         self._dtype = box.dtype
 
     def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
@@ -299,18 +486,21 @@ class GroupedObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs
 class GroupedAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """Action as a ``Dict``: one ``Box`` of activations per group, scattered into the muscle vector.
 
-    Every muscle is actuated by exactly one group (overlaps are resolved by ``overlap``; with
-    ``overlap="error"`` a muscle in two groups raises). :meth:`group_action` and
-    :meth:`ungroup_action` convert between the two forms exactly.
+    Every muscle is actuated by exactly one group (overlaps are resolved by ``overlap``; a muscle
+    in two groups of a partition raises). Keys follow the grouping's order, as in
+    :class:`GroupedObservation`. :meth:`group_action` and :meth:`ungroup_action` convert between
+    the two forms exactly.
     """
 
-    def __init__(self, env: gym.Env, groups: Any, *, overlap: OverlapRule = "first"):
-        gym.utils.RecordConstructorArgs.__init__(self, groups=groups, overlap=overlap)
+    def __init__(self, env: gym.Env, groups: Any, *, overlap: OverlapRule = "auto", trial: int | None = None):
+        gym.utils.RecordConstructorArgs.__init__(self, groups=groups, overlap=overlap, trial=trial)
         super().__init__(env)
-        self.layout = GroupLayout.from_env(env, groups, overlap=overlap, check_observation=False)
+        self.layout = GroupLayout.from_env(env, groups, overlap=overlap, trial=trial, check_observation=False)
         self.group_indices = self.layout.action_indices
         box = env.action_space
-        self.action_space = spaces.Dict({g: _box_part(box, self.layout.action_indices[g]) for g in self.layout.group_names})
+        self.action_space = spaces.Dict(
+            OrderedDict((g, _box_part(box, self.layout.action_indices[g])) for g in self.layout.group_names)
+        )
         self._dtype = box.dtype
         self._n = box.shape[0]
 

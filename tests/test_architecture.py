@@ -3,7 +3,7 @@
 Every ``import``/``from ... import`` in the packages — at module level or inside a function —
 is read with :mod:`ast` and checked against the allowed directions:
 
-    envs_assets      -> musclegym.kinematics only (its generator needs length sweeps)
+    envs_assets      -> musclegym.kinematics (length sweeps) and musclegym.io (atomic writes) only
     musclegym        -> nothing of grouping, nothing of envs_assets (files found as package data)
     grouping.discovery -> musclegym (never grouping.learn, never grouping.cli)
     grouping.learn   -> grouping.discovery, musclegym (never grouping.cli)
@@ -52,8 +52,9 @@ def _forbidden(module: str, target: str) -> str | None:
     if under(module, "envs_assets"):
         if under(target, "grouping"):
             return "envs_assets must not import grouping"
-        if under(target, "musclegym") and not under(target, "musclegym.kinematics"):
-            return "envs_assets may use musclegym.kinematics only"
+        if under(target, "musclegym") and not (under(target, "musclegym.kinematics")
+                                               or under(target, "musclegym.io")):
+            return "envs_assets may use musclegym.kinematics and musclegym.io only"
     if under(module, "grouping.discovery"):
         if under(target, "grouping.learn"):
             return "group discovery must not import grouped learning"
@@ -94,4 +95,5 @@ def test_checker_catches_upward_imports():
     assert _forbidden("grouping.learn.policies", "grouping.cli")
     assert _forbidden("grouping.learn.wrappers", "grouping.discovery.schemas") is None
     assert _forbidden("envs_assets.build", "musclegym.kinematics") is None
+    assert _forbidden("envs_assets.synthetic", "musclegym.io") is None
     assert _forbidden("grouping.cli", "grouping.learn.policies") is None

@@ -6,104 +6,89 @@
     musclegym babble BODY [...]      record random-babbling muscle lengths to an .npz
     musclegym group BODY [...]       babble -> connections -> groups -> metrics (+ JSON, PNG)
 
+``babble`` and ``group`` are generated with ``tyro`` from dataclasses: :class:`GroupCommand`
+nests :class:`grouping.discovery.pipeline.GroupingConfig`, which nests ``GrouperParams``, which
+is generated from :class:`grouping.discovery.estimator.MuscleGrouper`'s signature — so a
+grouper default, type or help text is written once, in the estimator. The env layer's
+subcommands are plain argparse (:func:`musclegym.commands.add_env_commands`).
+
 Runners return an exit status and turn bad input into a one-line message (status 2) without
 a traceback and without leaving a half-written file.
 """
-from __future__ import annotations
-
 import argparse
+import dataclasses
 import logging
+import os
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, Literal
+
+import tyro
+
+from grouping.discovery.pipeline import GroupingConfig
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["add_group_parser", "add_babble_parser", "run_group", "run_babble", "main"]
-
-# kept here (not imported from grouping.discovery.estimator) so building the parser imports no MuJoCo:
-# the MuJoCo GL backend is chosen when mujoco is first imported (MUJOCO_GL).
-FUNCTIONALS = ("autoencoder", "correlation", "mutual_info")
-METHODS = ("paper", "stoer_wagner", "kruskal", "spectral", "agglomerative", "kmedoids")
-COMBINES = ("gated", "mean")
+__all__ = ["BabbleCommand", "GroupCommand", "ModelFixes", "run_group", "run_babble", "main"]
 
 _USER_ERRORS = (ValueError, FileNotFoundError, KeyError, IsADirectoryError, PermissionError)
 
 
-def _fix_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--fix-lengthrange", action="store_true",
-                        help="compute muscle length ranges from joint ranges (fix for 'Lengthrange computation did not converge')")
-    parser.add_argument("--strip-unknown-attributes", action="store_true",
-                        help="drop MJCF attributes this MuJoCo no longer knows (fix for 'unrecognized attribute')")
+@dataclass
+class ModelFixes:
+    """Model-loading fixes for third-party MJCF files."""
+
+    fix_lengthrange: bool = False
+    """compute muscle length ranges from joint ranges (fix for 'Lengthrange computation did not converge')"""
+    strip_unknown_attributes: bool = False
+    """drop MJCF attributes this MuJoCo no longer knows (fix for 'unrecognized attribute')"""
+
+    def kwargs(self) -> dict:
+        return {k: True for k, v in dataclasses.asdict(self).items() if v}
 
 
-def _model_kwargs(args) -> dict:
-    return {k: True for k in ("fix_lengthrange", "strip_unknown_attributes") if getattr(args, k, False)}
+@dataclass
+class BabbleCommand:
+    """Record muscle lengths from random babbling of a body."""
+
+    body: Annotated[str, tyro.conf.Positional, tyro.conf.arg(metavar="BODY")]
+    """bundled body name or MJCF path"""
+    mode: Literal["posture", "dynamic"] = "posture"
+    """posture: random postures, kinematics only; dynamic: physics, random length targets at 2 Hz"""
+    samples: int | None = None
+    """samples (default 100000 posture / 3000 dynamic)"""
+    seed: int = 0
+    """random seed"""
+    noise: float | None = None
+    """length noise std in model units (default 0 posture / 0.001 dynamic)"""
+    out: str | None = None
+    """output .npz (default: <body>_<mode>.npz)"""
+    no_progress: bool = False
+    """hide progress bars"""
+    fixes: Annotated[ModelFixes, tyro.conf.OmitArgPrefixes] = field(default_factory=ModelFixes)
 
 
-def add_babble_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("babble", help="record random-babbling muscle lengths to an .npz",
-                              description="Record muscle lengths from random babbling of a body.")
-    p.add_argument("body", help="bundled body name or MJCF path")
-    p.add_argument("--mode", choices=("posture", "dynamic"), default="posture",
-                   help="posture: random postures, kinematics only; dynamic: physics, random length targets at 2 Hz")
-    p.add_argument("--samples", type=int, default=None, help="samples (default 100000 posture / 3000 dynamic)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--noise", type=float, default=None,
-                   help="length noise std in model units (default 0 posture / 0.001 dynamic)")
-    p.add_argument("--out", default=None, help="output .npz (default: <body>_<mode>.npz)")
-    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    (add_fix_flags or _fix_flags)(p)
-    p.set_defaults(func=run_babble)
-    return p
+@dataclass
+class GroupCommand:
+    """Group the muscles of a body from random babbling (Kawaharazuka et al.'s functional +
+    spatial connections), score them against the geometric ground truth, write a result JSON
+    and a PNG beside it."""
 
-
-def add_group_parser(subparsers, add_fix_flags=None) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
-        "group", help="babble -> connections -> groups -> metrics (+ JSON, PNG)",
-        description="Group the muscles of a body from random babbling (Kawaharazuka et al.'s "
-                    "functional + spatial connections and Algorithm 1), score them against the "
-                    "geometric ground truth, write a result JSON and a PNG beside it.")
-    p.add_argument("body", help="bundled body name or MJCF path")
-    p.add_argument("--trials", type=int, default=1, help="trials with seeds S, S+1, ... (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="first seed S (default 0)")
-    p.add_argument("--mode", choices=("posture", "dynamic"), default="posture", help="babbling mode")
-    p.add_argument("--samples", type=int, default=None, help="babbling samples (default 100000 posture / 3000 dynamic)")
-    p.add_argument("--data", default=None, help="use this babbling .npz (from 'musclegym babble') instead of babbling")
-    p.add_argument("--distances", default=None, help="muscle distance matrix (.npy/.csv) instead of the model's path centres")
-    p.add_argument("--truth", default=None, help="ground-truth groups.json to score against (default: bundled or derived from the model)")
-    p.add_argument("--connections", choices=("func", "spac", "both"), default="both")
-    p.add_argument("--functional", choices=FUNCTIONALS, default="correlation",
-                   help="functional connection (default correlation; the paper: autoencoder)")
-    p.add_argument("--method", choices=METHODS, default="spectral",
-                   help="partitioner (default spectral; paper = Algorithm 1; others are library baselines)")
-    p.add_argument("--combine", choices=COMBINES, default="gated",
-                   help="how non-paper partitioners join the connections: gated (F + floor)·exp(-(d/σ)²) (default) or mean")
-    p.add_argument("--spatial-floor", type=float, default=0.2, help="gated: weight of space alone (default 0.2)")
-    p.add_argument("--spatial-scale", type=float, default=1.0, help="gated: σ in units of the median muscle distance (default 1)")
-    p.add_argument("--groups", type=int, default=None, help="number of groups (default: number of ground-truth groups)")
-    p.add_argument("--latent", type=int, default=None,
-                   help="AutoEncoder latent size N_z (default 30, fewer for bodies with < 30 + N_g muscles)")
-    p.add_argument("--epochs", type=int, default=None, help="AutoEncoder max epochs (default ~16,000 updates: 20 at 100,000 samples, ~670 at 3000)")
-    p.add_argument("--patience", type=int, default=5, help="early-stopping patience; 0 disables (paper: no early stopping)")
-    p.add_argument("--max-samples", type=int, default=0, help="AutoEncoder training subset size; 0 = all samples (default, as the paper)")
-    p.add_argument("--lr", type=float, default=2e-3, help="Adam learning rate (default 2e-3; paper 1e-3)")
-    p.add_argument("--paper-schedule", action="store_true",
-                   help="the paper's AutoEncoder schedule: 300 epochs, lr 1e-3, no early stopping (slow)")
-    p.add_argument("--paper", action="store_true",
-                   help="the paper's method, literally: --functional autoencoder --method paper --paper-schedule --restarts 1 --beta-scale 1")
-    p.add_argument("--iterations", type=int, default=30000, help="Algorithm 1 N_iter (default 30000)")
-    p.add_argument("--alpha", type=float, default=10.0, help="Algorithm 1 alpha (default 10)")
-    p.add_argument("--restarts", type=int, default=10, help="restarts of Algorithm 1 (best objective kept) or of a randomized partitioner such as spectral (lowest normalized cut kept); default 10, the paper: 1")
-    p.add_argument("--consensus", action="store_true", help="combine restarts by co-association consensus")
-    p.add_argument("--distance-noise", type=float, default=0.1, help="distance noise std, model units (default 0.1 = 100 mm)")
-    p.add_argument("--signed-weights", action="store_true", help="use the AutoEncoder's signed W instead of |W|")
-    p.add_argument("--beta-scale", type=float, default=0.3, help="multiply the spatial coefficient beta = mean|W|/mean d (default 0.3; literal reading: 1)")
-    p.add_argument("--out", default=None, help="result JSON (default: <body>_groups.json); the PNG goes beside it")
-    p.add_argument("--no-plot", action="store_true", help="skip the PNG")
-    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    (add_fix_flags or _fix_flags)(p)
-    p.set_defaults(func=run_group)
-    return p
+    body: Annotated[str, tyro.conf.Positional, tyro.conf.arg(metavar="BODY")]
+    """bundled body name or MJCF path"""
+    config: Annotated[GroupingConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=GroupingConfig)
+    out: str | None = None
+    """result JSON (default: <body>_groups.json); the PNG goes beside it"""
+    no_plot: bool = False
+    """skip the PNG"""
+    no_progress: bool = False
+    """hide progress bars"""
+    paper_schedule: bool = False
+    """the paper's AutoEncoder schedule: 300 epochs, lr 1e-3, no early stopping (slow)"""
+    paper: bool = False
+    """the paper's method, literally: --functional autoencoder --method paper --paper-schedule --restarts 1 --beta-scale 1"""
+    fixes: Annotated[ModelFixes, tyro.conf.OmitArgPrefixes] = field(default_factory=ModelFixes)
 
 
 def _error(command: str, err: BaseException) -> int:
@@ -113,7 +98,7 @@ def _error(command: str, err: BaseException) -> int:
     return 2
 
 
-def run_babble(args: argparse.Namespace) -> int:
+def run_babble(args: BabbleCommand) -> int:
     try:
         from grouping.discovery.babbling import DynamicConfig, babble
         from grouping.discovery.babbling_data import save_babbling
@@ -124,7 +109,9 @@ def run_babble(args: argparse.Namespace) -> int:
             dyn = DynamicConfig() if args.noise is None else DynamicConfig(noise_std=args.noise)
         elif args.noise is not None:
             noise = args.noise
-        data = babble(args.body, args.samples, mode=args.mode, seed=args.seed, model_kwargs=_model_kwargs(args),
+        if args.samples is not None and args.samples < 1:
+            raise ValueError(f"--samples must be ≥ 1, got {args.samples}")
+        data = babble(args.body, args.samples, mode=args.mode, seed=args.seed, model_kwargs=args.fixes.kwargs(),
                       dynamic=dyn, noise_std=noise, progress=not args.no_progress)
         out = Path(args.out or f"{Path(str(args.body)).stem}_{args.mode}.npz")
         save_babbling(out, data)
@@ -134,37 +121,32 @@ def run_babble(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_group(args: argparse.Namespace) -> int:
-    """Run ``musclegym group`` from parsed arguments; returns the exit status."""
-    import os
+def apply_presets(args) -> None:
+    """``--paper`` / ``--paper-schedule``: set the grouper parameters they stand for."""
+    g = args.config.grouper
+    if args.paper:
+        args.paper_schedule = True
+        g.n_restarts, g.beta_scale, g.functional, g.method = 1, 1.0, "autoencoder", "paper"
+    if args.paper_schedule:
+        g.epochs = 300 if g.epochs is None else g.epochs
+        g.patience, g.max_samples, g.lr = None, None, 1e-3
 
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering of the PNG
+
+def run_group(args: GroupCommand) -> int:
+    """Run ``musclegym group`` from a parsed :class:`GroupCommand`; returns the exit status."""
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering of the PNG, before mujoco loads
     try:
-        from grouping.discovery.pipeline import GroupingConfig, run_grouping, write_result
+        from grouping.discovery.pipeline import run_grouping, write_result
         from musclegym.model import load_model
 
-        for name in ("trials", "samples", "groups", "latent", "epochs", "iterations", "restarts"):
-            value = getattr(args, name, None)
+        cfg = args.config
+        for name in ("trials", "samples"):
+            value = getattr(cfg, name)
             if value is not None and value < 1:
                 raise ValueError(f"--{name} must be ≥ 1, got {value}")
-        if args.paper:
-            args.paper_schedule, args.restarts, args.beta_scale = True, 1, 1.0
-            args.functional, args.method = "autoencoder", "paper"
-        paper = args.paper_schedule
-        cfg = GroupingConfig(
-            trials=args.trials, seed=args.seed, mode=args.mode, samples=args.samples, data=args.data,
-            distances=args.distances, connections=args.connections, method=args.method,
-            combine=args.combine, spatial_floor=args.spatial_floor, spatial_scale=args.spatial_scale,
-            functional=args.functional, n_groups=args.groups, n_latent=args.latent,
-            n_iter=args.iterations, alpha=args.alpha, n_restarts=args.restarts,
-            restart_select="consensus" if args.consensus else "objective",
-            distance_noise_std=args.distance_noise, beta_scale=args.beta_scale, truth=args.truth,
-            use_abs=not args.signed_weights,
-            epochs=300 if paper and args.epochs is None else args.epochs,
-            patience=None if paper or not args.patience else args.patience,
-            max_samples=None if paper or not args.max_samples else args.max_samples,
-            lr=1e-3 if paper else args.lr,
-            model_kwargs=_model_kwargs(args), progress=not args.no_progress)
+        apply_presets(args)
+        cfg.model_kwargs = args.fixes.kwargs()
+        cfg.progress = not args.no_progress
         result = run_grouping(args.body, cfg)
         out = Path(args.out or f"{Path(str(args.body)).stem}_groups.json")
         model = load_model(args.body, **cfg.model_kwargs) if not args.no_plot else None
@@ -177,30 +159,54 @@ def run_group(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The tyro-generated subcommands: name -> (dataclass, runner, one-line help).
+_TYRO_COMMANDS = {
+    "babble": (BabbleCommand, run_babble, "record random-babbling muscle lengths to an .npz"),
+    "group": (GroupCommand, run_group, "babble -> connections -> groups -> metrics (+ JSON, PNG)"),
+}
+
+
+def parse_tyro_command(command: str, argv: list[str]):
+    """Parse ``musclegym COMMAND ARGV`` for a tyro-generated subcommand into its dataclass."""
+    return tyro.cli(_TYRO_COMMANDS[command][0], args=argv, prog=f"musclegym {command}",
+                    config=(tyro.conf.FlagCreatePairsOff,))
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from musclegym.commands import add_env_commands, add_model_fix_flags
+    """The top-level parser: the env layer's subcommands; ``babble``/``group`` listed for help."""
+    from musclegym.commands import add_env_commands
 
     parser = argparse.ArgumentParser(prog="musclegym", description="MuJoCo muscle bodies, environments and muscle grouping.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{bodies,envs,render,babble,group}")
     add_env_commands(sub)
-    add_babble_parser(sub, add_model_fix_flags)
-    add_group_parser(sub, add_model_fix_flags)
+    for name, (_, _, text) in _TYRO_COMMANDS.items():
+        sub.add_parser(name, help=f"{text} (see musclegym {name} --help)", add_help=False)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``musclegym`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    verbose = False
+    while argv and argv[0] in ("-v", "--verbose"):
+        verbose = True
+        argv.pop(0)
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("OpenGL").setLevel(logging.WARNING)
+    if argv and argv[0] in _TYRO_COMMANDS:
+        command = argv[0]
+        args = parse_tyro_command(command, argv[1:])
+        runner = _TYRO_COMMANDS[command][1]
+    else:
+        args = build_parser().parse_args((["-v"] if verbose else []) + argv)
+        command, runner = args.command, args.func
     try:
-        return int(args.func(args) or 0)
+        return int(runner(args) or 0)
     except _USER_ERRORS as err:
-        if args.verbose:
+        if verbose:
             raise
-        return _error(args.command, err)
+        return _error(command, err)
 
 
 if __name__ == "__main__":

@@ -24,15 +24,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import tyro
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train import dataclass_parser  # noqa: E402
-
-from grouping.learn.autoencoders import compare_split_autoencoders, fit_group_autoencoders  # noqa: E402
-from grouping.discovery.babbling import babble  # noqa: E402
-from musclegym.io import atomic_write_json, atomic_write_text  # noqa: E402
-from grouping.learn.wrappers import resolve_groups  # noqa: E402
-from musclegym.model import body_groups_path  # noqa: E402
+from grouping.discovery.babbling import babble
+from grouping.learn.autoencoders import compare_split_autoencoders, fit_group_autoencoders
+from grouping.learn.wrappers import resolve_groups
+from musclegym.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from musclegym.model import body_groups_path
 
 
 @dataclass
@@ -66,7 +64,8 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    return Args(**vars(dataclass_parser(Args, __doc__.split("\n\n")[0]).parse_args(argv)))
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0],
+                    config=(tyro.conf.FlagCreatePairsOff,))
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -104,12 +103,12 @@ def main(argv: list[str] | None = None) -> dict:
                                speedup=t_seq / res.seconds_groups, same_losses=bool(same), cpu_count=os.cpu_count())
 
     # figure
-    import matplotlib
+    import io
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     ep = np.arange(1, len(res.full["train_loss"]) + 1)
     ax.plot(ep, res.full["train_loss"], color="tab:red", ls="--", label="before grouping: train")
     ax.plot(ep, res.full["test_loss"], color="tab:red", label="before grouping: test")
@@ -122,10 +121,9 @@ def main(argv: list[str] | None = None) -> dict:
                  f"{res.full_weights:,} vs {res.grouped_weights:,} weights")
     ax.legend()
     fig.tight_layout()
-    tmp = out / ".ae_loss.tmp.png"
-    fig.savefig(tmp, dpi=120)
-    os.replace(tmp, out / "ae_loss.png")
-    plt.close(fig)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
+    atomic_write_bytes(out / "ae_loss.png", buffer.getvalue())
 
     command = "python scripts/ae_loss.py " + " ".join(argv if argv is not None else sys.argv[1:])
     full_best, grp_best = res.full["best_test_loss"], res.grouped_best_test_loss

@@ -40,6 +40,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from sklearn.base import clone  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
 from grouping.discovery.babbling import DynamicConfig, babble  # noqa: E402
@@ -104,14 +105,14 @@ def estimators(body: str, n_groups: int, quick: bool) -> dict[str, MuscleGrouper
 
 
 def score(truth, est) -> dict[str, float]:
-    return consistency_rates(truth, est.groups_)
+    return consistency_rates(truth, list(est.groups_.values()))
 
 
 def run_trial(est: MuscleGrouper, connections: str, seed: int, X, D, names, truth, W=None):
     start = time.perf_counter()
-    fitted = MuscleGrouper(**{**est.get_params(), "connections": connections, "random_state": seed})
+    fitted = clone(est).set_params(connections=connections, random_state=seed, muscle_names=names)
     uses_w = connections != "spac" and W is not None
-    fitted.fit(X, D, names, functional_weights=W if uses_w else None)
+    fitted.fit(X, distances=D, functional_weights=W if uses_w else None)
     row = {**score(truth, fitted), "seconds": time.perf_counter() - start}
     if fitted.connection_ is not None:
         row["ae_test_loss"] = float(fitted.connection_.best_test_loss_)

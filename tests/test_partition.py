@@ -124,20 +124,20 @@ def test_estimator_on_planted_data():
     names = [f"m{i}" for i in range(20)]
     est = MuscleGrouper(n_groups=4, functional="correlation", method="paper", n_iter=4000, n_restarts=3,
                         beta_scale=0.2, distance_noise_std=0.0, random_state=0)
-    est.fit(X, d, names)
+    est.set_params(muscle_names=names).fit(X, distances=d)
     assert _same_partition(est.labels_, truth)
-    assert sorted(sum(est.groups_, [])) == sorted(names)
+    assert sorted(m for g in est.groups_.values() for m in g) == sorted(names)
     assert est.spatial_weights_.shape == (20, 20) and est.functional_weights_.shape == (20, 20)
-    again = MuscleGrouper(**est.get_params()).fit(X, d, names)
+    again = MuscleGrouper(**est.get_params()).fit(X, distances=d)
     np.testing.assert_array_equal(again.labels_, est.labels_)
     ae = MuscleGrouper(n_groups=4, n_latent=4, epochs=3, hidden=16, n_iter=2000, connections="func",
                        functional="autoencoder", method="paper",
-                       random_state=0).fit(X, muscle_names=names)
+                       muscle_names=names, random_state=0).fit(X)
     assert ae.functional_weights_.shape == (4, 20) and ae.latent_labels_.shape == (4,)
-    base = MuscleGrouper(n_groups=4, functional="correlation", method="spectral", random_state=0).fit(X, d)
-    assert base.labels_.shape == (20,) and base.groups_[0][0] == 0
+    base = MuscleGrouper(n_groups=4, functional="correlation", method="spectral", random_state=0).fit(X, distances=d)
+    assert base.labels_.shape == (20,) and base.groups_["group0"][0] == 0  # column indices without names
     cons = MuscleGrouper(n_groups=4, functional="correlation", method="paper", n_iter=3000, n_restarts=3,
-                         restart_select="consensus", random_state=0).fit(X, d)
+                         restart_select="consensus", random_state=0).fit(X, distances=d)
     assert len(np.unique(cons.labels_)) == 4
 
 
@@ -148,7 +148,7 @@ def test_estimator_checks():
     with pytest.raises(PartitionError):
         MuscleGrouper(n_groups=4, functional="correlation", connections="func").fit(X)
     with pytest.raises(ValueError, match="connections"):
-        MuscleGrouper(connections="all").fit(X)
+        MuscleGrouper(n_groups=2, connections="all").fit(X)
 
 
 def _run_script(name: str, *args: str) -> str:
@@ -184,10 +184,10 @@ def test_default_estimator_recovers_planted_groups_with_uncorrelated_axes():
     X += 0.01 * rng.normal(size=X.shape)
     pos = np.repeat(np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0]]), 6, axis=0) + 0.1 * rng.normal(size=(18, 3))
     d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
-    est = MuscleGrouper(n_groups=3, distance_noise_std=0.0, random_state=0).fit(X, d)
+    est = MuscleGrouper(n_groups=3, distance_noise_std=0.0, random_state=0).fit(X, distances=d)
     assert est.method == "spectral" and est.combine == "gated"
     assert _same_partition(est.labels_, truth)
-    func_only = MuscleGrouper(n_groups=3, connections="func", random_state=0).fit(X, d)
+    func_only = MuscleGrouper(n_groups=3, connections="func", random_state=0).fit(X, distances=d)
     assert not _same_partition(func_only.labels_, truth)  # function alone cannot tell
 
 

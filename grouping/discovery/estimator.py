@@ -1,15 +1,26 @@
-"""``MuscleGrouper``: babbling data (+ muscle distances) → muscle groups, scikit-learn style.
+"""``MuscleGrouper``: babbling data (+ muscle distances) → muscle groups, a scikit-learn estimator.
 
 Like :class:`sklearn.cluster.FeatureAgglomeration` it groups the *columns* of the data: one
 label per muscle. The model-derived distance matrix is passed to :meth:`MuscleGrouper.fit` as
 data (see :func:`grouping.discovery.spatial.muscle_distances`), never a model to ``__init__``.
+
+The constructor's parameters are the one definition of the grouping hyperparameters:
+:class:`grouping.discovery.pipeline.GrouperParams` (and through it ``musclegym group``'s
+flags) is generated from this signature and docstring.
 """
 from __future__ import annotations
 
 import logging
+import os
+from collections.abc import Sequence
+from numbers import Integral, Real
 
 import numpy as np
+from sklearn.base import BaseEstimator, ClusterMixin
+from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.validation import check_is_fitted, validate_data
 
+from grouping.discovery.schemas import GROUPS_FORMAT
 from grouping.discovery.validate import check_lengths
 from grouping.discovery.partition import (
     BASELINES,
@@ -17,6 +28,8 @@ from grouping.discovery.partition import (
     RANDOMIZED_BASELINES,
     CONNECTIONS,
     PartitionError,
+    SPATIAL_FLOOR,
+    SPATIAL_SCALE,
     baseline_partition,
     build_graph,
     check_feasible,
@@ -29,74 +42,127 @@ from grouping.discovery.partition import (
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["MuscleGrouper", "FUNCTIONALS", "METHODS"]
+__all__ = ["MuscleGrouper", "FUNCTIONALS", "METHODS", "DEFAULT_LATENT", "GROUPS_FORMAT"]
 
 FUNCTIONALS = ("autoencoder", "correlation", "mutual_info")
 METHODS = ("paper",) + tuple(BASELINES)
+#: ``n_latent=None``: this many latent units, fewer for bodies with < 30 + N_g muscles.
+DEFAULT_LATENT = 30
 
-
-class MuscleGrouper:
+class MuscleGrouper(ClusterMixin, BaseEstimator):
     """Group muscles from babbling data with functional and spatial connections.
 
     Args:
-        n_groups: number of groups ``N_g``.
-        connections: ``"both"`` (paper's Both), ``"func"`` or ``"spac"``.
-        functional: ``"correlation"`` (default: ``|corr(l_i, l_j)|``), ``"mutual_info"``
-            (muscle–muscle affinities; no latent vertices) or ``"autoencoder"`` (the paper's:
-            decoder weights, a bipartite x–z graph).
-        n_latent: AutoEncoder bottleneck ``N_z``.
-        method: ``"spectral"`` (default; scikit-learn spectral clustering of the muscle
-            affinity), ``"paper"`` (Algorithm 1) or another library baseline:
-            ``"stoer_wagner"``, ``"kruskal"``, ``"agglomerative"``, ``"kmedoids"``.
-        combine, spatial_floor, spatial_scale: how the partitioners other than ``"paper"``
-            join the two connections (:func:`grouping.discovery.partition.muscle_affinity`): default
-            ``"gated"``, ``A = (F + spatial_floor) · exp(-(d/σ)²)`` with σ = ``spatial_scale``
-            × the median muscle distance; ``"mean"`` averages them.
-        n_iter, alpha, min_x, min_z: Algorithm 1's ``N_iter``, ``α``, ``N_x^min``, ``N_z^min``.
-        use_abs: functional weights ``|W|`` (True) or signed ``W``.
-        distance_noise_std: Gaussian noise (model units; paper 100 mm) added to the distances
-            in ``fit`` (0 to use them as given).
-        beta_scale: multiplies β = mean|W| / mean d (see grouping.discovery.spatial). Default 0.3: with
-            the literal β (``beta_scale=1``) the spatial term outweighs the functional one
-            ~50:1 at α = 10 (the paper says the spatial term should be "near 0" and α > 1
-            balances it); 0.3 measured best on musashi (see the report/README).
-        n_restarts: Algorithm 1 runs with different seeds (default 10, ~0.07 s each; the paper
-            runs once: ``n_restarts=1``); with ``restart_select="objective"``
-            the run with the highest objective is kept, with ``"consensus"`` the muscles are
-            cut by average linkage on how often two muscles share a group over the runs.
-            Randomized baselines (spectral, kmedoids) restart too and keep the labels with
-            the lowest normalized cut (:func:`grouping.discovery.partition.normalized_cut`).
-        epochs: AutoEncoder epochs; None (default) = enough for ~16,000 updates, i.e. 20 at
-            100,000 samples and ~670 at 3000 (the paper used 3000 epochs for its 3000 robot
-            samples), between 20 and 3000; early-stopping patience then grows to epochs/20.
-        patience, max_samples, lr, batch_size, hidden: AutoEncoder schedule (see
-            :class:`grouping.discovery.functional.AutoEncoderConnection`; the defaults are its fast
-            schedule, ``epochs=300, patience=None, max_samples=None, lr=1e-3`` is the paper's).
-        progress: tqdm bars for training.
-        random_state: seed (int, Generator or None), resolved in ``fit``.
+        n_groups: number of groups N_g. Required today: ``None`` is reserved for choosing it
+            automatically and raises until that is implemented (``musclegym group`` uses the
+            number of ground-truth groups).
+        muscle_names: the muscle (column) names, when ``X`` is not a DataFrame; they become
+            ``feature_names_in_`` and the members of ``groups_``.
+        connections: ``both`` (the paper's Both), ``func`` or ``spac``.
+        functional: ``correlation`` (|corr(l_i, l_j)|), ``mutual_info`` (muscle–muscle
+            affinities, no latent vertices) or ``autoencoder`` (the paper's decoder weights,
+            a bipartite x–z graph).
+        n_latent: AutoEncoder bottleneck N_z; None = 30, or M - N_g for bodies with fewer than
+            30 + N_g muscles (Algorithm 1 needs N_g ≤ N_z ≤ M - N_g).
+        method: partitioner: ``spectral`` (scikit-learn spectral clustering of the muscle
+            affinity), ``paper`` (Algorithm 1) or another library baseline (``stoer_wagner``,
+            ``kruskal``, ``agglomerative``, ``kmedoids``).
+        combine: how the partitioners other than ``paper`` join the two connections: ``gated``,
+            A = (F + spatial_floor)·exp(-(d/σ)²), or ``mean`` (their average).
+        spatial_floor: gated: the weight of space alone.
+        spatial_scale: gated: σ in units of the median muscle distance.
+        n_iter: Algorithm 1's N_iter.
+        alpha: Algorithm 1's α (weight of the spatial term).
+        min_x: N_x^min, the fewest muscles per group (every partitioner).
+        min_z: N_z^min, the fewest latent units per group (Algorithm 1 with an AutoEncoder).
+        use_abs: functional weights |W| (True) or the signed W.
+        distance_noise_std: Gaussian noise std (model units; the paper: 100 mm) added to the
+            distances in fit; 0 uses them as given.
+        beta_scale: multiplies β = mean|W| / mean d; with the literal β (1) the spatial term
+            outweighs the functional one ~50:1 at α = 10; 0.3 measured best on musashi.
+        n_restarts: runs with different seeds (the paper: 1). Algorithm 1 keeps the highest
+            objective (or see restart_select); spectral and kmedoids the lowest normalized cut.
+        restart_select: Algorithm 1's restarts: ``objective`` keeps the best run,
+            ``consensus`` cuts the muscles by how often two share a group over the runs.
+        epochs: AutoEncoder epochs; None = enough for ~16,000 updates (20 at 100,000 samples,
+            ~670 at 3000), between 20 and 3000; early-stopping patience then grows to epochs/20.
+        patience: AutoEncoder early-stopping patience in epochs; None disables it (the paper).
+        max_samples: AutoEncoder training subset size; None = all samples (the paper).
+        lr: AutoEncoder Adam learning rate (the paper: 1e-3).
+        batch_size: AutoEncoder minibatch size.
+        hidden: AutoEncoder hidden layer width.
+        progress: tqdm bars while training.
+        random_state: seed (int, Generator or None), resolved in fit.
 
-    Attributes (after ``fit``):
-        labels_: group label per muscle (``M``).
-        groups_: muscle names (or indices without ``muscle_names``) per group.
+    Attributes:
+        labels_: group label per muscle (``M``), 0.. in order of first appearance.
+        groups_: ``{"group0": [muscles], ...}`` — muscle names (column indices when no names
+            are known), a mapping the grouped wrappers (:mod:`grouping.learn.wrappers`) take.
+        feature_names_in_: the muscle names (from a DataFrame or ``muscle_names``), when known.
+        n_features_in_: M.
+        n_latent_: the latent size used (None without an AutoEncoder).
         latent_labels_: group of each latent unit (paper method with an AutoEncoder), else None.
-        functional_weights_: ``W`` (``Nz × M``) or the ``M × M`` affinity; None for Spac.
-        spatial_weights_: ``-β d`` (``M × M``) with the noisy distances; None for Func.
-        distances_: the (noisy) distances used; beta_: β.
-        score_: Algorithm 1's objective (mean CalcEval of every vertex in its own group) for
-            the paper method; the mean within-group affinity for baselines.
+        functional_weights_: W (Nz × M) or the M × M affinity; None for Spac.
+        spatial_weights_: -β d (M × M) with the noisy distances; None for Func.
+        distances_: the (noisy) distances used; beta_: β. None for Func.
+        affinity_: the M × M muscle affinity of the non-paper partitioners; None for paper.
+        score_: Algorithm 1's objective for the paper method; the mean within-group affinity
+            for the others. restart_scores_: one score per restart.
         connection_: the fitted AutoEncoder (or None).
+
+    Every fit resets all of them.
+
+    scikit-learn: ``clone``, ``get_params``/``set_params``, ``check_is_fitted`` and
+    ``sklearn.utils.estimator_checks.check_estimator`` work. ``check_estimator`` is run (in
+    ``tests/test_estimator.py``) on ``MuscleGrouper(n_groups=2, connections="func",
+    n_restarts=1, min_x=1)``: its random ``X`` carries no muscle distances, which Spac/Both
+    need, and the default ``n_groups=None`` is not implemented yet. Every check passes except
+    those in :data:`EXPECTED_FAILED_CHECKS`: ``check_clustering`` expects one label per
+    *sample*, while this estimator labels the features (muscles), like
+    ``FeatureAgglomeration``, which scikit-learn exempts from that check.
     """
 
-    def __init__(self, n_groups: int = 14, connections: str = "both", functional: str = "correlation",
-                 n_latent: int = 30, method: str = "spectral", combine: str = "gated",
-                 spatial_floor: float = 0.2, spatial_scale: float = 1.0,
-                 n_iter: int = 30000, alpha: float = 10.0,
-                 min_x: int = 2, min_z: int = 1, use_abs: bool = True, distance_noise_std: float = 0.1,
-                 beta_scale: float = 0.3,
+    _parameter_constraints: dict = {
+        "n_groups": [Interval(Integral, 1, None, closed="left"), None],
+        "muscle_names": ["array-like", None],
+        "connections": [StrOptions(set(CONNECTIONS))],
+        "functional": [StrOptions(set(FUNCTIONALS))],
+        "n_latent": [Interval(Integral, 1, None, closed="left"), None],
+        "method": [StrOptions(set(METHODS))],
+        "combine": [StrOptions(set(COMBINES))],
+        "spatial_floor": [Interval(Real, 0, None, closed="left")],
+        "spatial_scale": [Interval(Real, 0, None, closed="neither")],
+        "n_iter": [Interval(Integral, 1, None, closed="left")],
+        "alpha": [Interval(Real, 0, None, closed="left")],
+        "min_x": [Interval(Integral, 1, None, closed="left")],
+        "min_z": [Interval(Integral, 1, None, closed="left")],
+        "use_abs": ["boolean"],
+        "distance_noise_std": [Interval(Real, 0, None, closed="left")],
+        "beta_scale": [Interval(Real, 0, None, closed="left")],
+        "n_restarts": [Interval(Integral, 1, None, closed="left")],
+        "restart_select": [StrOptions({"objective", "consensus"})],
+        "epochs": [Interval(Integral, 1, None, closed="left"), None],
+        "patience": [Interval(Integral, 1, None, closed="left"), None],
+        "max_samples": [Interval(Integral, 2, None, closed="left"), None],
+        "lr": [Interval(Real, 0, None, closed="neither")],
+        "batch_size": [Interval(Integral, 1, None, closed="left")],
+        "hidden": [Interval(Integral, 1, None, closed="left")],
+        "progress": ["boolean"],
+        "random_state": ["random_state", np.random.Generator],
+    }
+
+    def __init__(self, n_groups: int | None = None, *, muscle_names: Sequence[str] | None = None,
+                 connections: str = "both", functional: str = "correlation",
+                 n_latent: int | None = None, method: str = "spectral", combine: str = "gated",
+                 spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE,
+                 n_iter: int = 30000, alpha: float = 10.0, min_x: int = 2, min_z: int = 1,
+                 use_abs: bool = True, distance_noise_std: float = 0.1, beta_scale: float = 0.3,
                  n_restarts: int = 10, restart_select: str = "objective", epochs: int | None = None,
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
-                 batch_size: int = 100, hidden: int = 300, progress: bool = False, random_state=None):
+                 batch_size: int = 100, hidden: int = 300, progress: bool = False,
+                 random_state: int | None = None):
         self.n_groups = n_groups
+        self.muscle_names = muscle_names
         self.connections = connections
         self.functional = functional
         self.n_latent = n_latent
@@ -123,51 +189,63 @@ class MuscleGrouper:
         self.random_state = random_state
 
     # -- parameter checks --------------------------------------------------------------
-    def _check_params(self, n_muscles: int) -> None:
-        if self.connections not in CONNECTIONS:
-            raise ValueError(f"connections must be one of {', '.join(CONNECTIONS)}, got {self.connections!r}")
-        if self.functional not in FUNCTIONALS:
-            raise ValueError(f"functional must be one of {', '.join(FUNCTIONALS)}, got {self.functional!r}")
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
-        if self.combine not in COMBINES:
-            raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {self.combine!r}")
-        if self.restart_select not in ("objective", "consensus"):
-            raise ValueError(f"restart_select must be 'objective' or 'consensus', got {self.restart_select!r}")
-        if int(self.n_restarts) < 1:
-            raise ValueError(f"n_restarts must be ≥ 1, got {self.n_restarts}")
-        if self.method == "paper":
-            n_z = int(self.n_latent) if self._uses_latents() else 0
-            check_feasible(n_muscles, n_z, int(self.n_groups), self.min_x, self.min_z)
-        else:  # the paper's N_x^min holds for every partitioner: a group is an antagonist set
-            check_feasible(n_muscles, 0, int(self.n_groups), self.min_x, self.min_z)
-
     def _uses_latents(self) -> bool:
         return self.connections in ("func", "both") and self.functional == "autoencoder"
 
+    def _resolved_groups(self) -> int:
+        if self.n_groups is None:
+            raise ValueError("n_groups=None (choose the number of groups automatically) is not "
+                             "implemented yet; pass n_groups, e.g. the number of ground-truth groups")
+        return int(self.n_groups)
+
+    def _resolved_latent(self, n_muscles: int) -> int | None:
+        if not self._uses_latents():
+            return None
+        if self.n_latent is not None:
+            return int(self.n_latent)
+        n_groups = self._resolved_groups()
+        if n_muscles < DEFAULT_LATENT + n_groups:
+            n_latent = max(n_groups, n_muscles - n_groups)
+            logger.info("latent size N_z=%d (%d needs ≥ %d muscles)", n_latent, DEFAULT_LATENT,
+                        DEFAULT_LATENT + n_groups)
+            return n_latent
+        return DEFAULT_LATENT
+
     def check_feasible(self, n_muscles: int) -> None:
         """Raise (before any work) if these parameters cannot group ``n_muscles`` muscles."""
-        self._check_params(n_muscles)
+        self._validate_params()
+        n_groups = self._resolved_groups()
+        n_z = self._resolved_latent(n_muscles) if self.method == "paper" else None
+        # the paper's N_x^min holds for every partitioner: a group is an antagonist set
+        check_feasible(n_muscles, n_z or 0, n_groups, self.min_x, self.min_z)
 
     # -- fit -------------------------------------------------------------------------
-    def fit(self, lengths: np.ndarray, distances: np.ndarray | None = None,
-            muscle_names: list[str] | None = None,
+    def fit(self, X, y=None, *, distances: np.ndarray | None = None,
             functional_weights: np.ndarray | None = None) -> "MuscleGrouper":
-        """Group the columns of ``lengths`` (samples × muscles).
+        """Group the columns (muscles) of ``X`` (samples × muscles babbling lengths).
 
         Args:
-            lengths: babbling data.
-            distances: ``M × M`` muscle path centre distances (needed for Spac/Both).
-            muscle_names: names for ``groups_`` and error messages.
-            functional_weights: precomputed functional connection (``Nz × M`` AutoEncoder
-                ``W`` or ``M × M`` affinity, as ``functional_weights_`` of an earlier fit);
-                skips computing it, e.g. to compare Func and Both on one trained AutoEncoder.
+            X: babbling lengths, an array or a DataFrame whose columns are the muscle names.
+            y: ignored (scikit-learn's signature).
+            distances: M × M muscle path centre distances (needed for Spac/Both).
+            functional_weights: precomputed functional connection (Nz × M AutoEncoder W or
+                M × M affinity, as ``functional_weights_`` of an earlier fit); skips computing
+                it, e.g. to compare Func and Both on one trained AutoEncoder.
         """
         from grouping.discovery.spatial import add_distance_noise, spatial_weights, validate_distances
 
-        X = check_lengths(lengths, muscle_names)
+        self._reset()
+        self._validate_params()
+        X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2)
         m = X.shape[1]
-        self._check_params(m)
+        names = self._muscle_names(m)
+        X = check_lengths(X, names)
+        try:
+            self.check_feasible(m)
+        except PartitionError as err:
+            raise PartitionError(f"X has {m} feature(s) (muscles): {err}") from None
+        n_groups = self._resolved_groups()
+        self.n_latent_ = self._resolved_latent(m)
         rng = np.random.default_rng(self.random_state)
         seeds = rng.integers(0, 2**31 - 1, size=3 + int(self.n_restarts)).tolist()
         need_func = self.connections in ("func", "both")
@@ -179,16 +257,16 @@ class MuscleGrouper:
             W = np.asarray(functional_weights, dtype=float)
             if W.ndim != 2 or W.shape[1] != m or not np.all(np.isfinite(W)):
                 raise ValueError(f"functional_weights must be a finite (Nz or M) × {m} matrix, got shape {W.shape}")
-            if self._uses_latents() and W.shape[0] != int(self.n_latent):
-                raise ValueError(f"functional_weights has {W.shape[0]} latent rows, n_latent is {self.n_latent}")
+            if self._uses_latents() and W.shape[0] != self.n_latent_:
+                raise ValueError(f"functional_weights has {W.shape[0]} latent rows, n_latent is {self.n_latent_}")
         elif need_func:
-            W = self._functional(X, muscle_names, seeds[0])
+            W = self._functional(X, names, seeds[0])
         self.functional_weights_ = W
 
         self.distances_ = self.spatial_weights_ = self.beta_ = None
         if need_spac:
             if distances is None:
-                raise ValueError(f"connections={self.connections!r} needs the muscle distance matrix")
+                raise ValueError(f"connections={self.connections!r} needs the muscle distance matrix (fit(X, distances=...))")
             d = validate_distances(distances, m)
             if self.distance_noise_std and self.distance_noise_std > 0:
                 d = add_distance_noise(d, float(self.distance_noise_std), seeds[1])
@@ -197,19 +275,44 @@ class MuscleGrouper:
             self.beta_ = beta * float(self.beta_scale)
             self.spatial_weights_ = S * float(self.beta_scale)
 
+        self.affinity_ = None
+        self.latent_labels_ = None
         if self.method == "paper":
-            self._fit_paper(W, seeds[3:])
+            labels = self._fit_paper(W, n_groups, seeds[3:])
         else:
             A = muscle_affinity(W, self.distances_, self.connections, combine=self.combine,
                                 spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale))
             self.affinity_ = A
-            self._fit_baseline(A, seeds[2:])
-        self.labels_ = _relabel(self.labels_)
-        idx_groups = labels_to_groups(self.labels_)
-        self.groups_ = ([[muscle_names[i] for i in g] for g in idx_groups]
-                        if muscle_names is not None else idx_groups)
-        self.n_features_in_ = m
+            labels = self._fit_baseline(A, n_groups, seeds[2:])
+        self.labels_ = _relabel(labels)
+        members = names if names is not None else list(range(m))
+        self.groups_ = {f"group{g}": [members[i] for i in idx]
+                        for g, idx in enumerate(labels_to_groups(self.labels_))}
         return self
+
+    def _reset(self) -> None:
+        """Forget every fitted attribute (``name_``) of an earlier fit."""
+        params = set(self.get_params(deep=False))
+        for key in list(vars(self)):
+            if key.endswith("_") and not key.startswith("__") and key not in params:
+                delattr(self, key)
+
+    def _muscle_names(self, m: int) -> list[str] | None:
+        given = None if self.muscle_names is None else [str(n) for n in self.muscle_names]
+        if given is not None and len(given) != m:
+            raise ValueError(f"muscle_names has {len(given)} names but X has {m} columns (muscles)")
+        if given is not None and len(set(given)) != m:
+            dup = sorted({n for n in given if given.count(n) > 1})
+            raise ValueError(f"muscle_names lists {', '.join(dup)} more than once")
+        frame = getattr(self, "feature_names_in_", None)  # set by validate_data from a DataFrame
+        if frame is not None:
+            frame = [str(n) for n in frame]
+            if given is not None and given != frame:
+                raise ValueError("muscle_names differ from the DataFrame's columns; pass one of them")
+            return frame
+        if given is not None:
+            self.feature_names_in_ = np.asarray(given, dtype=object)
+        return given
 
     def _functional(self, X: np.ndarray, names, seed: int) -> np.ndarray:
         from grouping.discovery.functional import AutoEncoderConnection, correlation_affinity, mutual_info_affinity
@@ -222,7 +325,7 @@ class MuscleGrouper:
                 if patience is not None:
                     patience = max(int(patience), epochs // 20)
             ae = AutoEncoderConnection(
-                n_latent=int(self.n_latent), hidden=int(self.hidden), epochs=epochs,
+                n_latent=int(self.n_latent_), hidden=int(self.hidden), epochs=epochs,
                 batch_size=int(self.batch_size), lr=float(self.lr), patience=patience,
                 max_samples=self.max_samples, progress=self.progress, random_state=seed)
             ae.fit(X, muscle_names=names)
@@ -232,61 +335,70 @@ class MuscleGrouper:
             return correlation_affinity(X, names)
         return mutual_info_affinity(X, names, random_state=seed)
 
-    def _fit_paper(self, W, seeds: list[int]) -> None:
+    def _fit_paper(self, W, n_groups: int, seeds: list[int]) -> np.ndarray:
         graph = build_graph(W, self.spatial_weights_, self.connections, use_abs=self.use_abs)
         runs = []
         for s in seeds:
-            lab = paper_partition(graph, int(self.n_groups), int(self.n_iter), float(self.alpha),
+            lab = paper_partition(graph, n_groups, int(self.n_iter), float(self.alpha),
                                   self.min_x, self.min_z, random_state=s)
             runs.append((evaluate_objective(graph, lab, float(self.alpha)), lab))
         self.restart_scores_ = [r[0] for r in runs]
         m = graph.n_x
         if self.restart_select == "consensus" and len(runs) > 1:
-            labels = _consensus([lab[:m] for _, lab in runs], int(self.n_groups))
-            self.labels_ = labels
-            self.latent_labels_ = None
             self.score_ = float(np.mean(self.restart_scores_))
-            return
+            return _consensus([lab[:m] for _, lab in runs], n_groups)
         best = int(np.argmax(self.restart_scores_))
         score, lab = runs[best]
-        self.labels_ = lab[:m]
         self.latent_labels_ = lab[m:] if graph.n_z else None
         self.score_ = float(score)
+        return lab[:m]
 
-    def _fit_baseline(self, A: np.ndarray, seeds: list[int]) -> None:
+    def _fit_baseline(self, A: np.ndarray, n_groups: int, seeds: list[int]) -> np.ndarray:
         # randomized partitioners restart; the lowest normalized cut wins
         runs = seeds[: int(self.n_restarts)] if self.method in RANDOMIZED_BASELINES else seeds[:1]
         results = []
         for s in runs:
-            labels = baseline_partition(self.method, A, int(self.n_groups), s)
+            labels = baseline_partition(self.method, A, n_groups, s)
             results.append((normalized_cut(A, labels), labels))
         self.restart_scores_ = [-r[0] for r in results]
         best = int(np.argmin([r[0] for r in results]))
-        self.labels_ = results[best][1]
-        self.latent_labels_ = None
-        self.score_ = _within_affinity(A, self.labels_)
+        labels = results[best][1]
+        self.score_ = _within_affinity(A, labels)
+        return labels
 
-    def fit_predict(self, lengths, distances=None, muscle_names=None) -> np.ndarray:
-        return self.fit(lengths, distances, muscle_names).labels_
+    def fit_predict(self, X, y=None, *, distances: np.ndarray | None = None,
+                    functional_weights: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`fit`, then ``labels_`` (one group label per muscle)."""
+        return self.fit(X, y, distances=distances, functional_weights=functional_weights).labels_
 
-    def get_params(self, deep: bool = True) -> dict:
-        import inspect
+    # -- files -----------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> "os.PathLike":
+        """Write ``groups_`` (with the muscle names and parameters) as JSON, atomically.
 
-        names = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
-        return {n: getattr(self, n) for n in names}
+        Read it back with :func:`grouping.load_groups` (a partition: each muscle once).
+        """
+        from musclegym.io import atomic_write_json
 
-    def set_params(self, **params) -> "MuscleGrouper":
-        valid = self.get_params()
-        for k, v in params.items():
-            if k not in valid:
-                raise ValueError(f"invalid parameter {k!r} for MuscleGrouper")
-            setattr(self, k, v)
-        return self
+        check_is_fitted(self, "groups_")
+        muscles = [str(n) for n in self.feature_names_in_] if hasattr(self, "feature_names_in_") else None
+        if muscles is None:
+            raise ValueError("save needs muscle names: fit on a DataFrame or pass muscle_names=")
+        params = {k: v for k, v in self.get_params(deep=False).items()
+                  if k != "muscle_names" and (v is None or isinstance(v, (bool, int, float, str)))}
+        return atomic_write_json(path, {"format": GROUPS_FORMAT, "version": 1, "muscles": muscles,
+                                        "groups": self.groups_, "params": params})
 
-    def __repr__(self) -> str:
-        defaults = type(self)().get_params()
-        changed = {k: v for k, v in self.get_params().items() if defaults.get(k) != v}
-        return "MuscleGrouper(" + ", ".join(f"{k}={v!r}" for k, v in changed.items()) + ")"
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = False
+        return tags
+
+
+#: ``check_estimator`` checks that cannot apply to a grouper of *features* (muscles), with why.
+EXPECTED_FAILED_CHECKS = {
+    "check_clustering": "labels the features (muscles), not the samples, as "
+                        "FeatureAgglomeration does, which scikit-learn exempts from this check",
+}
 
 
 def auto_epochs(n_samples: int, batch_size: int = 100, updates: int = 16000,

@@ -60,6 +60,8 @@ __all__ = [
     "baseline_partition",
     "BASELINES",
     "labels_to_groups",
+    "SPATIAL_FLOOR",
+    "SPATIAL_SCALE",
 ]
 
 CONNECTIONS = ("func", "spac", "both")
@@ -368,6 +370,11 @@ def labels_to_groups(labels: np.ndarray, n_groups: int | None = None) -> list[li
 
 COMBINES = ("gated", "mean")
 
+#: Defaults of :func:`muscle_affinity`, shared with :class:`grouping.discovery.estimator.MuscleGrouper`
+#: (and through it the pipeline and the CLI), so they are written once.
+SPATIAL_FLOOR = 0.2
+SPATIAL_SCALE = 1.0
+
 
 def functional_affinity(functional_weights: np.ndarray) -> np.ndarray:
     """``M × M`` functional affinity scaled to a maximum of 1, zero diagonal.
@@ -392,7 +399,7 @@ def spatial_kernel(distances: np.ndarray, scale: float = 1.0) -> np.ndarray:
 
 def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray | None,
                     connections: str = "both", combine: str = "gated",
-                    spatial_floor: float = 0.1, spatial_scale: float = 1.0) -> np.ndarray:
+                    spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE) -> np.ndarray:
     """A non-negative, symmetric ``M × M`` muscle affinity (zero diagonal) for the partitioners.
 
     Functional part ``F``: :func:`functional_affinity`. Spatial part: with ``combine="gated"``

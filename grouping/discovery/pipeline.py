@@ -6,12 +6,17 @@ for babbling, the AutoEncoder, the distance noise and Algorithm 1.
 """
 from __future__ import annotations
 
+import inspect
 import logging
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, make_dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
+
+import tyro
+from sklearn.base import clone
+from sklearn.utils._param_validation import StrOptions
 
 from grouping.discovery.babbling import DynamicConfig, babble
 from grouping.discovery.babbling_data import BabblingData, load_babbling
@@ -23,54 +28,71 @@ from musclegym.model import available_bodies, load_model, muscle_names
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["GroupingConfig", "run_grouping", "write_result"]
+__all__ = ["GrouperParams", "GroupingConfig", "run_grouping", "write_result"]
+
+
+#: MuscleGrouper parameters that are not grouping hyperparameters of a run: the muscle names
+#: come from the body, the seed from the trial, the progress bars from the run.
+_NOT_HYPERPARAMETERS = ("muscle_names", "random_state", "progress")
+#: The short flags ``musclegym group`` has always had, beside the generated long ones.
+_ALIASES = {"n_groups": ("--groups",), "n_latent": ("--latent",), "n_iter": ("--iterations",),
+            "n_restarts": ("--restarts",), "distance_noise_std": ("--distance-noise",),
+            "use_abs": ("--signed-weights",)}
+
+
+def _grouper_params_class() -> type:
+    """A dataclass with one field per :class:`MuscleGrouper` hyperparameter: same names, types,
+    defaults and (through the class docstring) help, read from the estimator itself."""
+    constraints = MuscleGrouper._parameter_constraints
+    fields = []
+    for name, param in inspect.signature(MuscleGrouper.__init__, eval_str=True).parameters.items():
+        if name == "self" or name in _NOT_HYPERPARAMETERS:
+            continue
+        annotation = param.annotation
+        options = [c for c in constraints.get(name, ()) if isinstance(c, StrOptions)]
+        if options:  # choices on the command line
+            annotation = Literal[tuple(sorted(options[0].options))]
+        if name in _ALIASES:
+            annotation = Annotated[annotation, tyro.conf.arg(aliases=_ALIASES[name])]
+        fields.append((name, annotation, field(default=param.default)))
+    cls = make_dataclass("GrouperParams", fields)
+    cls.__module__ = __name__
+    doc = inspect.getdoc(MuscleGrouper) or ""
+    cls.__doc__ = ("The MuscleGrouper hyperparameters (generated from its signature)."
+                   + doc[doc.index("\n\nArgs:"):doc.index("\n\nAttributes:")])
+    return cls
+
+
+GrouperParams = _grouper_params_class()
+
+
+def _grouper_params() -> Any:
+    return GrouperParams()
 
 
 @dataclass
 class GroupingConfig:
-    """Everything ``musclegym group`` can set (defaults = the CLI's)."""
+    """Everything ``musclegym group`` can set; the grouper's part is :class:`GrouperParams`."""
 
     trials: int = 1
     """Number of trials; trial t uses seed ``seed + t``."""
     seed: int = 0
-    mode: str = "posture"
-    """Babbling mode: ``posture`` or ``dynamic``."""
+    """First seed S (trials use S, S+1, ...)."""
+    mode: Literal["posture", "dynamic"] = "posture"
+    """Babbling mode: posture (random postures, kinematics only) or dynamic (physics)."""
     samples: int | None = None
     """Babbling samples (default 100,000 posture / 3000 dynamic)."""
     data: str | None = None
-    """Use this babbling ``.npz`` (all trials) instead of babbling."""
+    """Use this babbling .npz (from 'musclegym babble', all trials) instead of babbling."""
     distances: str | None = None
-    """A user distance matrix (``.npy``/``.csv``) instead of the model's path centres."""
+    """A muscle distance matrix (.npy/.csv) instead of the model's path centres."""
     truth: str | None = None
-    """A ground-truth ``groups.json`` to score against (default: the bundled one, or derived)."""
-    connections: str = "both"
-    method: str = "spectral"
-    functional: str = "correlation"
-    combine: str = "gated"
-    """How non-paper partitioners join the connections (see ``MuscleGrouper``)."""
-    spatial_floor: float = 0.2
-    spatial_scale: float = 1.0
-    n_groups: int | None = None
-    """Default: the number of ground-truth groups."""
-    n_latent: int | None = None
-    """Default: 30, or ``M - N_g`` when the body is too small for 30 (Algorithm 1 needs
-    ``N_g ≤ N_z ≤ M - N_g``)."""
-    n_iter: int = 30000
-    alpha: float = 10.0
-    n_restarts: int = 10
-    restart_select: str = "objective"
-    distance_noise_std: float = 0.1
-    beta_scale: float = 0.3
-    use_abs: bool = True
-    """Functional weights |W| (True) or the signed W."""
-    epochs: int | None = None
-    """AutoEncoder epochs (default: ~16,000 updates, 20 epochs at 100,000 samples)."""
-    patience: int | None = 5
-    max_samples: int | None = None
-    lr: float = 2e-3
-    batch_size: int = 100
-    model_kwargs: dict = field(default_factory=dict)
-    progress: bool = True
+    """A ground-truth groups.json to score against (default: the bundled one, or derived)."""
+    grouper: Annotated[GrouperParams, tyro.conf.OmitArgPrefixes] = field(default_factory=_grouper_params)
+    """The MuscleGrouper hyperparameters; n_groups None = the number of ground-truth groups."""
+    model_kwargs: Annotated[dict, tyro.conf.Suppress] = field(default_factory=dict)
+    """Model-loading fixes (see musclegym.model.load_model)."""
+    progress: Annotated[bool, tyro.conf.Suppress] = True
 
 
 def _truth_for(body: str, model) -> tuple[dict[str, list[str]], str]:
@@ -100,27 +122,15 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
         bad = [m for m in ms if m not in known]
         if bad:
             raise ValueError(f"{body}: ground-truth group {g!r} names muscle(s) the model lacks: {', '.join(bad)}")
-    n_groups = cfg.n_groups
+    params = asdict(cfg.grouper) if not isinstance(cfg.grouper, dict) else dict(cfg.grouper)
+    n_groups = params["n_groups"]
     if n_groups is None:
         n_groups = len(truth)
         if len(names) < 2 * n_groups:  # N_x^min = 2 holds for every partitioner
             n_groups = max(1, len(names) // 2)
             logger.warning("%s: %d muscles cannot fill %d ground-truth groups with ≥ 2 muscles "
                            "each; using %d groups", body, len(names), len(truth), n_groups)
-    n_latent = cfg.n_latent
-    if n_latent is None:
-        n_latent = 30
-        if cfg.connections != "spac" and cfg.functional == "autoencoder" and len(names) < n_latent + n_groups:
-            n_latent = max(n_groups, len(names) - n_groups)
-            logger.info("%s: latent size N_z=%d (30 needs ≥ %d muscles)", body, n_latent, 30 + n_groups)
-    estimator = MuscleGrouper(
-        n_groups=n_groups, connections=cfg.connections, functional=cfg.functional,
-        n_latent=n_latent, method=cfg.method, combine=cfg.combine, spatial_floor=cfg.spatial_floor,
-        spatial_scale=cfg.spatial_scale, n_iter=cfg.n_iter, alpha=cfg.alpha,
-        distance_noise_std=cfg.distance_noise_std, beta_scale=cfg.beta_scale, use_abs=cfg.use_abs, n_restarts=cfg.n_restarts,
-        restart_select=cfg.restart_select, epochs=cfg.epochs,
-        patience=cfg.patience, max_samples=cfg.max_samples, lr=cfg.lr, batch_size=cfg.batch_size,
-        progress=cfg.progress)
+    estimator = MuscleGrouper(**{**params, "n_groups": n_groups}, muscle_names=names, progress=cfg.progress)
     estimator.check_feasible(len(names))  # fail before any babbling
     data: BabblingData | None = None
     if cfg.data is not None:
@@ -139,23 +149,25 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
             model, cfg.samples, mode=cfg.mode, seed=seed, progress=cfg.progress, model_name=body,
             dynamic=DynamicConfig() if cfg.mode == "dynamic" else None)
         babble_s = time.perf_counter() - start
-        est = MuscleGrouper(**{**estimator.get_params(), "random_state": seed})
-        est.fit(trial_data.lengths, distances, names)
+        est = clone(estimator).set_params(random_state=seed)
+        est.fit(trial_data.lengths, distances=distances)
         seconds = time.perf_counter() - start
-        metrics = consistency_rates(truth, est.groups_)
+        groups = list(est.groups_.values())
+        metrics = consistency_rates(truth, groups)
         logger.info("trial %d (seed %d): A0=%.2f A1=%.2f A2=%.2f ARI=%.3f in %.1f s", t, seed,
                     metrics["A0"], metrics["A1"], metrics["A2"], metrics["ARI"], seconds)
-        trial = {"seed": seed, "groups": est.groups_, "metrics": metrics, "seconds": round(seconds, 3),
+        trial = {"seed": seed, "groups": groups, "metrics": metrics, "seconds": round(seconds, 3),
                  "babbling_seconds": round(babble_s, 3), "score": est.score_}
         if est.connection_ is not None:
             trial["autoencoder"] = {"best_epoch": est.connection_.best_epoch_,
                                     "best_test_loss": est.connection_.best_test_loss_,
                                     "epochs_run": len(est.connection_.test_loss_)}
         trials.append(trial)
-    config = {k: v for k, v in cfg.__dict__.items() if k != "progress"}
-    config.update(n_groups=n_groups, n_latent=n_latent, epochs=estimator.epochs if estimator.epochs is not None else "auto", samples=None if data is not None else (
+    config = {k: v for k, v in asdict(cfg).items() if k not in ("progress", "grouper")}
+    config.update(params)
+    config.update(n_groups=n_groups, n_latent=est.n_latent_, epochs=estimator.epochs if estimator.epochs is not None else "auto", samples=None if data is not None else (
         cfg.samples if cfg.samples is not None else (100_000 if cfg.mode == "posture" else 3000)),
-        truth_source=truth_source, estimator=repr(estimator))
+        truth_source=truth_source, estimator=repr(clone(estimator).set_params(muscle_names=None)))
     return {"body": body, "muscles": names, "truth": {"groups": truth}, "trials": trials, "config": config}
 
 

@@ -5,6 +5,7 @@ Readers check the shape and name the file and field that is wrong; writing goes 
 """
 from __future__ import annotations
 
+import difflib
 import json
 import os
 from collections.abc import Mapping, Sequence
@@ -20,7 +21,20 @@ __all__ = [
     "best_trial_index",
     "load_groups",
     "validate_groups",
+    "did_you_mean",
 ]
+
+#: The ``format`` key of :meth:`grouping.discovery.estimator.MuscleGrouper.save` files.
+GROUPS_FORMAT = "musclegym-groups"
+
+
+def did_you_mean(name: str, known: Sequence[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``known`` (difflib), or ``""``."""
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=3, cutoff=0.6)
+    if not close:
+        return ""
+    return "; did you mean " + " or ".join(repr(c) for c in close) + "?"
+
 
 
 class GroupingFileError(ValueError):
@@ -111,7 +125,8 @@ def validate_groups(
     for name, muscles in groups.items():
         for m in muscles:
             if m not in known:
-                raise GroupingFileError(f"{where}: group {name!r} names muscle {m!r}, which the model does not have")
+                raise GroupingFileError(f"{where}: group {name!r} names muscle {m!r}, which the model does not "
+                                        f"have{did_you_mean(m, muscle_names)}")
             seen.setdefault(m, []).append(name)
     missing = [m for m in muscle_names if m not in seen]
     if missing:
@@ -120,10 +135,20 @@ def validate_groups(
             + (" ..." if len(missing) > 10 else "")
         )
     if not allow_overlap:
-        for m, names in seen.items():
-            if len(names) > 1:
-                raise GroupingFileError(f"{where}: muscle {m!r} is in more than one group: {', '.join(names)}")
+        _check_partition(groups, where)
     return groups
+
+
+def _check_partition(groups: Mapping[str, Sequence[str]], where: str) -> None:
+    """A partition lists every muscle once, across all groups."""
+    seen: dict[str, list[str]] = {}
+    for name, muscles in groups.items():
+        for m in muscles:
+            seen.setdefault(m, []).append(name)
+    for m, names in seen.items():
+        if len(names) > 1:
+            raise GroupingFileError(f"{where}: muscle {m!r} is in more than one group: {', '.join(names)} "
+                                    "(a partition lists each muscle once)")
 
 
 def load_groups(
@@ -135,8 +160,11 @@ def load_groups(
 
     Args:
         source: a ``musclegym group`` result file (trial ``trial``, default the best one; its
-            groups are named ``group0``, ``group1``, ...), a ground-truth ``groups.json``
-            (polyarticular muscles may appear in two groups), or a plain mapping.
+            groups are named ``group0``, ``group1``, ...), a file written by
+            :meth:`MuscleGrouper.save <grouping.discovery.estimator.MuscleGrouper.save>`, a
+            ground-truth ``groups.json`` (polyarticular muscles may appear in two groups: the
+            one documented overlapping grouping), or a plain mapping. All but the ground
+            truth are partitions: a muscle listed in two groups is an error.
         trial: which trial of a result file; ``None`` picks :func:`best_trial_index`.
         muscle_names: if given, validate coverage against them (see :func:`validate_groups`);
             overlap is allowed only for ground-truth files.
@@ -157,6 +185,12 @@ def load_groups(
                 raise GroupingFileError(f"{source}: trial {trial} requested, file has {n} trial(s)")
             lists = result["trials"][trial]["groups"]
             groups = _check_group_mapping({f"group{i}": g for i, g in enumerate(lists)}, f"{source} trial {trial}")
+        elif isinstance(data, Mapping) and data.get("format") == GROUPS_FORMAT:
+            groups = _check_group_mapping(data.get("groups"), where)
+            saved = data.get("muscles")
+            if not isinstance(saved, list) or not all(isinstance(m, str) for m in saved):
+                raise GroupingFileError(f"{where}: 'muscles' must be a list of muscle names")
+            validate_groups(groups, saved, where=where)
         elif isinstance(data, Mapping) and "groups" in data:
             groups = load_truth_json(source)
             allow_overlap = True
@@ -166,4 +200,6 @@ def load_groups(
             )
     if muscle_names is not None:
         groups = validate_groups(groups, muscle_names, allow_overlap=allow_overlap, where=where)
+    elif not allow_overlap:
+        _check_partition(groups, where)
     return groups

@@ -1,0 +1,169 @@
+"""MuscleGrouper is a scikit-learn estimator; its parameters are the one configuration source."""
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import json
+import os
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.validation import check_is_fitted
+
+from grouping.discovery.estimator import EXPECTED_FAILED_CHECKS, MuscleGrouper
+
+NAMES = [f"m{i}" for i in range(12)]
+
+
+def _planted(seed: int = 0):
+    """12 muscles in 3 groups of 4: lengths driven by one latent per group; positions by group."""
+    rng = np.random.default_rng(seed)
+    z = rng.uniform(-1, 1, size=(600, 3))
+    truth = np.repeat(np.arange(3), 4)
+    X = np.stack([np.sin(z[:, g] * (1 + k / 5)) for k, g in enumerate(truth)], axis=1)
+    X += 0.01 * rng.normal(size=X.shape)
+    pos = np.repeat(np.eye(3) * 2, 4, axis=0) + 0.1 * rng.normal(size=(12, 3))
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    return X, d, truth
+
+
+def test_check_estimator_passes_but_for_the_listed_checks():
+    from sklearn.utils.estimator_checks import check_estimator
+
+    est = MuscleGrouper(n_groups=2, connections="func", n_restarts=1, min_x=1)
+    results = check_estimator(est, expected_failed_checks=EXPECTED_FAILED_CHECKS, on_fail=None, on_skip=None)
+    failed = sorted({r["check_name"] for r in results if r["status"] == "failed"})
+    assert failed == [], failed
+    xfailed = {r["check_name"] for r in results if r["status"] == "xfail"}
+    assert xfailed == set(EXPECTED_FAILED_CHECKS)  # the listed ones really fail (a stale entry would not)
+    assert sum(r["status"] == "passed" for r in results) > 30
+
+
+def test_fit_clone_is_fitted_and_groups_mapping():
+    X, d, truth = _planted()
+    est = MuscleGrouper(n_groups=3, muscle_names=NAMES, random_state=0)
+    with pytest.raises(NotFittedError):
+        check_is_fitted(est)
+    assert est.fit(X, distances=d) is est
+    check_is_fitted(est)
+    np.testing.assert_array_equal(est.feature_names_in_, NAMES)
+    assert est.n_features_in_ == 12 and est.labels_.shape == (12,)
+    assert list(est.groups_) == ["group0", "group1", "group2"]
+    assert {frozenset(g) for g in est.groups_.values()} == {frozenset(NAMES[i:i + 4]) for i in (0, 4, 8)}
+    twin = clone(est)
+    with pytest.raises(NotFittedError):
+        check_is_fitted(twin)
+    np.testing.assert_array_equal(twin.fit(X, distances=d).labels_, est.labels_)
+    np.testing.assert_array_equal(est.fit_predict(X, distances=d), est.labels_)
+
+
+def test_groups_go_straight_into_the_wrappers():
+    from grouping.learn.wrappers import resolve_groups
+
+    X, d, _ = _planted()
+    est = MuscleGrouper(n_groups=3, muscle_names=NAMES, random_state=0).fit(X, distances=d)
+    obs, act = resolve_groups(est.groups_, NAMES)
+    assert set(act) >= set(est.groups_)
+    for name, members in est.groups_.items():
+        assert [NAMES[i] for i in act[name]] == sorted(members, key=NAMES.index)
+
+
+def test_every_fit_resets_fitted_attributes():
+    X, d, _ = _planted()
+    est = MuscleGrouper(n_groups=3, random_state=0).fit(X, distances=d)
+    assert est.affinity_ is not None and est.latent_labels_ is None
+    est.set_params(method="paper", n_iter=500, n_restarts=1).fit(X, distances=d)
+    assert est.affinity_ is None  # not left over from the spectral fit
+    est.set_params(connections="func").fit(X)
+    assert est.distances_ is None and est.spatial_weights_ is None and est.beta_ is None
+    est.set_params(muscle_names=NAMES).fit(X)
+    assert hasattr(est, "feature_names_in_")
+    est.set_params(muscle_names=None).fit(X)
+    assert not hasattr(est, "feature_names_in_")  # names of the earlier fit forgotten
+    assert est.groups_["group0"][0] == 0  # column indices without names
+
+
+def test_dataframe_columns_are_the_muscle_names():
+    pd = pytest.importorskip("pandas")  # optional: not a dependency
+    X, d, _ = _planted()
+    est = MuscleGrouper(n_groups=3, random_state=0).fit(pd.DataFrame(X, columns=NAMES), distances=d)
+    np.testing.assert_array_equal(est.feature_names_in_, NAMES)
+    assert sorted(m for g in est.groups_.values() for m in g) == sorted(NAMES)
+    with pytest.raises(ValueError, match="differ from the DataFrame"):
+        MuscleGrouper(n_groups=3, muscle_names=NAMES[::-1]).fit(pd.DataFrame(X, columns=NAMES), distances=d)
+
+
+def test_bad_parameters_and_names():
+    X, d, _ = _planted()
+    with pytest.raises(ValueError, match="n_groups=None"):
+        MuscleGrouper().fit(X, distances=d)
+    with pytest.raises(ValueError, match="'method' parameter"):
+        MuscleGrouper(n_groups=3, method="magic").fit(X, distances=d)
+    with pytest.raises(ValueError, match="muscle_names has 3 names but X has 12 columns"):
+        MuscleGrouper(n_groups=3, muscle_names=["a", "b", "c"]).fit(X, distances=d)
+    with pytest.raises(ValueError, match="1 feature"):
+        MuscleGrouper(n_groups=2, connections="func").fit(X[:, :1])
+
+
+def test_save_and_load_groups(tmp_path):
+    import grouping
+    from grouping.discovery.schemas import GroupingFileError
+
+    X, d, _ = _planted()
+    est = MuscleGrouper(n_groups=3, muscle_names=NAMES, random_state=0).fit(X, distances=d)
+    path = tmp_path / "g.json"
+    est.save(path)
+    assert oct(path.stat().st_mode & 0o777) != oct(0o600)
+    assert grouping.load_groups(path) == est.groups_
+    assert grouping.load_groups(path, muscle_names=NAMES) == est.groups_
+    doc = json.loads(path.read_text())
+    assert doc["params"]["n_groups"] == 3 and doc["muscles"] == NAMES
+    doc["groups"]["group1"].append(doc["groups"]["group0"][0])  # a partition lists each muscle once
+    path.write_text(json.dumps(doc))
+    with pytest.raises(GroupingFileError, match="in more than one group"):
+        grouping.load_groups(path)
+    with pytest.raises(NotFittedError):
+        MuscleGrouper(n_groups=3).save(tmp_path / "x.json")
+
+
+def test_cli_defaults_are_the_estimators():
+    """One configuration source: every grouper flag of ``musclegym group`` defaults to the
+    estimator's own default, and every estimator hyperparameter is a flag."""
+    from grouping.cli import parse_tyro_command
+    from grouping.discovery.pipeline import GrouperParams, GroupingConfig
+
+    signature = inspect.signature(MuscleGrouper.__init__).parameters
+    fields = {f.name: f.default for f in dataclasses.fields(GrouperParams)}
+    assert set(fields) == set(signature) - {"self", "muscle_names", "random_state", "progress"}
+    for name, default in fields.items():
+        assert default == signature[name].default, name
+    parsed = parse_tyro_command("group", ["arm"]).config
+    assert dataclasses.asdict(parsed) == dataclasses.asdict(GroupingConfig())
+    assert dataclasses.asdict(parsed.grouper) == fields
+    # the flags users know still work
+    args = parse_tyro_command("group", ["arm", "--groups", "4", "--restarts", "2", "--iterations", "9",
+                                        "--latent", "5", "--signed-weights", "--spatial-floor", "0.3"])
+    g = args.config.grouper
+    assert (g.n_groups, g.n_restarts, g.n_iter, g.n_latent, g.use_abs, g.spatial_floor) == (4, 2, 9, 5, False, 0.3)
+
+
+def test_partition_default_floor_is_the_estimators():
+    from grouping.discovery.partition import muscle_affinity
+
+    floor = inspect.signature(muscle_affinity).parameters["spatial_floor"].default
+    assert floor == inspect.signature(MuscleGrouper).parameters["spatial_floor"].default == 0.2
+
+
+def test_group_cli_writes_files_readable_by_others(tmp_path):
+    from grouping.cli import main
+
+    out = tmp_path / "x.json"
+    old = os.umask(0o022)
+    try:
+        assert main(["group", "arm", "--out", str(out), "--samples", "800", "--restarts", "1", "--no-plot",
+                     "--no-progress"]) == 0
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600

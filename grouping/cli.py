@@ -24,9 +24,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal
 
-import tyro
+# The command renders headless (``render``, the ``group`` PNG): pick EGL before anything
+# imports MuJoCo, which reads MUJOCO_GL once. Library code never changes the backend.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
-from grouping.discovery.pipeline import GroupingConfig
+import tyro  # noqa: E402
+
+from grouping.discovery.pipeline import GroupingConfig  # noqa: E402
 
 logger = logging.getLogger(__name__)
 
@@ -134,7 +138,6 @@ def apply_presets(args) -> None:
 
 def run_group(args: GroupCommand) -> int:
     """Run ``musclegym group`` from a parsed :class:`GroupCommand`; returns the exit status."""
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering of the PNG, before mujoco loads
     try:
         from grouping.discovery.pipeline import run_grouping, write_result
         from musclegym.model import load_model

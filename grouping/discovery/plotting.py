@@ -1,6 +1,7 @@
 """Figures of a grouping result: the body with each muscle in its group's colour + A_k bars.
 
-The body is rendered offscreen (``MUJOCO_GL=egl`` unless set) in its ``spread`` keyframe (or
+The body is rendered offscreen (with the OpenGL backend ``MUJOCO_GL`` named when MuJoCo was
+first imported: the ``musclegym`` command sets ``egl``) in its ``spread`` keyframe (or
 reference pose), from a copy of the model whose tendons are recoloured by group. Without a
 working OpenGL the left panel falls back to a 2-D scatter of the muscle path centres
 (projected on their two main axes), coloured the same way — plotting never fails for lack
@@ -45,35 +46,12 @@ def _muscle_colors(model, groups: list[list[str]]):
     return info, per_muscle, colors
 
 
-def _prefer_egl() -> None:
-    """Headless Linux with MuJoCo imported before ``MUJOCO_GL`` was set: use EGL, not GLFW."""
-    import sys
-
-    if os.environ.get("MUJOCO_GL") not in (None, "", "egl") or not sys.platform.startswith("linux"):
-        return
-    if os.environ.get("DISPLAY") and not os.environ.get("MUJOCO_GL"):
-        return
-    try:
-        from mujoco.rendering.classic import gl_context
-    except ImportError:
-        return
-    if gl_context.__dict__.get("_MUJOCO_GL") == "egl":
-        return
-    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-    try:
-        from mujoco.egl import GLContext
-    except Exception as err:  # no EGL library
-        logger.debug("EGL unavailable: %s", err)
-        return
-    gl_context.GLContext = GLContext
-
-
 def render_groups(model, groups: list[list[str]], width: int = 640, height: int = 640) -> np.ndarray:
-    """RGB image of the body in its spread pose, each tendon in its group's colour."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
+    """RGB image of the body in its spread pose, each tendon in its group's colour.
 
-    _prefer_egl()
+    Headless, set ``MUJOCO_GL=egl`` before MuJoCo is first imported (``musclegym group`` does).
+    """
+    import mujoco
 
     from grouping.discovery.spatial import reference_qpos
 
@@ -142,10 +120,7 @@ def _scatter(ax, model, groups) -> None:
 
 def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, trial: int | None = None) -> Path:
     """Write ``path`` (PNG, atomically): body coloured by the best trial's groups + A_k bars."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
     from musclegym.io import atomic_write_bytes
@@ -157,7 +132,8 @@ def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, tri
         model = load_model(result["body"], **(result.get("config", {}).get("model_kwargs") or {}))
     k = best_trial_index(result) if trial is None else trial
     groups = result["trials"][k]["groups"]
-    fig, (ax_body, ax_bar) = plt.subplots(1, 2, figsize=(12, 6), gridspec_kw={"width_ratios": [3, 2]})
+    fig = Figure(figsize=(12, 6))
+    ax_body, ax_bar = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 2]})
     try:
         image = render_groups(model, groups)
         ax_body.imshow(image)
@@ -190,5 +166,4 @@ def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, tri
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)
-    plt.close(fig)
     return atomic_write_bytes(path, buffer.getvalue())

@@ -19,6 +19,13 @@ Critics: by default (``critic="grouped"``) the critic is per group too, and the 
 Q-value (SAC) is the *sum* of the groups' values — matching rewards that are sums of per-muscle
 terms (``info["muscle_reward"]``). ``critic="full"`` uses SB3's ordinary dense critic over the
 whole observation (``vf_arch`` / ``qf_arch`` layers) instead; the actor stays grouped.
+
+Action distributions (PPO): ``action_dist="gaussian"`` is SB3's Gaussian clipped to the bounds;
+``"beta"`` and ``"sigmoid"`` (:mod:`grouping.learn.distributions`) keep every sample inside the
+``[0, 1]`` activations. :class:`ActivationActorCriticPolicy` is SB3's dense ``MlpPolicy`` with the
+same option (the "full" baseline of the comparisons). The grouped policy also exposes per-group
+values and log-probabilities (:meth:`GroupedActorCriticPolicy.evaluate_actions_grouped`) for the
+per-group credit assignment of :class:`grouping.learn.ppo.GroupedPPO`.
 """
 from __future__ import annotations
 
@@ -35,8 +42,15 @@ from gymnasium import spaces
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy, ContinuousCritic
 from stable_baselines3.common.torch_layers import create_mlp
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac.policies import Actor, SACPolicy
 from torch import nn
+
+from grouping.learn.distributions import (
+    BetaDistribution,
+    log_prob_per_action,
+    make_activation_distribution,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -46,6 +60,7 @@ __all__ = [
     "GroupedHead",
     "GroupedSum",
     "GroupedActorCriticPolicy",
+    "ActivationActorCriticPolicy",
     "GroupedSACPolicy",
     "grouped_policy_kwargs",
     "count_parameters",
@@ -258,10 +273,17 @@ def _split_arch(net_arch: Any, default: list[int]) -> tuple[list[int], list[int]
     return list(net_arch), list(net_arch)
 
 
+_DICT_MESSAGE = ("{name} got a Dict observation (a GroupedObservation-wrapped env): "
+                 "use the flat env with {name} and grouped_policy_kwargs(env, groups) — the grouping "
+                 "enters through policy_kwargs, not through the observation")
+
+
 def _init_groups(policy, observation_space, action_space, obs_indices, action_indices, group_names,
                  critic: str, use_sde: bool) -> None:
     """Checks and group attributes shared by the grouped PPO and SAC policies."""
     name = type(policy).__name__
+    if isinstance(observation_space, spaces.Dict):
+        raise TypeError(_DICT_MESSAGE.format(name=name))
     if not isinstance(action_space, spaces.Box) or not isinstance(observation_space, spaces.Box):
         raise TypeError(f"{name} needs a flat Box observation and a Box action space")
     if use_sde:
@@ -284,7 +306,72 @@ def _with_group_parameters(policy, data: dict[str, Any], **critic_arch: list[int
     return data
 
 
-class GroupedActorCriticPolicy(ActorCriticPolicy):
+class _ActivationDistMixin:
+    """The ``action_dist`` option shared by the dense and the grouped actor-critic policies."""
+
+    action_dist_name: str
+    action_dist_kwargs: dict
+
+    def _set_activation_dist(self, action_dist: str, action_dist_kwargs: Mapping[str, Any] | None) -> None:
+        self.action_dist_name = str(action_dist)
+        self.action_dist_kwargs = dict(action_dist_kwargs or {})
+        # validate now (a clear error before SB3 builds anything)
+        make_activation_distribution(self.action_dist_name, 1, **self.action_dist_kwargs)
+
+    def _replace_action_dist(self) -> None:
+        custom = make_activation_distribution(self.action_dist_name, int(self.action_space.shape[0]),
+                                              **self.action_dist_kwargs)
+        if custom is not None:
+            self.action_dist = custom
+
+    def _get_action_dist_from_latent(self, latent_pi: th.Tensor):
+        if isinstance(self.action_dist, BetaDistribution):
+            return self.action_dist.proba_distribution(self.action_net(latent_pi))
+        return super()._get_action_dist_from_latent(latent_pi)
+
+    def _dist_constructor_parameters(self, data: dict[str, Any]) -> dict[str, Any]:
+        data.update(action_dist=self.action_dist_name, action_dist_kwargs=self.action_dist_kwargs)
+        return data
+
+
+class ActivationActorCriticPolicy(_ActivationDistMixin, ActorCriticPolicy):
+    """SB3's dense ``MlpPolicy`` with an activation distribution (``action_dist``).
+
+    Args:
+        action_dist: ``"beta"`` (default), ``"sigmoid"`` or ``"gaussian"`` (SB3's, clipped).
+        action_dist_kwargs: arguments of the distribution (``alpha0``/``beta0`` for Beta, ``a0``
+            for the sigmoid Gaussian; see :mod:`grouping.learn.distributions`).
+        Other arguments as :class:`stable_baselines3.common.policies.ActorCriticPolicy`.
+    """
+
+    def __init__(self, observation_space, action_space, lr_schedule, *args: Any,
+                 action_dist: str = "beta", action_dist_kwargs: Mapping[str, Any] | None = None, **kwargs: Any):
+        if isinstance(observation_space, spaces.Dict):
+            raise TypeError("ActivationActorCriticPolicy got a Dict observation: use the flat env")
+        if not isinstance(action_space, spaces.Box):
+            raise TypeError(f"ActivationActorCriticPolicy needs a Box action space, got {action_space}")
+        self._set_activation_dist(action_dist, action_dist_kwargs)
+        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
+
+    def _build(self, lr_schedule) -> None:
+        self._replace_action_dist()
+        if not isinstance(self.action_dist, BetaDistribution):
+            super()._build(lr_schedule)  # Gaussian / sigmoid Gaussian: SB3's head and log_std
+            return
+        self._build_mlp_extractor()
+        self.action_net = self.action_dist.proba_distribution_net(self.mlp_extractor.latent_dim_pi)
+        self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)
+        if self.ortho_init:
+            for module, gain in ((self.features_extractor, np.sqrt(2)), (self.mlp_extractor, np.sqrt(2)),
+                                 (self.action_net, 0.01), (self.value_net, 1.0)):
+                module.apply(lambda m, gain=gain: self.init_weights(m, gain=gain))
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        return self._dist_constructor_parameters(super()._get_constructor_parameters())
+
+
+class GroupedActorCriticPolicy(_ActivationDistMixin, ActorCriticPolicy):
     """PPO/A2C policy with one actor sub-network (and by default one critic) per muscle group.
 
     Args:
@@ -296,6 +383,10 @@ class GroupedActorCriticPolicy(ActorCriticPolicy):
             on MusashiPose-v0's 14 groups about 1/3 of SB3's default dense MlpPolicy).
         critic: ``"grouped"`` (value = sum of per-group values) or ``"full"`` (a dense critic
             over the whole observation with the ``vf`` widths).
+        action_dist: ``"gaussian"`` (default: SB3's, clipped to the bounds), ``"beta"`` or
+            ``"sigmoid"`` (see :mod:`grouping.learn.distributions`); the distribution's
+            parameters of group ``g``'s muscles come from group ``g``'s head only.
+        action_dist_kwargs: arguments of that distribution.
         Other arguments as :class:`stable_baselines3.common.policies.ActorCriticPolicy`
         (``use_sde`` is not supported).
     """
@@ -312,12 +403,19 @@ class GroupedActorCriticPolicy(ActorCriticPolicy):
         action_indices: Sequence[Sequence[int]] | None = None,
         group_names: Sequence[str] | None = None,
         critic: Literal["grouped", "full"] = "grouped",
+        action_dist: str = "gaussian",
+        action_dist_kwargs: Mapping[str, Any] | None = None,
         **kwargs: Any,
     ):
         _init_groups(self, observation_space, action_space, obs_indices, action_indices, group_names, critic,
                      kwargs.get("use_sde", False))
+        self._set_activation_dist(action_dist, action_dist_kwargs)
         self.pi_arch, self.vf_arch = _split_arch(net_arch, [24])
         super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, vf=self.vf_arch), activation_fn, *args, **kwargs)
+
+    @property
+    def n_groups(self) -> int:
+        return len(self.obs_indices)
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = _GroupedMlpExtractor(
@@ -326,12 +424,21 @@ class GroupedActorCriticPolicy(ActorCriticPolicy):
 
     def _build(self, lr_schedule) -> None:
         self._build_mlp_extractor()
-        if not isinstance(self.action_dist, DiagGaussianDistribution):
+        self._replace_action_dist()
+        if not isinstance(self.action_dist, (DiagGaussianDistribution, BetaDistribution)):
             raise NotImplementedError(f"GroupedActorCriticPolicy supports Box actions only, got {self.action_dist}")
         g = len(self.obs_indices)
+        n = int(self.action_space.shape[0])
         pi_in = self.mlp_extractor.policy_net.out_sizes
-        self.action_net = GroupedHead(pi_in, self.action_indices)
-        self.log_std = nn.Parameter(th.ones(self.action_space.shape[0]) * self.log_std_init, requires_grad=True)
+        if isinstance(self.action_dist, BetaDistribution):  # (x_alpha, x_beta) of group g's muscles
+            self.action_net = GroupedHead(pi_in, [list(ix) + [n + i for i in ix] for ix in self.action_indices])
+        else:
+            self.action_net = GroupedHead(pi_in, self.action_indices)
+            self.log_std = nn.Parameter(th.ones(n) * self.log_std_init, requires_grad=True)
+        group_of_action = th.empty(n, dtype=th.long)
+        for k, ix in enumerate(self.action_indices):
+            group_of_action[list(ix)] = k
+        self.register_buffer("group_of_action", group_of_action, persistent=False)
         if self.critic_kind == "grouped":
             self.value_net = GroupedSum(self.mlp_extractor.value_net.out_sizes)
         else:
@@ -343,8 +450,33 @@ class GroupedActorCriticPolicy(ActorCriticPolicy):
         logger.debug("grouped actor-critic: %d groups, %d parameters", g, count_parameters(self))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
 
+    def group_sum(self, per_action: th.Tensor) -> th.Tensor:
+        """``(B, n_actions)`` → ``(B, G)``: per-action values summed over each group's muscles."""
+        out = per_action.new_zeros(per_action.shape[0], self.n_groups)
+        return out.index_add_(1, self.group_of_action, per_action)
+
+    def _group_values(self, latent_vf: th.Tensor) -> th.Tensor:
+        if self.critic_kind != "grouped":
+            raise ValueError("per-group values need critic='grouped' (one value head per group)")
+        return self.value_net.linear(latent_vf)[..., 0]
+
+    def predict_group_values(self, obs: th.Tensor) -> th.Tensor:
+        """Per-group values ``(B, G)`` (their sum is :meth:`predict_values`)."""
+        features = self.extract_features(obs, self.vf_features_extractor)
+        return self._group_values(self.mlp_extractor.forward_critic(features))
+
+    def evaluate_actions_grouped(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        """Per-group values ``(B, G)``, per-group log-probabilities ``(B, G)`` (the sum over each
+        group's actions) and the entropy ``(B,)`` (``None`` without a closed form)."""
+        features = self.extract_features(obs)
+        latent_pi, latent_vf = self.mlp_extractor(features)
+        distribution = self._get_action_dist_from_latent(latent_pi)
+        log_prob = self.group_sum(log_prob_per_action(distribution, actions))
+        return self._group_values(latent_vf), log_prob, distribution.entropy()
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        return _with_group_parameters(self, super()._get_constructor_parameters(), vf=self.vf_arch)
+        data = _with_group_parameters(self, super()._get_constructor_parameters(), vf=self.vf_arch)
+        return self._dist_constructor_parameters(data)
 
 
 class _GroupedActor(Actor):
@@ -426,7 +558,7 @@ class GroupedSACPolicy(SACPolicy):
 
 
 def grouped_policy_kwargs(
-    env: gym.Env,
+    env: gym.Env | VecEnv,
     groups: Mapping[str, Sequence[str]] | str | os.PathLike,
     *,
     overlap: str = "first",
@@ -434,11 +566,33 @@ def grouped_policy_kwargs(
 ) -> dict[str, Any]:
     """``policy_kwargs`` for :class:`GroupedActorCriticPolicy` / :class:`GroupedSACPolicy`.
 
+    ``env`` is the flat musclegym env or a VecEnv of them (SB3's ``DummyVecEnv`` /
+    ``SubprocVecEnv``, possibly under ``VecNormalize``): the layout is read from its first env.
     ``groups`` is a mapping or a grouping file; ``overlap`` resolves muscles listed in two
-    groups (see :mod:`grouping.learn.wrappers`); ``extra`` (e.g. ``net_arch``, ``critic``) is added.
+    groups (see :mod:`grouping.learn.wrappers`); ``extra`` (e.g. ``net_arch``, ``critic``,
+    ``action_dist``) is added.
     """
     from grouping.learn.wrappers import GroupLayout
 
-    kwargs = GroupLayout.from_env(env, groups, overlap=overlap).policy_kwargs()
+    if isinstance(env.observation_space, spaces.Dict):
+        raise TypeError(_DICT_MESSAGE.format(name="GroupedActorCriticPolicy (or GroupedSACPolicy)"))
+    if isinstance(env, VecEnv):
+        attrs = {}
+        for attr in ("muscle_names", "observation_structure", "per_muscle_observations"):
+            try:
+                attrs[attr] = env.get_attr(attr, indices=[0])[0]
+            except AttributeError:
+                raise TypeError(f"the VecEnv's envs have no {attr!r}: not musclegym envs") from None
+        layout = GroupLayout.from_structure(groups, attrs["muscle_names"], attrs["observation_structure"],
+                                            attrs["per_muscle_observations"], overlap=overlap)
+        if env.observation_space.shape != (layout.obs_size,):
+            raise ValueError(f"observation_structure sums to {layout.obs_size} but the VecEnv's observation "
+                             f"space has shape {env.observation_space.shape}")
+        if env.action_space.shape != (len(layout.muscle_names),):
+            raise ValueError(f"the VecEnv's action shape {env.action_space.shape} is not one value per muscle "
+                             f"({len(layout.muscle_names)})")
+    else:
+        layout = GroupLayout.from_env(env, groups, overlap=overlap)
+    kwargs = layout.policy_kwargs()
     kwargs.update(extra)
     return kwargs

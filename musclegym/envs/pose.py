@@ -37,6 +37,12 @@ class PoseEnv(MuscleEnv):
     | block | size | unit | description |
     |---|---|---|---|
     | `target_length` | n_muscles | m | the target posture's muscle lengths (per muscle) |
+    | `length_error` | n_muscles | – | with ``observe_error=True``: ``(l_i − l*_i) / span_i`` of the *observed* (noisy) length (per muscle) |
+
+    ``length_error`` is a feature of what is already observed (the encoder length and the
+    target length, scaled by the muscle's length range), not privileged state: a robot computes
+    it from its own readings. It spares a policy learning, from raw metres, the subtraction that
+    every per-muscle controller needs first.
 
     ## Rewards
     Per muscle ``i`` with normalised error ``e_i = (l_i - l*_i) / (lengthrange_i span)``
@@ -66,9 +72,11 @@ class PoseEnv(MuscleEnv):
     | `tracking_weight` | float | `1.0` | weight of the squared normalised length error |
     | `ctrl_cost_weight` | float | `0.01` | weight of the squared activation |
     | `success_threshold` | float | `0.05` | RMS normalised error under which `info["success"]` |
+    | `observe_error` | bool | `False` | add the `length_error` block (needs `observe_task=True`) |
 
     ## Version History
-    * v0: initial version (musclegym 0.1.0).
+    * v0: initial version (musclegym 0.1.0); `observe_error` added (default off: the v0
+      observation is unchanged).
     """
 
     def __init__(
@@ -77,12 +85,18 @@ class PoseEnv(MuscleEnv):
         tracking_weight: float = 1.0,
         ctrl_cost_weight: float = 0.01,
         success_threshold: float = 0.05,
+        observe_error: bool = False,
         **kwargs: Any,
     ):
         utils.EzPickle.__init__(
             self, body=body, tracking_weight=tracking_weight, ctrl_cost_weight=ctrl_cost_weight,
-            success_threshold=success_threshold, **kwargs,
+            success_threshold=success_threshold, observe_error=observe_error, **kwargs,
         )
+        if not isinstance(observe_error, (bool, np.bool_)):
+            raise TypeError(f"observe_error must be a bool, got {observe_error!r}")
+        if observe_error and not kwargs.get("observe_task", True):
+            raise ValueError("observe_error=True needs observe_task=True (the error is a task block)")
+        self._observe_error = bool(observe_error)
         for name, value in (("tracking_weight", tracking_weight), ("ctrl_cost_weight", ctrl_cost_weight),
                             ("success_threshold", success_threshold)):
             if not (math.isfinite(value) and value >= 0):
@@ -101,7 +115,12 @@ class PoseEnv(MuscleEnv):
         self._w_ctrl = self._ctrl_cost_weight / n
 
     def _task_blocks(self):
-        return OrderedDict(target_length=self._length_bounds()), ("target_length",)
+        blocks = OrderedDict(target_length=self._length_bounds())
+        if self._observe_error:
+            # observed length within lengthrange ± one span ± 10 noise std, target within lengthrange
+            bound = 2.0 + 10.0 * self._length_noise_std / self._length_range
+            blocks["length_error"] = (-bound, bound)
+        return blocks, tuple(blocks)
 
     def _reset_task(self) -> None:
         self.target_qpos = sample_postures(self.model, 1, self.np_random)[0]
@@ -110,6 +129,10 @@ class PoseEnv(MuscleEnv):
 
     def _write_task_obs(self, views):
         views["target_length"][:] = self.target_length
+        if self._observe_error:
+            err = views["length_error"]
+            np.subtract(views["muscle_length"], self.target_length, out=err)
+            err /= self._length_range
 
     def _reward(self, action):
         e = self.data.actuator_length[self._sel] - self.target_length

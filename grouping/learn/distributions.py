@@ -1,0 +1,172 @@
+"""Action distributions for muscle activations in ``[0, 1]``, as stable-baselines3 distributions.
+
+SB3's default for a Box action is a Gaussian whose samples are clipped to the bounds. For
+activations in ``[0, 1]`` with the mean starting at 0 and ``std = exp(log_std_init)`` of
+0.37–1.0, half or more of the sampled activations land outside ``[0, 1]`` and are clipped: the
+policy gradient of those samples says nothing about the effect of the action. The two
+distributions here have their support inside ``[0, 1]``:
+
+* :class:`BetaDistribution` — ``a ~ Beta(α, β)`` per muscle, ``α = 1 + softplus(x_α + c_α)``,
+  ``β = 1 + softplus(x_β + c_β)`` (both > 1: unimodal, finite density at the bounds); the network
+  outputs ``2 n`` numbers ``(x_α, x_β)``; the constants ``c`` set the distribution at
+  initialisation (a network output of 0) to ``Beta(alpha0, beta0)``. The deterministic action is
+  the mode ``(α − 1) / (α + β − 2)``.
+* :class:`SigmoidGaussianDistribution` — ``a = σ(u)``, ``u ~ N(μ + logit(a0), exp(log_std))``:
+  SB3's squashed Gaussian with a logistic instead of ``tanh`` and the squash centred on ``a0``
+  (the activation at initialisation). The deterministic action is ``σ(μ + logit(a0))``.
+
+Both compute the log-probability of an action clamped to ``[eps, 1 − eps]`` (so it is finite
+at the bounds, where a replayed or clipped action may sit) and provide
+:meth:`log_prob_per_action` (one column per action) for per-group PPO
+(:mod:`grouping.learn.ppo`).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import torch as th
+from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution
+from torch import nn
+
+__all__ = [
+    "ActionDistName",
+    "BetaDistribution",
+    "SigmoidGaussianDistribution",
+    "make_activation_distribution",
+    "log_prob_per_action",
+]
+
+ActionDistName = Literal["gaussian", "beta", "sigmoid"]
+ACTION_DISTS = ("gaussian", "beta", "sigmoid")
+
+
+def _inv_softplus(y: float) -> float:
+    return float(math.log(math.expm1(y)))
+
+
+class BetaDistribution(Distribution):
+    """Independent Beta distributions on ``[0, 1]`` (see the module docstring).
+
+    Args:
+        action_dim: number of actions.
+        alpha0, beta0: the distribution at a network output of 0 (both > 1). The default
+            ``Beta(1.5, 10)`` has mean 0.13 and mode 0.05: low activations, as muscles at rest.
+        eps: actions are clamped to ``[eps, 1 − eps]`` for the log-probability and sampling.
+    """
+
+    def __init__(self, action_dim: int, alpha0: float = 1.5, beta0: float = 10.0, eps: float = 1e-4):
+        super().__init__()
+        if not (alpha0 > 1 and beta0 > 1):
+            raise ValueError(f"alpha0 and beta0 must be > 1, got {alpha0}, {beta0}")
+        self.action_dim = int(action_dim)
+        self.alpha0, self.beta0, self.eps = float(alpha0), float(beta0), float(eps)
+        self._offset = (_inv_softplus(self.alpha0 - 1), _inv_softplus(self.beta0 - 1))
+
+    @property
+    def n_params(self) -> int:
+        """Network outputs per action vector: ``(x_α, x_β)`` for every action."""
+        return 2 * self.action_dim
+
+    def proba_distribution_net(self, latent_dim: int) -> nn.Module:
+        return nn.Linear(latent_dim, self.n_params)
+
+    def proba_distribution(self, params: th.Tensor) -> "BetaDistribution":
+        x_a, x_b = th.split(params, self.action_dim, dim=-1)
+        self.alpha = 1.0 + nn.functional.softplus(x_a + self._offset[0])
+        self.beta = 1.0 + nn.functional.softplus(x_b + self._offset[1])
+        self.distribution = th.distributions.Beta(self.alpha, self.beta)
+        return self
+
+    def _clamp(self, actions: th.Tensor) -> th.Tensor:
+        return actions.clamp(self.eps, 1.0 - self.eps)
+
+    def log_prob_per_action(self, actions: th.Tensor) -> th.Tensor:
+        return self.distribution.log_prob(self._clamp(actions))
+
+    def log_prob(self, actions: th.Tensor) -> th.Tensor:
+        return self.log_prob_per_action(actions).sum(dim=-1)
+
+    def entropy(self) -> th.Tensor:
+        return self.distribution.entropy().sum(dim=-1)
+
+    def sample(self) -> th.Tensor:
+        return self._clamp(self.distribution.rsample())
+
+    def mode(self) -> th.Tensor:
+        return (self.alpha - 1.0) / (self.alpha + self.beta - 2.0)
+
+    def actions_from_params(self, params: th.Tensor, deterministic: bool = False) -> th.Tensor:
+        self.proba_distribution(params)
+        return self.get_actions(deterministic=deterministic)
+
+    def log_prob_from_params(self, params: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        actions = self.actions_from_params(params)
+        return actions, self.log_prob(actions)
+
+
+class SigmoidGaussianDistribution(DiagGaussianDistribution):
+    """``a = σ(u)``, ``u ~ N(mean + logit(a0), std)``: a Gaussian squashed into ``(0, 1)``.
+
+    Args:
+        action_dim: number of actions.
+        a0: the activation at a network output of 0 (the squash's centre), in ``(0, 1)``.
+        eps: actions are clamped to ``[eps, 1 − eps]`` before inverting the squash.
+    """
+
+    def __init__(self, action_dim: int, a0: float = 0.05, eps: float = 1e-6):
+        super().__init__(action_dim)
+        if not 0 < a0 < 1:
+            raise ValueError(f"a0 must be in (0, 1), got {a0}")
+        self.a0, self.eps = float(a0), float(eps)
+        self._shift = math.log(self.a0 / (1.0 - self.a0))
+
+    @property
+    def n_params(self) -> int:
+        return self.action_dim
+
+    def proba_distribution(self, mean_actions: th.Tensor, log_std: th.Tensor) -> "SigmoidGaussianDistribution":
+        return super().proba_distribution(mean_actions + self._shift, log_std)
+
+    def log_prob_per_action(self, actions: th.Tensor) -> th.Tensor:
+        a = actions.clamp(self.eps, 1.0 - self.eps)
+        u = th.log(a) - th.log1p(-a)
+        return self.distribution.log_prob(u) - th.log(a) - th.log1p(-a)
+
+    def log_prob(self, actions: th.Tensor) -> th.Tensor:
+        return self.log_prob_per_action(actions).sum(dim=-1)
+
+    def entropy(self) -> th.Tensor | None:
+        return None  # no closed form: PPO then uses -mean(log_prob)
+
+    def sample(self) -> th.Tensor:
+        return th.sigmoid(super().sample())
+
+    def mode(self) -> th.Tensor:
+        return th.sigmoid(super().mode())
+
+    def log_prob_from_params(self, mean_actions: th.Tensor, log_std: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        actions = self.actions_from_params(mean_actions, log_std)
+        return actions, self.log_prob(actions)
+
+
+def make_activation_distribution(name: str, action_dim: int, **kwargs: Any) -> Distribution | None:
+    """The distribution called ``name`` (``None`` for ``"gaussian"``: SB3's own is kept)."""
+    if name == "gaussian":
+        if kwargs:
+            raise ValueError(f"action_dist='gaussian' takes no dist_kwargs, got {sorted(kwargs)}")
+        return None
+    if name == "beta":
+        return BetaDistribution(action_dim, **kwargs)
+    if name == "sigmoid":
+        return SigmoidGaussianDistribution(action_dim, **kwargs)
+    raise ValueError(f"action_dist must be one of {ACTION_DISTS}, not {name!r}")
+
+
+def log_prob_per_action(dist: Distribution, actions: th.Tensor) -> th.Tensor:
+    """Log-probability of each action component, shape ``(B, n_actions)``."""
+    if hasattr(dist, "log_prob_per_action"):
+        return dist.log_prob_per_action(actions)
+    if isinstance(dist, DiagGaussianDistribution):
+        return dist.distribution.log_prob(actions)
+    raise TypeError(f"no per-action log-probability for {type(dist).__name__}")

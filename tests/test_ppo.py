@@ -1,0 +1,217 @@
+"""Grouped PPO (per-group credit assignment), activation distributions, reference controllers."""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
+
+import musclegym  # noqa: F401
+from grouping import GroupedObservation
+from grouping.learn.baselines import reference_returns
+from grouping.learn.distributions import BetaDistribution, SigmoidGaussianDistribution
+from grouping.learn.policies import ActivationActorCriticPolicy, GroupedActorCriticPolicy, grouped_policy_kwargs
+from grouping.learn.ppo import GroupedPPO, GroupedRolloutSamples, grouped_gae
+from musclegym.model import body_groups_path
+
+th.set_num_threads(1)
+ARM = body_groups_path("arm")
+POSE = "musclegym/ArmPose-v0"
+
+
+def _venv(env_id=POSE, n_envs=2, **env_kwargs):
+    return make_vec_env(env_id, n_envs=n_envs, seed=0, env_kwargs=env_kwargs)
+
+
+def _model(advantage, env_id=POSE, dist="beta", seed=0, **kw):
+    venv = _venv(env_id)
+    pk = grouped_policy_kwargs(venv, ARM, action_dist=dist)
+    return GroupedPPO(GroupedActorCriticPolicy, venv, policy_kwargs=pk, advantage=advantage, n_steps=16,
+                      batch_size=32, n_epochs=1, seed=seed, device="cpu", **kw)
+
+
+@pytest.mark.parametrize("dist", [BetaDistribution(5), SigmoidGaussianDistribution(5)])
+def test_distribution_stays_in_bounds_and_log_prob_is_finite_at_the_bounds(dist):
+    th.manual_seed(0)
+    params = th.randn(4000, dist.n_params) * 3  # far from the initial distribution too
+    if isinstance(dist, BetaDistribution):
+        dist.proba_distribution(params)
+    else:
+        dist.proba_distribution(params, th.full((5,), 0.5))
+    a = dist.sample()
+    assert a.shape == (4000, 5) and (a >= 0).all() and (a <= 1).all()
+    m = dist.mode()
+    assert (m >= 0).all() and (m <= 1).all()
+    bounds = th.cat([th.zeros(2000, 5), th.ones(2000, 5)])
+    lp = dist.log_prob(bounds)
+    assert th.isfinite(lp).all()
+    assert th.isfinite(dist.log_prob(a)).all()
+    # it is a density: the per-action log-probability matches torch's on interior points
+    if isinstance(dist, BetaDistribution):
+        x = th.full((4000, 5), 0.3)
+        th.testing.assert_close(dist.log_prob_per_action(x), dist.distribution.log_prob(x))
+
+
+def test_beta_initial_distribution_and_bad_arguments():
+    d = BetaDistribution(3).proba_distribution(th.zeros(1, 6))
+    th.testing.assert_close(d.alpha, th.full((1, 3), 1.5))
+    th.testing.assert_close(d.beta, th.full((1, 3), 10.0))
+    with pytest.raises(ValueError, match="alpha0 and beta0 must be > 1"):
+        BetaDistribution(3, alpha0=0.5)
+    with pytest.raises(ValueError, match="a0 must be in"):
+        SigmoidGaussianDistribution(3, a0=1.0)
+    with pytest.raises(ValueError, match="action_dist must be one of"):
+        GroupedActorCriticPolicy(spaces.Box(-1, 1, (3,)), spaces.Box(0, 1, (3,)), lambda _: 1e-3,
+                                 obs_indices=[[0, 1, 2]], action_indices=[[0, 1, 2]], action_dist="uniform")
+
+
+def _grad_from_rewards(model: GroupedPPO, per_group: bool) -> np.ndarray:
+    """|d(group g's policy loss) / d(group h's rewards)| summed over steps: a (G, G) matrix."""
+    model.learn(32)  # fills the rollout buffer with a real rollout
+    buf = model.rollout_buffer
+    rewards = th.as_tensor(buf.group_rewards).requires_grad_(True)
+    values = th.as_tensor(buf.group_values)
+    starts = th.as_tensor(buf.episode_starts)
+    last_v, last_d = th.zeros(buf.n_envs, buf.n_groups), th.zeros(buf.n_envs)
+    if per_group:
+        adv, ret = grouped_gae(rewards, values, starts, last_v, last_d, 0.9, 0.9)
+        shared_adv = shared_ret = th.zeros(adv.shape[:2])
+    else:
+        a, r = grouped_gae(rewards.sum(-1, keepdim=True), values.sum(-1, keepdim=True), starts,
+                           last_v.sum(-1, keepdim=True), last_d, 0.9, 0.9)
+        shared_adv, shared_ret = a[..., 0], r[..., 0]
+        adv, ret = th.zeros_like(rewards), th.zeros_like(rewards)
+
+    def flat(x):
+        return x.transpose(0, 1).reshape(-1, *x.shape[2:])
+
+    batch = GroupedRolloutSamples(
+        observations=th.as_tensor(buf.swap_and_flatten(buf.observations)),
+        actions=th.as_tensor(buf.swap_and_flatten(buf.actions)),
+        old_group_log_prob=th.as_tensor(buf.swap_and_flatten(buf.group_log_probs)),
+        advantages=flat(shared_adv), returns=flat(shared_ret),
+        group_advantages=flat(adv), group_returns=flat(ret),
+    )
+    # perturb the policy so that ratios differ from 1 (the clipped surrogate is then not flat)
+    with th.no_grad():
+        for p in model.policy.parameters():
+            p.add_(0.05 * th.randn_like(p))
+    losses, _, _, _ = model.batch_losses(batch, clip_range=0.2, per_group=per_group)
+    G = buf.n_groups
+    out = np.zeros((G, G))
+    for g in range(G):
+        grad, = th.autograd.grad(losses[g], rewards, retain_graph=True)
+        out[g] = grad.abs().sum(dim=(0, 1)).numpy()
+    return out
+
+
+def test_per_group_policy_loss_has_no_gradient_from_other_groups_rewards():
+    th.manual_seed(0)
+    per_group = _grad_from_rewards(_model("per_group"), per_group=True)
+    off = per_group[~np.eye(len(per_group), dtype=bool)]
+    assert (off == 0).all(), per_group
+    assert (np.diag(per_group) > 0).all(), per_group
+    th.manual_seed(0)
+    shared = _grad_from_rewards(_model("shared"), per_group=False)
+    assert (shared[~np.eye(len(shared), dtype=bool)] > 0).all(), shared
+
+
+def test_grouped_gae_matches_sb3_per_column():
+    venv = _venv(n_envs=2)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    _, callback = model._setup_learn(32)
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, 16)  # no update: the buffer keeps (T, E)
+    buf = model.rollout_buffer
+    rewards, values = buf.rewards.copy(), buf.values.copy()
+    last_values = th.zeros(2, 1)
+    dones = np.zeros(2)
+    buf.compute_returns_and_advantage(last_values=last_values, dones=dones)
+    adv, ret = grouped_gae(th.as_tensor(rewards)[..., None], th.as_tensor(values)[..., None],
+                           th.as_tensor(buf.episode_starts), last_values, th.as_tensor(dones), buf.gamma,
+                           buf.gae_lambda)
+    np.testing.assert_allclose(adv[..., 0].numpy(), buf.advantages, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(ret[..., 0].numpy(), buf.returns, rtol=1e-5, atol=1e-6)
+
+
+def test_group_rewards_sum_to_the_reward_and_save_load(tmp_path):
+    model = _model("per_group").learn(32)
+    buf = model.rollout_buffer
+    # the last step of each env has no truncation bootstrap (episodes are 100 steps long)
+    np.testing.assert_allclose(buf.group_rewards.sum(-1), buf.rewards, rtol=1e-5, atol=1e-7)
+    assert model.advantage_used == "per_group"
+    obs = model.env.observation_space.sample()
+    model.save(tmp_path / "gppo")
+    loaded = GroupedPPO.load(tmp_path / "gppo", device="cpu")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    assert loaded.advantage == "per_group"
+
+
+def test_reach_falls_back_to_the_shared_advantage(caplog):
+    model = _model("per_group", env_id="musclegym/ArmReach-v0")
+    with caplog.at_level("WARNING"):
+        model.learn(32)
+    assert model.advantage_used == "shared"
+    assert "falling back to the shared advantage" in caplog.text
+
+
+def test_per_group_needs_a_grouped_critic_and_a_grouped_policy():
+    venv = _venv()
+    with pytest.raises(ValueError, match="critic='grouped'"):
+        GroupedPPO(GroupedActorCriticPolicy, venv, policy_kwargs=grouped_policy_kwargs(venv, ARM, critic="full"),
+                   device="cpu")
+    with pytest.raises(TypeError, match="GroupedActorCriticPolicy"):
+        GroupedPPO("MlpPolicy", venv, device="cpu")
+
+
+@pytest.mark.parametrize("wrap", [lambda v: v, lambda v: VecNormalize(v)])
+def test_grouped_policy_kwargs_accepts_a_vec_env(wrap):
+    venv = wrap(_venv())
+    kw = grouped_policy_kwargs(venv, ARM)
+    assert kw == grouped_policy_kwargs(gym.make(POSE), ARM)
+    PPO(GroupedActorCriticPolicy, venv, policy_kwargs=kw, n_steps=16, batch_size=32, device="cpu").learn(32)
+
+
+def test_dict_observation_env_is_refused_with_the_fix():
+    env = GroupedObservation(gym.make(POSE), ARM)
+    with pytest.raises(TypeError, match="use the flat env with GroupedActorCriticPolicy"):
+        grouped_policy_kwargs(env, ARM)
+    kw = grouped_policy_kwargs(gym.make(POSE), ARM)
+    with pytest.raises(TypeError, match="use the flat env with GroupedActorCriticPolicy"):
+        PPO(GroupedActorCriticPolicy, env, policy_kwargs=kw, device="cpu")
+
+
+@pytest.mark.parametrize("dist", ["beta", "sigmoid", "gaussian"])
+def test_full_activation_policy_trains_and_reloads(dist, tmp_path):
+    model = PPO(ActivationActorCriticPolicy, _venv(), policy_kwargs=dict(action_dist=dist), n_steps=16,
+                batch_size=32, n_epochs=1, seed=0, device="cpu").learn(32)
+    obs = model.env.observation_space.sample()
+    a = model.predict(obs, deterministic=True)[0]
+    assert ((a >= 0) & (a <= 1)).all()
+    model.save(tmp_path / "m")
+    loaded = PPO.load(tmp_path / "m", device="cpu")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], a)
+    assert loaded.policy.action_dist_name == dist
+
+
+def test_observe_error_block():
+    env = gym.make(POSE, observe_error=True, length_noise_std=1e-3)
+    obs, _ = env.reset(seed=3)
+    u = env.unwrapped
+    n = u.n_muscles
+    assert list(u.observation_structure) == ["muscle_length", "target_length", "length_error"]
+    assert "length_error" in u.per_muscle_observations
+    np.testing.assert_allclose(obs[2 * n:], (obs[:n] - obs[n:2 * n]) / u._length_range)
+    assert env.observation_space.contains(obs)
+    with pytest.raises(ValueError, match="observe_task=True"):
+        gym.make(POSE, observe_error=True, observe_task=False)
+
+
+def test_reference_controllers_order():
+    refs = reference_returns(POSE, seeds=(100, 101))
+    assert set(refs) == {"zero", "random", "proportional"}
+    assert refs["proportional"]["mean"] > refs["zero"]["mean"]  # the rule tracks the target
+    assert "proportional" not in reference_returns("musclegym/ArmReach-v0", seeds=(100,))

@@ -8,7 +8,7 @@ Every joint range contains 0, the ``home`` posture.
 """
 from __future__ import annotations
 
-from envs_assets.build import Geom, Joint, Link, Skeleton, Wrap
+from envs_assets.schema import Geom, Joint, Link, Skeleton, Wrap
 
 __all__ = ["ARM", "HUMANOID_LINKS", "HUMANOID_WRAPS", "MUSASHI", "KENGORO", "SKELETONS"]
 

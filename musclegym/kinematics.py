@@ -1,32 +1,76 @@
-"""Random postures within joint ranges, and muscle lengths at given postures (no dynamics).
+"""The shared MuJoCo helpers, each written once: joint tables, postures, joint equalities,
+muscle lengths and length sweeps, tendon Jacobians and moment arms, tendon path points.
 
-Shared by the environments (Pose targets) and ``grouping.discovery.babbling`` (posture mode).
+Used by the environments (joint tables, Pose targets), ``grouping.discovery`` (posture
+babbling, the geometric ground truth, muscle distances, figures) and the body generator
+``envs_assets.build`` (length ranges, moment-arm coverage). Kinematics only: nothing here
+steps the simulation.
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import mujoco
 
-__all__ = ["sample_postures", "apply_joint_equalities", "muscle_lengths_at"]
+__all__ = [
+    "ScalarJoints",
+    "scalar_joints",
+    "joint_dofs",
+    "sample_postures",
+    "apply_joint_equalities",
+    "muscle_lengths_at",
+    "length_sweep",
+    "tendon_jacobian",
+    "moment_arms",
+    "tendon_path_points",
+]
+
+_HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+_DOFS = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}
+
+
+class ScalarJoints(NamedTuple):
+    """The hinge and slide joints of a model, in joint order (arrays of equal length)."""
+
+    ids: np.ndarray  #: joint ids
+    qposadr: np.ndarray  #: their ``qpos`` addresses
+    dofadr: np.ndarray  #: their ``qvel`` addresses
+    lo: np.ndarray  #: lower limit (``-inf`` if unlimited)
+    hi: np.ndarray  #: upper limit (``+inf`` if unlimited)
+    hinge: np.ndarray  #: True for hinges, False for slides
+
+
+def scalar_joints(model: mujoco.MjModel) -> ScalarJoints:
+    """The joint table of the hinge/slide joints (ball and free joints are left out)."""
+    ids = [j for j in range(model.njnt) if int(model.jnt_type[j]) in (_HINGE, _SLIDE)]
+    ids_a = np.asarray(ids, dtype=int)
+    limited = model.jnt_limited[ids_a].astype(bool) if ids else np.zeros(0, dtype=bool)
+    rng = model.jnt_range[ids_a] if ids else np.zeros((0, 2))
+    return ScalarJoints(
+        ids=ids_a,
+        qposadr=np.asarray(model.jnt_qposadr[ids_a], dtype=int),
+        dofadr=np.asarray(model.jnt_dofadr[ids_a], dtype=int),
+        lo=np.where(limited, rng[:, 0], -np.inf).astype(float),
+        hi=np.where(limited, rng[:, 1], np.inf).astype(float),
+        hinge=np.asarray([int(model.jnt_type[j]) == _HINGE for j in ids], dtype=bool),
+    )
+
+
+def joint_dofs(model: mujoco.MjModel, j: int) -> list[int]:
+    """The ``qvel`` (DOF) addresses of joint ``j``: 6 for free, 3 for ball, 1 otherwise."""
+    start = int(model.jnt_dofadr[j])
+    return list(range(start, start + _DOFS.get(int(model.jnt_type[j]), 1)))
 
 
 def _joint_bounds(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per scalar-joint (hinge/slide) qpos address, lower and upper bound."""
-    adr, lo, hi = [], [], []
-    for j in range(model.njnt):
-        jtype = int(model.jnt_type[j])  # MuJoCo enums do not match numpy ints under `in`
-        if jtype not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
-            continue
-        if model.jnt_limited[j]:
-            low, high = model.jnt_range[j]
-        elif jtype == int(mujoco.mjtJoint.mjJNT_HINGE):
-            low, high = -np.pi, np.pi
-        else:  # an unlimited slide has no natural range: leave it at its reference
-            low = high = model.qpos0[model.jnt_qposadr[j]]
-        adr.append(model.jnt_qposadr[j])
-        lo.append(low)
-        hi.append(high)
-    return np.asarray(adr, dtype=int), np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    """Sampling bounds per scalar joint: its range; an unlimited hinge ±π; an unlimited slide
+    has no natural range and stays at its reference."""
+    table = scalar_joints(model)
+    ref = model.qpos0[table.qposadr]
+    lo = np.where(np.isfinite(table.lo), table.lo, np.where(table.hinge, -np.pi, ref))
+    hi = np.where(np.isfinite(table.hi), table.hi, np.where(table.hinge, np.pi, ref))
+    return table.qposadr, lo, hi
 
 
 def apply_joint_equalities(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
@@ -108,3 +152,56 @@ def muscle_lengths_at(model: mujoco.MjModel, qpos: np.ndarray, actuator_ids: np.
     with ThreadPoolExecutor(n_threads) as pool:
         parts = list(pool.map(lambda c: _lengths_chunk(model, c, tendon_ids, gear, None), chunks))
     return np.concatenate(parts, axis=0)
+
+
+def length_sweep(model: mujoco.MjModel, actuator_ids: np.ndarray, n: int, seed: int = 0,
+                 extra_qpos: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(min, max) actuator length over ``n`` random postures (:func:`sample_postures` with
+    ``seed``) plus ``extra_qpos`` (e.g. the keyframes): the kinematic length range."""
+    qpos = sample_postures(model, n, np.random.default_rng(seed))
+    if extra_qpos is not None:
+        qpos = np.concatenate([qpos, np.atleast_2d(extra_qpos)], axis=0)
+    lengths = muscle_lengths_at(model, qpos, np.asarray(actuator_ids, dtype=int))
+    return lengths.min(axis=0), lengths.max(axis=0)
+
+
+def tendon_jacobian(model: mujoco.MjModel, data: mujoco.MjData, out: np.ndarray | None = None) -> np.ndarray:
+    """Dense tendon Jacobian ``∂l/∂q`` (``ntendon × nv``) after the position stages.
+
+    MuJoCo ≥ 3.3 stores ``data.ten_J`` sparse (CSR); ``mujoco.mju_sparse2dense`` expands it.
+    """
+    out = np.zeros((model.ntendon, model.nv)) if out is None else out
+    if hasattr(model, "ten_J_rownnz"):
+        mujoco.mju_sparse2dense(out, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind)
+    else:  # older MuJoCo: dense
+        out[:] = np.asarray(data.ten_J).reshape(model.ntendon, model.nv)
+    return out
+
+
+def moment_arms(model: mujoco.MjModel, qpos: np.ndarray, tendon_ids: np.ndarray | None = None,
+                data: mujoco.MjData | None = None) -> np.ndarray:
+    """Tendon moment arms ``∂l/∂q`` (postures × tendons × nv) at each posture.
+
+    Args:
+        tendon_ids: which tendons (default: each actuator's tendon, in actuator order).
+    """
+    qpos = np.atleast_2d(np.asarray(qpos, dtype=float))
+    tendon_ids = model.actuator_trnid[:, 0] if tendon_ids is None else np.asarray(tendon_ids, dtype=int)
+    data = data if data is not None else mujoco.MjData(model)
+    dense = np.zeros((model.ntendon, model.nv))
+    out = np.empty((len(qpos), len(tendon_ids), model.nv))
+    for k, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_fwdPosition(model, data)
+        tendon_jacobian(model, data, dense)
+        out[k] = dense[tendon_ids]
+    return out
+
+
+def tendon_path_points(model: mujoco.MjModel, data: mujoco.MjData, tendon: int) -> np.ndarray:
+    """World positions (``k × 3``) of a spatial tendon's path points (sites and wrapping
+    tangent points; pulleys skipped) after the position stages; empty for a fixed tendon."""
+    adr, num = int(data.ten_wrapadr[tendon]), int(data.ten_wrapnum[tendon])
+    pts = data.wrap_xpos.reshape(-1, 3)[adr:adr + num]
+    obj = data.wrap_obj.reshape(-1)[adr:adr + num]
+    return pts[obj != -2].copy()

@@ -135,14 +135,12 @@ def _set_kinematic_lengthranges(spec: mujoco.MjSpec, n_samples: int = 2000, seed
     models that does not converge (MuJoCo 4 on DeepMind's arm26). The range of actuator
     lengths over random postures within joint ranges is the kinematic answer and always exists.
     """
-    from musclegym.kinematics import muscle_lengths_at, sample_postures
+    from musclegym.kinematics import length_sweep
 
     spec.compiler.LRopt.mode = mujoco.mjtLRMode.mjLRMODE_NONE
     model = spec.compile()
     ids = muscle_actuator_ids(model)
-    qpos = sample_postures(model, n_samples, np.random.default_rng(seed))
-    lengths = muscle_lengths_at(model, qpos, ids)
-    lo, hi = lengths.min(axis=0), lengths.max(axis=0)
+    lo, hi = length_sweep(model, ids, n_samples, seed)
     span = np.maximum(hi - lo, 1e-6)
     for k, act_id in enumerate(ids):
         actuator = spec.actuators[act_id]

@@ -212,3 +212,31 @@ def test_regenerates_byte_for_byte(body, tmp_path):
 def test_arm_hand_site():
     model = _model("arm")
     assert model.site("hand").bodyid == model.body("hand").id
+
+
+def test_skeletons_and_generator_do_not_import_each_other():
+    import ast
+
+    root = ASSETS_DIR
+    tree = ast.parse((root / "skeletons.py").read_text())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert "envs_assets.build" not in imported and "envs_assets.schema" in imported
+
+
+def test_tendon_jacobian_is_the_derivative_of_the_lengths():
+    from musclegym.kinematics import moment_arms, muscle_lengths_at, sample_postures, scalar_joints
+    from musclegym.model import load_model
+
+    model = load_model("arm")
+    q = sample_postures(model, 1, np.random.default_rng(3))[0]
+    J = moment_arms(model, q)[0]  # actuators × nv
+    table = scalar_joints(model)
+    ids = np.arange(model.nu)
+    h = 1e-6
+    for qadr, dof in zip(table.qposadr, table.dofadr):
+        up, down = q.copy(), q.copy()
+        up[qadr] += h
+        down[qadr] -= h
+        numeric = (muscle_lengths_at(model, up, ids) - muscle_lengths_at(model, down, ids))[0] / (2 * h)
+        np.testing.assert_allclose(J[:, dof], numeric, atol=1e-5)
+    assert np.abs(J).max() > 1e-3  # the arm's muscles have real moment arms

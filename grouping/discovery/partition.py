@@ -33,8 +33,8 @@ weight rows with the maintained one-hot group matrix; group sizes are plain inte
 Baselines (:func:`baseline_partition`), all from libraries, on the ``M × M`` muscle affinity of
 :func:`muscle_affinity`: recursive Stoer–Wagner minimum cut (networkx), Kruskal minimum
 spanning tree with the weakest links cut (scipy), spectral clustering, agglomerative
-clustering (scikit-learn), and K-medoids (a small alternating K-medoids on ``1 - affinity``,
-since neither scikit-learn 1.9 nor scikit-learn-extra is available).
+clustering (scikit-learn), and K-medoids (FasterPAM of the ``kmedoids`` package on
+``1 - affinity``).
 """
 from __future__ import annotations
 
@@ -498,31 +498,16 @@ def _agglomerative(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarra
     return model.fit_predict(D).astype(np.int64)
 
 
-def _kmedoids(A: np.ndarray, n_groups: int, random_state=None, n_init: int = 10,
-              max_iter: int = 100) -> np.ndarray:
-    """Alternating K-medoids (Voronoi iteration) on ``1 - A``, best of ``n_init`` starts."""
+def _kmedoids(A: np.ndarray, n_groups: int, random_state=None, max_iter: int = 100) -> np.ndarray:
+    """K-medoids on the dissimilarity ``1 - A / max(A)``: FasterPAM (``kmedoids`` package) from
+    random medoids; the estimator's restarts vary the start."""
+    import kmedoids
+
     D = 1.0 - A / max(float(A.max()), 1e-12)
     np.fill_diagonal(D, 0.0)
-    rng = np.random.default_rng(random_state)
-    m = len(D)
-    best_cost, best_labels = np.inf, None
-    for _ in range(n_init):
-        medoids = rng.choice(m, n_groups, replace=False)
-        for _ in range(max_iter):
-            labels = D[:, medoids].argmin(axis=1)
-            new = medoids.copy()
-            for g in range(n_groups):
-                members = np.flatnonzero(labels == g)
-                if members.size:
-                    new[g] = members[D[np.ix_(members, members)].sum(axis=1).argmin()]
-            if np.array_equal(new, medoids):
-                break
-            medoids = new
-        labels = D[:, medoids].argmin(axis=1)
-        cost = D[np.arange(m), medoids[labels]].sum()
-        if cost < best_cost:
-            best_cost, best_labels = cost, labels
-    return best_labels.astype(np.int64)
+    seed = int(np.random.default_rng(random_state).integers(0, 2**31 - 1))
+    result = kmedoids.fasterpam(D, int(n_groups), max_iter=max_iter, init="random", random_state=seed, n_cpu=1)
+    return np.asarray(result.labels, dtype=np.int64)
 
 
 BASELINES = {

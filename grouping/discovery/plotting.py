@@ -80,11 +80,9 @@ def _camera_facing_muscles(m, data, tendon_ids):
     """A free camera looking along the muscles' thinnest direction, framing all of them."""
     import mujoco
 
-    pts = []
-    for t in tendon_ids:
-        adr, num = int(data.ten_wrapadr[t]), int(data.ten_wrapnum[t])
-        p = data.wrap_xpos.reshape(-1, 3)[adr:adr + num]
-        pts.append(p[data.wrap_obj.reshape(-1)[adr:adr + num] != -2])
+    from musclegym.kinematics import tendon_path_points
+
+    pts = [tendon_path_points(m, data, t) for t in tendon_ids]
     pts = np.concatenate(pts) if pts else np.zeros((0, 3))
     cam = mujoco.MjvCamera()
     mujoco.mjv_defaultFreeCamera(m, cam)

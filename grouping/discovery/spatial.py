@@ -27,6 +27,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from musclegym.kinematics import tendon_path_points
 from musclegym.model import MuscleInfo
 
 logger = logging.getLogger(__name__)
@@ -58,10 +59,7 @@ def path_centers(model: mujoco.MjModel, qpos: np.ndarray | None = None, center: 
     mujoco.mj_fwdPosition(model, data)
     out = np.zeros((len(info), 3))
     for k, t in enumerate(info.tendon_ids):
-        adr, num = int(data.ten_wrapadr[t]), int(data.ten_wrapnum[t])
-        pts = data.wrap_xpos.reshape(-1, 3)[adr:adr + num]
-        obj = data.wrap_obj.reshape(-1)[adr:adr + num]
-        pts = pts[obj != -2]
+        pts = tendon_path_points(model, data, t)
         if len(pts) == 0:  # fixed tendon: joints it couples
             wadr, wnum = int(model.tendon_adr[t]), int(model.tendon_num[t])
             joints = [int(model.wrap_objid[w]) for w in range(wadr, wadr + wnum)

@@ -24,28 +24,13 @@ import logging
 import mujoco
 import numpy as np
 
-from musclegym.kinematics import sample_postures
+from musclegym.kinematics import joint_dofs, moment_arms, sample_postures
 from musclegym.model import MuscleInfo, body_groups_path
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["tendon_jacobian", "joint_groups", "derive_truth", "bundled_truth", "same_grouping",
+__all__ = ["joint_groups", "derive_truth", "bundled_truth", "same_grouping",
            "polyarticular"]
-
-
-def tendon_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-    """Dense tendon Jacobian (``ntendon × nv``) after position stages (handles MuJoCo's sparse
-    ``ten_J`` of MuJoCo ≥ 3.3 and the older dense layout)."""
-    J = np.asarray(data.ten_J)
-    if J.size == model.ntendon * model.nv and not hasattr(model, "ten_J_rownnz"):
-        return J.reshape(model.ntendon, model.nv).copy()
-    dense = np.zeros((model.ntendon, model.nv))
-    rownnz, rowadr, colind = model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind
-    J = J.reshape(-1)
-    for t in range(model.ntendon):
-        a, n = int(rowadr[t]), int(rownnz[t])
-        dense[t, colind[a:a + n]] = J[a:a + n]
-    return dense
 
 
 def _body_name(model: mujoco.MjModel, b: int) -> str:
@@ -53,16 +38,13 @@ def _body_name(model: mujoco.MjModel, b: int) -> str:
 
 
 def joint_groups(model: mujoco.MjModel) -> list[tuple[str, list[int]]]:
-    """Joint groups ``(name, [joint ids])``: joints by body, merged through couplings."""
-    parent = list(range(model.nbody))
-
-    def find(b: int) -> int:
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        return b
+    """Joint groups ``(name, [joint ids])``: joints by body, merged through couplings (the
+    connected components of the body graph whose edges are the active joint couplings)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
 
     locked: set[int] = set()
+    edges: list[tuple[int, int]] = []
     for e in range(model.neq):
         if int(model.eq_type[e]) != int(mujoco.mjtEq.mjEQ_JOINT) or not model.eq_active0[e]:
             continue
@@ -70,23 +52,21 @@ def joint_groups(model: mujoco.MjModel) -> list[tuple[str, list[int]]]:
         if j2 < 0:
             locked.add(j1)
             continue
-        a, b = find(int(model.jnt_bodyid[j1])), find(int(model.jnt_bodyid[j2]))
-        if a != b:
-            parent[max(a, b)] = min(a, b)
+        edges.append((int(model.jnt_bodyid[j1]), int(model.jnt_bodyid[j2])))
+    rows, cols = (np.asarray(x, dtype=int) for x in zip(*edges)) if edges else (np.zeros(0, int),) * 2
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(model.nbody, model.nbody))
+    _, component = connected_components(graph, directed=False)
+    root = {}  # component -> its lowest-numbered body, which names the group
+    for b in range(model.nbody):
+        root.setdefault(int(component[b]), b)
     groups: dict[int, list[int]] = {}
     for j in range(model.njnt):
         if j in locked:
             continue
         if model.jnt_limited[j] and model.jnt_range[j, 1] <= model.jnt_range[j, 0]:
             continue
-        groups.setdefault(find(int(model.jnt_bodyid[j])), []).append(j)
-    return [(_body_name(model, root), joints) for root, joints in sorted(groups.items())]
-
-
-def _joint_dofs(model: mujoco.MjModel, j: int) -> list[int]:
-    n = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}.get(int(model.jnt_type[j]), 1)
-    start = int(model.jnt_dofadr[j])
-    return list(range(start, start + n))
+        groups.setdefault(root[int(component[int(model.jnt_bodyid[j])])], []).append(j)
+    return [(_body_name(model, r), joints) for r, joints in sorted(groups.items())]
 
 
 def derive_truth(model: mujoco.MjModel, n_postures: int = 200, rtol: float = 1e-3,
@@ -94,19 +74,13 @@ def derive_truth(model: mujoco.MjModel, n_postures: int = 200, rtol: float = 1e-
     """Ground-truth groups ``{group name: [muscle names]}`` of any model (see module doc)."""
     info = MuscleInfo.from_model(model)
     jgroups = joint_groups(model)
-    data = mujoco.MjData(model)
     qpos = sample_postures(model, n_postures, np.random.default_rng(seed))
-    peak = np.zeros((len(info), model.nv))
-    for q in qpos:
-        data.qpos[:] = q
-        mujoco.mj_fwdPosition(model, data)
-        J = np.abs(tendon_jacobian(model, data)[info.tendon_ids])
-        np.maximum(peak, J, out=peak)
+    peak = np.abs(moment_arms(model, qpos, info.tendon_ids)).max(axis=0)
     scale = peak.max(axis=1, keepdims=True)
     active = peak > rtol * np.maximum(scale, 1e-300)
     out: dict[str, list[str]] = {}
     for name, joints in jgroups:
-        dofs = [d for j in joints for d in _joint_dofs(model, j)]
+        dofs = [d for j in joints for d in joint_dofs(model, j)]
         members = [info.names[i] for i in np.flatnonzero(active[:, dofs].any(axis=1))] if dofs else []
         if members:
             key, k = name, 1

@@ -24,7 +24,7 @@ import numpy as np
 from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import DEFAULT_SIZE, MujocoEnv
 
-from musclegym.kinematics import apply_joint_equalities
+from musclegym.kinematics import apply_joint_equalities, scalar_joints
 from musclegym.model import (
     ASSETS_DIR,
     available_bodies,
@@ -43,7 +43,6 @@ DEFAULT_FRAME_SKIP = 10
 #: Per-muscle observation blocks, in the order they appear in the observation.
 MUSCLE_BLOCKS = ("muscle_length", "muscle_velocity", "muscle_force", "muscle_activation")
 
-_SCALAR_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
@@ -216,23 +215,9 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
         """Hook: change the spec before it is compiled (e.g. add target sites)."""
 
     def _init_joint_tables(self) -> None:
-        m = self.model
-        qadr, vadr, lo, hi = [], [], [], []
-        for j in range(m.njnt):
-            if int(m.jnt_type[j]) not in _SCALAR_JOINTS:
-                continue
-            qadr.append(m.jnt_qposadr[j])
-            vadr.append(m.jnt_dofadr[j])
-            if m.jnt_limited[j]:
-                lo.append(m.jnt_range[j, 0])
-                hi.append(m.jnt_range[j, 1])
-            else:
-                lo.append(-np.inf)
-                hi.append(np.inf)
-        self._scalar_qadr = np.asarray(qadr, dtype=int)
-        self._scalar_vadr = np.asarray(vadr, dtype=int)
-        self._scalar_lo = np.asarray(lo, dtype=float)
-        self._scalar_hi = np.asarray(hi, dtype=float)
+        table = scalar_joints(self.model)
+        self._scalar_qadr, self._scalar_vadr = table.qposadr, table.dofadr
+        self._scalar_lo, self._scalar_hi = table.lo, table.hi
 
     # ------------------------------------------------------------ observation
     def _task_blocks(self) -> tuple["OrderedDict[str, tuple[np.ndarray, np.ndarray]]", tuple[str, ...]]:

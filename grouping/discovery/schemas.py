@@ -5,7 +5,6 @@ Readers check the shape and name the file and field that is wrong; writing goes 
 """
 from __future__ import annotations
 
-import difflib
 import json
 import os
 from collections.abc import Mapping, Sequence
@@ -13,6 +12,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from musclegym.model import did_you_mean
 
 __all__ = [
     "GroupingFileError",
@@ -26,14 +27,6 @@ __all__ = [
 
 #: The ``format`` key of :meth:`grouping.discovery.estimator.MuscleGrouper.save` files.
 GROUPS_FORMAT = "musclegym-groups"
-
-
-def did_you_mean(name: str, known: Sequence[str]) -> str:
-    """``"; did you mean 'x'?"`` for the closest of ``known`` (difflib), or ``""``."""
-    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=3, cutoff=0.6)
-    if not close:
-        return ""
-    return "; did you mean " + " or ".join(repr(c) for c in close) + "?"
 
 
 
@@ -164,12 +157,15 @@ def load_groups(
             :meth:`MuscleGrouper.save <grouping.discovery.estimator.MuscleGrouper.save>`, a
             ground-truth ``groups.json`` (polyarticular muscles may appear in two groups: the
             one documented overlapping grouping), or a plain mapping. All but the ground
-            truth are partitions: a muscle listed in two groups is an error.
+            truth are partitions: a muscle listed in two groups is an error. A result whose
+            groups overlap gives its ``primary`` partition; its ``unmoved`` muscles are in no
+            group (and not required by ``muscle_names``).
         trial: which trial of a result file; ``None`` picks :func:`best_trial_index`.
         muscle_names: if given, validate coverage against them (see :func:`validate_groups`);
             overlap is allowed only for ground-truth files.
     """
     allow_overlap = False
+    unmoved: set[str] = set()  # a result's muscles that never moved: in no group
     if isinstance(source, Mapping):
         where = "grouping mapping"
         groups = _check_group_mapping(source, where)
@@ -183,14 +179,17 @@ def load_groups(
                 trial = best_trial_index(result)
             if not -n <= trial < n:
                 raise GroupingFileError(f"{source}: trial {trial} requested, file has {n} trial(s)")
-            lists = result["trials"][trial]["groups"]
+            chosen = result["trials"][trial]
+            lists = chosen.get("primary") or chosen["groups"]  # overlapping results carry a primary partition
+            unmoved = set(chosen.get("unmoved") or ())
             groups = _check_group_mapping({f"group{i}": g for i, g in enumerate(lists)}, f"{source} trial {trial}")
         elif isinstance(data, Mapping) and data.get("format") == GROUPS_FORMAT:
             groups = _check_group_mapping(data.get("groups"), where)
             saved = data.get("muscles")
             if not isinstance(saved, list) or not all(isinstance(m, str) for m in saved):
                 raise GroupingFileError(f"{where}: 'muscles' must be a list of muscle names")
-            validate_groups(groups, saved, where=where)
+            unmoved = set(data.get("unmoved") or ())
+            validate_groups(groups, [m for m in saved if m not in unmoved], where=where)
         elif isinstance(data, Mapping) and "groups" in data:
             groups = load_truth_json(source)
             allow_overlap = True
@@ -199,7 +198,8 @@ def load_groups(
                 f"{source}: neither a musclegym grouping result (with 'trials') nor a groups.json (with 'groups')"
             )
     if muscle_names is not None:
-        groups = validate_groups(groups, muscle_names, allow_overlap=allow_overlap, where=where)
+        groups = validate_groups(groups, [m for m in muscle_names if m not in unmoved],
+                                 allow_overlap=allow_overlap, where=where)
     elif not allow_overlap:
         _check_partition(groups, where)
     return groups

@@ -30,6 +30,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import tyro  # noqa: E402
 
+from envs_assets.synthetic import SynthArgs  # noqa: E402
 from grouping.discovery.pipeline import GroupingConfig  # noqa: E402
 
 logger = logging.getLogger(__name__)
@@ -162,10 +163,23 @@ def run_group(args: GroupCommand) -> int:
     return 0
 
 
+def run_synth(args: SynthArgs) -> int:
+    """``musclegym synth``: write a synthetic body and its groups.json (:mod:`envs_assets.synthetic`)."""
+    from envs_assets.synthetic import run
+
+    try:
+        paths = run(args)
+    except _USER_ERRORS as err:
+        return _error("synth", err)
+    print("wrote " + " and ".join(str(p) for p in paths))
+    return 0
+
+
 #: The tyro-generated subcommands: name -> (dataclass, runner, one-line help).
 _TYRO_COMMANDS = {
     "babble": (BabbleCommand, run_babble, "record random-babbling muscle lengths to an .npz"),
     "group": (GroupCommand, run_group, "babble -> connections -> groups -> metrics (+ JSON, PNG)"),
+    "synth": (SynthArgs, run_synth, "generate a synthetic body with known groups (MJCF + groups.json)"),
 }
 
 
@@ -181,7 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="musclegym", description="MuJoCo muscle bodies, environments and muscle grouping.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{bodies,envs,render,babble,group}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{bodies,envs,render,babble,group,synth}")
     add_env_commands(sub)
     for name, (_, _, text) in _TYRO_COMMANDS.items():
         sub.add_parser(name, help=f"{text} (see musclegym {name} --help)", add_help=False)

@@ -146,3 +146,13 @@ def test_module_runs_as_a_script(tmp_path):
                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "synthetic_m12_p00_s2.xml").is_file() and (tmp_path / "groups.json").is_file()
+
+
+def test_musclegym_synth_subcommand(tmp_path, capsys):
+    from grouping.cli import main as musclegym
+
+    assert musclegym(["synth", "--muscles", "20", "--poly", "0.3", "--seed", "1", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "synthetic_m20_p30_s1.xml").is_file()
+    assert "groups.json" in capsys.readouterr().out
+    assert musclegym(["synth", "--muscles", "0", "--out", str(tmp_path / "bad")]) == 2
+    assert "musclegym synth: error: n_muscles must be a positive integer, got 0" in capsys.readouterr().err

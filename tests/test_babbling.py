@@ -138,3 +138,13 @@ def test_bad_mode_and_sizes(arm):
         babble(arm, 10, mode="wild")
     with pytest.raises(ValueError, match="n_samples"):
         babble(arm, 1)
+
+
+def test_posture_chunks_and_float32_do_not_change_the_data():
+    from grouping.discovery.babbling import babble_postures
+
+    model = load_model("arm")
+    whole = babble_postures(model, 500, 3, noise_std=0.001)
+    assert np.array_equal(babble_postures(model, 500, 3, noise_std=0.001, chunk=7), whole)
+    single = babble(model, 500, seed=3, noise_std=0.001, dtype=np.float32).lengths
+    assert single.dtype == np.float32 and np.allclose(single, whole, rtol=1e-6, atol=0)

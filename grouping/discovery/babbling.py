@@ -100,23 +100,37 @@ def babbling_ranges(model: mujoco.MjModel, n: int = 2000, seed: int = 0,
     return lo + margin * span, hi - margin * span
 
 
+#: Posture babbling computes at most this many lengths (samples × tendons) per chunk, so the
+#: temporary float64 arrays of a chunk stay near 160 MB on 10,000-muscle bodies.
+CHUNK_ELEMENTS = 20_000_000
+
+
 def babble_postures(model: mujoco.MjModel, n_samples: int, seed: int | None = 0, *,
                     noise_std: float = 0.0, n_threads: int = 1, progress: bool = False,
-                    chunk: int = 10000) -> np.ndarray:
-    """Muscle lengths (``n_samples × M``) at random postures (kinematics only)."""
+                    chunk: int = 10000, dtype=np.float64) -> np.ndarray:
+    """Muscle lengths (``n_samples × M``) at random postures (kinematics only).
+
+    ``chunk`` postures at a time (fewer when ``chunk × ntendon`` exceeds
+    :data:`CHUNK_ELEMENTS`); the noise is added chunk by chunk from the same random stream as
+    one draw, so results do not depend on the chunk size. ``dtype=np.float32`` halves the
+    output (100,000 samples × 10,000 muscles: 4 GB instead of 8 GB).
+    """
     rng = np.random.default_rng(seed)
     ids = muscle_actuator_ids(model)
-    out = np.empty((n_samples, len(ids)))
+    out = np.empty((n_samples, len(ids)), dtype=dtype)
+    rows = max(1, min(int(chunk), CHUNK_ELEMENTS // max(1, int(model.ntendon), len(ids))))
     from tqdm.auto import tqdm
 
     with tqdm(total=n_samples, desc="babble (posture)", unit="sample", disable=not progress) as bar:
-        for start in range(0, n_samples, chunk):
-            stop = min(start + chunk, n_samples)
+        for start in range(0, n_samples, rows):
+            stop = min(start + rows, n_samples)
             qpos = sample_postures(model, stop - start, rng)
             out[start:stop] = muscle_lengths_at(model, qpos, ids, n_threads=n_threads)
             bar.update(stop - start)
     if noise_std > 0:
-        out += rng.normal(0.0, noise_std, size=out.shape)
+        for start in range(0, n_samples, rows):
+            stop = min(start + rows, n_samples)
+            out[start:stop] += rng.normal(0.0, noise_std, size=(stop - start, len(ids)))
     return out
 
 
@@ -252,7 +266,7 @@ def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
 def babble(body_or_path: str | os.PathLike | mujoco.MjModel, n_samples: int | None = None, *,
            mode: str = "posture", seed: int | None = 0, model_kwargs: dict | None = None,
            dynamic: DynamicConfig | None = None, noise_std: float = 0.0, n_threads: int = 1,
-           progress: bool = False, model_name: str | None = None) -> BabblingData:
+           progress: bool = False, model_name: str | None = None, dtype=np.float64) -> BabblingData:
     """Babble a bundled body, an MJCF file or a compiled model; return :class:`BabblingData`.
 
     Args:
@@ -264,6 +278,7 @@ def babble(body_or_path: str | os.PathLike | mujoco.MjModel, n_samples: int | No
         dynamic: settings of dynamic mode (:class:`DynamicConfig`).
         noise_std: length noise of posture mode (dynamic mode uses ``dynamic.noise_std``).
         n_threads: threads for posture kinematics.
+        dtype: of posture-mode lengths (``np.float32`` halves the memory of large bodies).
     """
     if mode not in MODES:
         raise ValueError(f"unknown babbling mode {mode!r}; choose one of {', '.join(MODES)}")
@@ -282,7 +297,7 @@ def babble(body_or_path: str | os.PathLike | mujoco.MjModel, n_samples: int | No
     config: dict[str, Any] = {"n_samples": int(n_samples), "model_kwargs": model_kwargs}
     if mode == "posture":
         lengths = babble_postures(model, n_samples, seed, noise_std=noise_std,
-                                  n_threads=n_threads, progress=progress)
+                                  n_threads=n_threads, progress=progress, dtype=dtype)
         config["noise_std"] = noise_std
     else:
         cfg = dynamic or DynamicConfig()

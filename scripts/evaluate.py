@@ -1,0 +1,263 @@
+"""Evaluate a policy trained by scripts/train.py over seeded episodes and record a video of one.
+
+Reads ``MODEL_DIR/model.zip`` (PPO or SAC, full or grouped policy), ``MODEL_DIR/vecnormalize.pkl``
+(observation statistics, when the run normalised) and ``MODEL_DIR/summary.json`` (the env id and
+algorithm, unless given). Runs ``--episodes`` episodes reset with seeds ``--seed``, ``--seed`` + 1,
+... (default 10000: the evaluation episodes of scripts/train.py, so the mean return matches its
+``eval_return_mean``), with deterministic actions unless ``--no-deterministic``, and writes into
+``--out`` (default ``MODEL_DIR/eval``):
+
+* ``eval.json``       — per episode: return, length, final and mean success, final and mean error
+  (Pose: RMS normalised muscle-length error ``info["length_error"]``; Reach: hand–target distance
+  ``info["distance"]``), and their means over the episodes;
+* ``episode<k>.gif``  — (or ``.mp4`` with ``--video mp4``, which needs imageio + imageio-ffmpeg)
+  episode ``--video-episode`` rendered offscreen (``render_mode="rgb_array"``; headless with
+  ``MUJOCO_GL=egl``). GIFs are written with Pillow, no ffmpeg needed.
+
+Example::
+
+    MUJOCO_GL=egl python scripts/evaluate.py runs/ArmPose-v0__ppo_grouped__0 --episodes 10
+"""
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import logging
+import math
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import gymnasium as gym
+import numpy as np
+import tyro
+from tqdm.auto import tqdm
+
+logger = logging.getLogger("evaluate")
+
+
+@dataclass
+class Args:
+    model_dir: Annotated[Path, tyro.conf.Positional]
+    """Run folder of scripts/train.py (model.zip, vecnormalize.pkl, summary.json)."""
+    episodes: int = 5
+    """Evaluation episodes."""
+    seed: int = 10_000
+    """Reset seed of the first episode (the others: seed + 1, ...); 10000 = scripts/train.py's evaluation."""
+    env: str | None = None
+    """Gymnasium id (default: from summary.json / grouping.json)."""
+    algo: Literal["ppo", "sac"] | None = None
+    """Algorithm of model.zip (default: from summary.json)."""
+    max_episode_steps: int | None = None
+    """Cut episodes at this many steps (default: the env's own limit)."""
+    deterministic: bool = True
+    """Take the policy's mean action (else sample)."""
+    video: Literal["gif", "mp4", "none"] = "gif"
+    """Video of one episode: gif (Pillow), mp4 (imageio + imageio-ffmpeg) or none."""
+    video_episode: int = 0
+    """Which evaluation episode to record (0-based)."""
+    frame_every: int = 1
+    """Render every this many steps (software rendering is slow; the video still plays in real time)."""
+    width: int = 320
+    """Video width in pixels."""
+    height: int = 240
+    """Video height in pixels."""
+    fps: float | None = None
+    """Video frame rate (default: real time, 1 / env dt)."""
+    out: Path | None = None
+    """Output folder (default: MODEL_DIR/eval)."""
+    progress: bool = True
+    """Show a progress bar over episodes."""
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise SystemExit(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
+
+
+def _run_info(args: Args) -> tuple[str, str]:
+    """(env id, algo) from the arguments or the run folder's summary.json / grouping.json."""
+    summary = args.model_dir / "summary.json"
+    saved = _read_json(summary).get("args", {}) if summary.is_file() else {}
+    grouping = args.model_dir / "grouping.json"
+    env_id = args.env or saved.get("env") or (_read_json(grouping).get("env") if grouping.is_file() else None)
+    if not env_id:
+        raise SystemExit(f"{args.model_dir}: no summary.json or grouping.json names the env: pass --env")
+    algo = args.algo or saved.get("algo")
+    if algo is None:
+        raise SystemExit(f"{args.model_dir}: no summary.json names the algorithm: pass --algo ppo or --algo sac")
+    if algo not in ("ppo", "sac"):
+        raise SystemExit(f"{summary}: algo {algo!r} is neither ppo nor sac")
+    return env_id, algo
+
+
+def load_run(model_dir: Path, env_id: str, algo: str):
+    """The model and (if saved) the frozen VecNormalize of a scripts/train.py run folder."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import grouping.learn.policies  # noqa: F401  (the grouped policy classes model.zip refers to)
+
+    path = model_dir / "model.zip"
+    if not path.is_file():
+        raise SystemExit(f"{path}: no such file (a scripts/train.py run folder holds model.zip)")
+    model = (PPO if algo == "ppo" else SAC).load(path, device="cpu")
+    expected = gym.make(env_id).observation_space.shape
+    if model.observation_space.shape != expected:
+        raise SystemExit(f"{path}: the model observes shape {model.observation_space.shape}, {env_id} gives {expected}")
+    normalizer = None
+    stats = model_dir / "vecnormalize.pkl"
+    if stats.is_file():
+        normalizer = VecNormalize.load(str(stats), DummyVecEnv([lambda: gym.make(env_id)]))
+        normalizer.training = False
+        normalizer.norm_reward = False
+    else:
+        logger.info("%s: no vecnormalize.pkl, observations are used raw", model_dir)
+    return model, normalizer
+
+
+def run_episode(env: gym.Env, model, normalizer, seed: int, deterministic: bool, frames: list | None = None,
+                frame_every: int = 1) -> dict:
+    """One episode reset with ``seed``; its return, length, success and error.
+
+    With ``frames``, the reset frame and every ``frame_every``-th step's frame are appended.
+    """
+    obs, _ = env.reset(seed=seed)
+    if frames is not None:
+        frames.append(env.render())
+    total, length, successes, errors, done = 0.0, 0, [], [], False
+    error_key = None
+    while not done:
+        x = normalizer.normalize_obs(obs) if normalizer is not None else obs
+        action, _ = model.predict(x, deterministic=deterministic)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += float(reward)
+        length += 1
+        successes.append(bool(info.get("success", False)))
+        error_key = error_key or next((k for k in ("length_error", "distance") if k in info), None)
+        if error_key:
+            errors.append(float(info[error_key]))
+        done = terminated or truncated
+        if frames is not None and length % frame_every == 0:
+            frames.append(env.render())
+    return {
+        "seed": seed, "return": total, "length": length,
+        "success": successes[-1] if successes else False,
+        "success_rate": float(np.mean(successes)) if successes else 0.0,
+        "error_name": error_key,
+        "final_error": errors[-1] if errors else None,
+        "mean_error": float(np.mean(errors)) if errors else None,
+    }
+
+
+def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
+    """GIF (Pillow) or MP4 (imageio-ffmpeg), chosen by the suffix; written atomically."""
+    from musclegym.io import atomic_write_bytes
+
+    if not frames:
+        raise ValueError("no frames to write")
+    if path.suffix == ".gif":
+        from PIL import Image
+
+        images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+        buf = io.BytesIO()
+        images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
+                       duration=max(1, round(1000.0 / fps)), loop=0)
+        return atomic_write_bytes(path, buf.getvalue())
+    if path.suffix == ".mp4":
+        try:
+            import imageio.v2 as imageio
+        except ImportError:
+            raise SystemExit("--video mp4 needs imageio and imageio-ffmpeg (pip install imageio imageio-ffmpeg); "
+                             "--video gif needs neither") from None
+        with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+            tmp_path = Path(tmp) / path.name
+            with imageio.get_writer(tmp_path, fps=fps, codec="libx264", macro_block_size=1) as writer:
+                for f in frames:
+                    writer.append_data(np.asarray(f, dtype=np.uint8))
+            return atomic_write_bytes(path, tmp_path.read_bytes())
+    raise ValueError(f"{path}: video must end in .gif or .mp4")
+
+
+def _mean(values: list) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    import torch
+
+    import musclegym  # noqa: F401  (registers the env ids)
+    from musclegym.io import atomic_write_json
+
+    torch.set_num_threads(1)
+    if not args.model_dir.is_dir():
+        raise SystemExit(f"{args.model_dir}: no such run folder")
+    if args.episodes < 1:
+        raise SystemExit(f"--episodes must be ≥ 1, got {args.episodes}")
+    if args.frame_every < 1:
+        raise SystemExit(f"--frame-every must be ≥ 1, got {args.frame_every}")
+    if args.video != "none" and not 0 <= args.video_episode < args.episodes:
+        raise SystemExit(f"--video-episode {args.video_episode} is not one of the {args.episodes} episode(s)")
+    env_id, algo = _run_info(args)
+    model, normalizer = load_run(args.model_dir, env_id, algo)
+    out = args.out or args.model_dir / "eval"
+    out.mkdir(parents=True, exist_ok=True)
+
+    make_kwargs = {} if args.max_episode_steps is None else {"max_episode_steps": args.max_episode_steps}
+    env = gym.make(env_id, **make_kwargs)
+    episodes = []
+    for k in tqdm(range(args.episodes), desc="episodes", disable=not args.progress):
+        episodes.append(run_episode(env, model, normalizer, args.seed + k, args.deterministic))
+    env.close()
+
+    video_path = None
+    if args.video != "none":
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        renv = gym.make(env_id, render_mode="rgb_array", width=args.width, height=args.height, **make_kwargs)
+        frames: list[np.ndarray] = []
+        recorded = run_episode(renv, model, normalizer, args.seed + args.video_episode, args.deterministic, frames,
+                               args.frame_every)
+        fps = args.fps or 1.0 / (float(renv.unwrapped.dt) * args.frame_every)
+        renv.close()
+        if args.deterministic and not math.isclose(recorded["return"], episodes[args.video_episode]["return"],
+                                                   rel_tol=1e-9, abs_tol=1e-9):
+            logger.warning("the recorded episode's return %.6f differs from the evaluated one %.6f",
+                           recorded["return"], episodes[args.video_episode]["return"])
+        video_path = write_video(frames, out / f"episode{args.video_episode}.{args.video}", fps)
+        logger.info("video: %s (%d frames, %.0f fps)", video_path, len(frames), fps)
+
+    returns = [e["return"] for e in episodes]
+    result = {
+        "model_dir": str(args.model_dir), "env": env_id, "algo": algo, "normalized": normalizer is not None,
+        "deterministic": args.deterministic, "seeds": [e["seed"] for e in episodes],
+        "return_mean": float(np.mean(returns)), "return_std": float(np.std(returns)),
+        "length_mean": float(np.mean([e["length"] for e in episodes])),
+        "success_mean": float(np.mean([e["success"] for e in episodes])),
+        "success_rate_mean": float(np.mean([e["success_rate"] for e in episodes])),
+        "error_name": episodes[0]["error_name"],
+        "final_error_mean": _mean([e["final_error"] for e in episodes]),
+        "mean_error_mean": _mean([e["mean_error"] for e in episodes]),
+        "episodes": episodes, "video": str(video_path) if video_path else None,
+        "video_frames": len(frames) if video_path else 0,
+        "args": {k: str(v) if isinstance(v, Path) else v for k, v in dataclasses.asdict(args).items()},
+        "command": " ".join([os.path.basename(sys.executable), "scripts/evaluate.py", *(argv if argv is not None else sys.argv[1:])]),
+    }
+    atomic_write_json(out / "eval.json", result)
+    err = result["final_error_mean"]
+    logger.info("%s on %s: return %.3f ± %.3f over %d episode(s), final success %.0f %%, final %s %s",
+                algo, env_id, result["return_mean"], result["return_std"], len(episodes), 100 * result["success_mean"],
+                result["error_name"], "n/a" if err is None else f"{err:.4f}")
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,127 @@
+"""scripts/evaluate.py on a tiny saved model in the layout scripts/train.py writes."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import musclegym  # noqa: F401
+from musclegym.model import body_groups_path
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = "musclegym/ArmPose-v0"
+STEPS = 6  # short episodes: offscreen rendering is software rendering on CI machines
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A grouped PPO trained 128 steps, saved as scripts/train.py saves it (model.zip, vecnormalize.pkl, summary.json)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from grouping.learn.policies import GroupedActorCriticPolicy
+    from grouping.learn.wrappers import GroupLayout
+
+    torch.set_num_threads(1)
+    d = tmp_path_factory.mktemp("run") / "ArmPose-v0__ppo_grouped__0"
+    d.mkdir()
+    vec = VecNormalize(DummyVecEnv([lambda: gym.make(ENV)]), norm_obs=True, norm_reward=False)
+    kwargs = GroupLayout.from_env(gym.make(ENV), body_groups_path("arm")).policy_kwargs()
+    model = PPO(GroupedActorCriticPolicy, vec, n_steps=64, batch_size=32, n_epochs=1, policy_kwargs=kwargs, seed=0,
+                device="cpu")
+    model.learn(128)
+    model.save(d / "model.zip")
+    vec.save(str(d / "vecnormalize.pkl"))
+    (d / "summary.json").write_text(json.dumps({"args": {"env": ENV, "algo": "ppo"}}))
+    return d, model, vec
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "scripts" / "evaluate.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses resolve the module's annotations through sys.modules
+    spec.loader.exec_module(module)
+    return module
+
+
+def _evaluate(*argv):
+    """The script's main, in this process (as `python scripts/evaluate.py ARGV` would run it)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    return _script().main([*map(str, argv), "--no-progress"])
+
+
+def _fails(*argv) -> str:
+    with pytest.raises(SystemExit) as err:
+        _evaluate(*argv)
+    return str(err.value)
+
+
+def test_metrics_and_gif(run_dir, tmp_path):
+    from PIL import Image
+
+    d, model, vec = run_dir
+    _evaluate(d, "--episodes", "2", "--video-episode", "1", "--width", "64", "--height", "48", "--out", tmp_path,
+              "--max-episode-steps", STEPS)
+    result = json.loads((tmp_path / "eval.json").read_text())
+    assert result["seeds"] == [10_000, 10_001] and result["normalized"] and result["error_name"] == "length_error"
+    # the returns are those of the saved policy on the saved statistics, recomputed here independently
+    vec.training = False
+    for ep in result["episodes"]:
+        env = gym.make(ENV, max_episode_steps=STEPS)
+        obs, _ = env.reset(seed=ep["seed"])
+        total, done, errors = 0.0, False, []
+        while not done:
+            action, _ = model.predict(vec.normalize_obs(obs), deterministic=True)
+            obs, r, term, trunc, info = env.step(action)
+            total += r
+            errors.append(info["length_error"])
+            done = term or trunc
+        assert ep["return"] == pytest.approx(total, rel=1e-9)
+        assert ep["final_error"] == pytest.approx(errors[-1]) and ep["mean_error"] == pytest.approx(np.mean(errors))
+        assert ep["length"] == len(errors) == STEPS
+    assert result["return_mean"] == pytest.approx(np.mean([e["return"] for e in result["episodes"]]))
+    gif = tmp_path / "episode1.gif"
+    assert result["video"] == str(gif)
+    with Image.open(gif) as im:
+        assert im.size == (64, 48)
+        assert im.n_frames == result["episodes"][1]["length"] + 1  # the reset frame, then one per step
+        im.seek(im.n_frames - 1)
+        assert np.asarray(im.convert("RGB")).std() > 0  # a rendered scene, not a blank frame
+
+
+@pytest.mark.skipif(importlib.util.find_spec("imageio_ffmpeg") is None, reason="imageio-ffmpeg not installed")
+def test_mp4(run_dir, tmp_path):
+    d, *_ = run_dir
+    result = _evaluate(d, "--episodes", "1", "--video", "mp4", "--width", "64", "--height", "48", "--out", tmp_path,
+                       "--max-episode-steps", STEPS, "--frame-every", 2)
+    assert result["video_frames"] == 1 + STEPS // 2
+    data = (tmp_path / "episode0.mp4").read_bytes()
+    assert data[4:8] == b"ftyp"  # an MP4 container
+
+
+def test_errors_name_the_problem(run_dir, tmp_path):
+    assert "pass --env" in _fails(tmp_path, "--episodes", "1")
+    assert "model.zip: no such file" in _fails(tmp_path, "--env", ENV, "--algo", "ppo", "--video", "none")
+    d, *_ = run_dir
+    assert "observes shape (32,)" in _fails(d, "--env", "musclegym/ArmReach-v0", "--video", "none")
+    assert "--video-episode 3" in _fails(d, "--episodes", "2", "--video-episode", "3")
+
+
+def test_command_line(run_dir, tmp_path):
+    """As a user runs it: a subprocess, headless."""
+    d, *_ = run_dir
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate.py"), str(d), "--episodes", "1",
+                           "--width", "32", "--height", "32", "--max-episode-steps", "3", "--out", str(tmp_path),
+                           "--no-progress"],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "return" in proc.stderr and (tmp_path / "episode0.gif").is_file() and (tmp_path / "eval.json").is_file()

@@ -1,0 +1,109 @@
+"""Per-group policies on Ray RLlib (the optional ``ray`` extra), in local mode on the CPU."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from grouping.learn.rllib import _grouped_parallel_env, own_policy
+from musclegym.model import body_groups_path
+
+ARM_TRUTH = str(body_groups_path("arm"))
+ROOT = Path(__file__).resolve().parents[1]
+HAVE_RAY = importlib.util.find_spec("ray") is not None and importlib.util.find_spec("ray.rllib") is not None
+needs_ray = pytest.mark.skipif(not HAVE_RAY, reason="Ray RLlib is not installed (pip install 'musclegym[ray]')")
+
+
+def test_env_config_is_checked_and_agents_map_to_their_own_policy():
+    with pytest.raises(ValueError, match="unknown key.*'grouping'"):
+        _grouped_parallel_env({"env_id": "musclegym/ArmPose-v0", "grouping": ARM_TRUTH})
+    with pytest.raises(ValueError, match="needs 'env_id'"):
+        _grouped_parallel_env({"groups": ARM_TRUTH})
+    env = _grouped_parallel_env({"env_id": "musclegym/ArmPose-v0", "groups": ARM_TRUTH})
+    assert [own_policy(a) for a in env.possible_agents] == ["shoulder", "elbow", "wrist"]
+
+
+@pytest.fixture
+def local_ray():
+    ray = pytest.importorskip("ray", reason="Ray RLlib is not installed (pip install 'musclegym[ray]')")
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+@needs_ray
+@pytest.mark.slow
+def test_per_group_ppo_trains_in_local_mode(local_ray):
+    import torch
+
+    from grouping.learn.rllib import evaluate_grouped, grouped_ppo_config, module_parameter_counts
+
+    torch.set_num_threads(1)
+    config = grouped_ppo_config("musclegym/ArmPose-v0", ARM_TRUTH, train_batch_size=200, minibatch_size=50,
+                                num_epochs=2, hidden=(8,), seed=0)
+    assert config.enable_rl_module_and_learner  # the new API stack
+    algo = config.build_algo()
+    try:
+        groups = ["shoulder", "elbow", "wrist"]
+        assert set(algo.config.policies) == set(groups)  # one policy per group in the policy map
+        env = _grouped_parallel_env({"env_id": "musclegym/ArmPose-v0", "groups": ARM_TRUTH})
+        before = {}
+        for g in groups:
+            module = algo.get_module(g)
+            assert module.observation_space.shape == env.observation_space(g).shape
+            assert module.action_space.shape == env.action_space(g).shape
+            before[g] = [p.detach().clone() for p in module.parameters()]
+        steps = 0
+        while steps < 400:
+            result = algo.train()
+            steps = int(result["num_env_steps_sampled_lifetime"])
+        runners = result["env_runners"]
+        # per-group rewards: each module has its own returns, and they add up to the env return
+        per_module = runners["module_episode_returns_mean"]
+        assert set(per_module) == set(groups)
+        assert len({round(float(v), 6) for v in per_module.values()}) == 3  # not one shared reward
+        assert sum(float(v) for v in per_module.values()) == pytest.approx(float(runners["episode_return_mean"]), rel=1e-6)
+        # every group's own learner updated its own network
+        learners = result["learners"]
+        for g in groups:
+            assert g in learners and np.isfinite(float(learners[g]["policy_loss"]))
+            after = list(algo.get_module(g).parameters())
+            assert any(not torch.equal(a, b) for a, b in zip(after, before[g])), g
+        counts = module_parameter_counts(algo)
+        assert set(counts) == set(groups) and all(0 < c["actor_parameters"] < c["parameters"] for c in counts.values())
+        returns = evaluate_grouped(algo, "musclegym/ArmPose-v0", ARM_TRUTH, 2, 10_000)
+        assert returns.shape == (2,) and np.isfinite(returns).all() and (returns < 0).all()
+        again = evaluate_grouped(algo, "musclegym/ArmPose-v0", ARM_TRUTH, 2, 10_000)
+        np.testing.assert_array_equal(returns, again)  # deterministic actions, fixed seeds, frozen statistics
+    finally:
+        algo.stop()
+
+
+@needs_ray
+def test_bad_grouping_fails_before_ray_starts_work():
+    from grouping.learn.rllib import grouped_ppo_config
+
+    with pytest.raises(ValueError, match="'not_a_muscle'"):
+        grouped_ppo_config("musclegym/ArmPose-v0", {"a": ["not_a_muscle"]})
+
+
+@needs_ray
+@pytest.mark.slow
+def test_train_rllib_script(tmp_path):
+    cmd = [sys.executable, str(ROOT / "scripts" / "train_rllib.py"), "--env", "musclegym/ArmPose-v0", "--steps", "200",
+           "--train-batch-size", "200", "--minibatch-size", "50", "--n-epochs", "1", "--hidden", "8",
+           "--eval-episodes", "1", "--num-cpus", "1", "--out", str(tmp_path), "--run-name", "r", "--no-progress"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run = tmp_path / "r"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["env_steps"] >= 200 and summary["groups"] == ["elbow", "shoulder", "wrist"]
+    assert np.isfinite(summary["eval_return_mean"]) and summary["api_stack"] == "new"
+    assert (run / "checkpoint" / "rllib_checkpoint.json").is_file()
+    rows = (run / "progress.csv").read_text().splitlines()
+    assert rows[0] == "iteration,env_steps,episode_return_mean,seconds" and len(rows) >= 2

@@ -6,12 +6,14 @@ Importing ``musclegym`` registers the environment ids (cheap: entry-point string
     import musclegym  # noqa: F401
     env = gym.make("musclegym/ArmPose-v0")
 
-Ids: ``musclegym/{Arm,Musashi,Kengoro}{Babble,Pose,Reach}-v0`` and the generic
-``musclegym/{Babble,Pose,Reach}-v0``, which take ``body=`` (a bundled body or an MJCF path).
+Ids: ``musclegym/{Arm,Musashi,Kengoro}{Babble,Pose,Reach}-v0`` (one body each: they refuse
+another ``body=``) and the generic ``musclegym/{Babble,Pose,Reach}-v0``, which take ``body=``
+(a bundled body or an MJCF path).
 The main classes and functions are importable from here; they are loaded on first use.
 """
 from __future__ import annotations
 
+import functools
 import importlib
 from typing import Any
 
@@ -29,6 +31,21 @@ TASKS = {
 }
 
 
+def _make_body_env(entry_point: str, env_id: str, task: str, registered_body: str, /, **kwargs: Any):
+    """Entry point of a body-specific id: the env of its body, refusing another ``body=``."""
+    body = registered_body
+    given = kwargs.get("body", body)
+    if str(given) != body:
+        raise ValueError(
+            f"{env_id} is the {body!r} body's id and does not take body={given!r} (its episode "
+            f"length and name are {body}'s); use the generic id: "
+            f"gym.make('musclegym/{task}-v0', body={str(given)!r})"
+        )
+    from gymnasium.envs.registration import load_env_creator
+
+    return load_env_creator(entry_point)(**{**kwargs, "body": body})
+
+
 def _register_all() -> None:
     for task, (entry_point, arm_steps, other_steps) in TASKS.items():
         for body, prefix in BODIES.items():
@@ -36,7 +53,7 @@ def _register_all() -> None:
             if env_id not in registry:
                 register(
                     id=env_id,
-                    entry_point=entry_point,
+                    entry_point=functools.partial(_make_body_env, entry_point, env_id, task, body),
                     max_episode_steps=arm_steps if body == "arm" else other_steps,
                     kwargs={"body": body},
                 )

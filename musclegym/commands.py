@@ -57,6 +57,8 @@ def _cmd_envs(args: argparse.Namespace) -> int:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
+    # Rendering is headless by default; this only helps if MuJoCo is not imported yet (the
+    # musclegym command sets MUJOCO_GL before any import).
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium as gym
 
@@ -85,13 +87,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
     env.close()
     import io
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.image import imsave  # no pyplot, no backend switch
 
     buffer = io.BytesIO()
-    plt.imsave(buffer, image, format="png")
+    imsave(buffer, image, format="png")
     out = Path(args.out or f"{Path(str(args.body)).stem}.png")
     atomic_write_bytes(out, buffer.getvalue())
     print(f"wrote {out}")

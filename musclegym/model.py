@@ -39,6 +39,7 @@ __all__ = [
     "load_model",
     "muscle_actuator_ids",
     "muscle_names",
+    "did_you_mean",
     "MuscleInfo",
     "compile_spec",
     "mujoco_warnings_to_logging",
@@ -147,6 +148,24 @@ def _set_kinematic_lengthranges(spec: mujoco.MjSpec, n_samples: int = 2000, seed
         actuator.lengthrange = [float(lo[k] - 0.05 * span[k]), float(hi[k] + 0.05 * span[k])]
 
 
+_LINE = re.compile(r"[Ll]ine(?: number=| )(\d+)")
+
+
+def _parse_error(path: Path, message: str) -> str:
+    """One line naming the file and line, MuJoCo's parser message and the offending line."""
+    text = " ".join(message.split())
+    match = _LINE.search(message)
+    if not match:
+        return f"{path}: MuJoCo {mujoco.__version__} cannot parse this MJCF: {text}"
+    line = int(match.group(1))
+    try:
+        source = path.read_text(errors="replace").splitlines()[line - 1].strip()
+    except (OSError, IndexError):
+        source = ""
+    shown = f" (line {line}: {source[:100]!r})" if source else ""
+    return f"{path}:{line}: MuJoCo {mujoco.__version__} cannot parse this MJCF: {text}{shown}"
+
+
 def load_spec(
     body_or_path: str | os.PathLike,
     *,
@@ -180,12 +199,12 @@ def load_spec(
                            mujoco.__version__, "; ".join(removed))
         elif _UNKNOWN_ATTR.search(message):
             raise ModelLoadError(
-                f"{path}: MuJoCo {mujoco.__version__} cannot parse this model: {message}. "
+                f"{_parse_error(path, message)}. "
                 "The attribute was removed from MuJoCo's schema; load with "
                 "strip_unknown_attributes=True (CLI: --strip-unknown-attributes) to drop it."
             ) from None
         else:
-            raise ModelLoadError(f"{path}: MuJoCo {mujoco.__version__} cannot parse it: {message}") from None
+            raise ModelLoadError(_parse_error(path, message)) from None
     if free_base:
         _add_free_base(spec, path)
     if fix_lengthrange:
@@ -274,6 +293,15 @@ def muscle_actuator_ids(model: mujoco.MjModel, source: object = None) -> np.ndar
     return ids
 
 
+def did_you_mean(name: str, known) -> str:
+    """``"; did you mean 'x'?"`` naming the closest of ``known`` (difflib), or ``""``: the
+    suffix of every "unknown muscle" message."""
+    import difflib
+
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=3, cutoff=0.6)
+    return "; did you mean " + " or ".join(repr(c) for c in close) + "?" if close else ""
+
+
 def muscle_names(model: mujoco.MjModel) -> list[str]:
     """Names of the muscles in model order (``actuator<i>`` for an unnamed actuator)."""
     return [model.actuator(int(i)).name or f"actuator{int(i)}" for i in muscle_actuator_ids(model)]
@@ -294,6 +322,13 @@ class MuscleInfo:
 
     def __len__(self) -> int:
         return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Position of muscle ``name``; a KeyError with a "did you mean" for a typo."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no muscle {name!r}{did_you_mean(name, self.names)}") from None
 
 
 @contextlib.contextmanager

@@ -1,4 +1,4 @@
-"""The musclegym command (bodies, render), model loading errors and grouping.discovery.schemas."""
+"""The musclegym command (bodies, envs, render), model loading errors and grouping.discovery.schemas."""
 from __future__ import annotations
 
 import json
@@ -23,13 +23,44 @@ def test_bodies_json(capsys):
     assert rows["musashi"]["groups"] == rows["kengoro"]["groups"] == 14
 
 
-def test_render_writes_png(tmp_path):
-    pytest.importorskip("OpenGL")
-    out = tmp_path / "arm.png"
+def test_envs_lists_every_id(capsys):
+    import musclegym
+
+    assert main(["envs", "--json"]) == 0
+    rows = {r["id"]: r for r in json.loads(capsys.readouterr().out)}
+    assert set(rows) == set(musclegym.registered_ids())
+    assert rows["musclegym/MusashiPose-v0"] == {"id": "musclegym/MusashiPose-v0", "max_episode_steps": 200, "body": "musashi"}
+    assert rows["musclegym/Pose-v0"]["body"] == "body="  # generic: takes body=
+    assert main(["envs"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert table[0].split() == ["id", "steps", "body"] and len(table) == 1 + len(rows)
+
+
+def _egl_missing() -> str | None:
+    """Why headless (EGL) rendering cannot work here, or None when it can.
+
+    The only documented reason to skip the render test: MUJOCO_GL=egl (set by conftest.py
+    before MuJoCo loads, unless the environment names another backend) on a machine without
+    an EGL driver. Any other failure, or any failure of another backend, fails the test.
+    """
+    if os.environ.get("MUJOCO_GL") != "egl":
+        return None
     try:
-        status = main(["render", "arm", "--out", str(out), "--width", "96", "--height", "96"])
-    except Exception as err:  # no EGL on this machine
-        pytest.skip(f"headless rendering unavailable: {err}")
+        from mujoco.egl import GLContext
+
+        context = GLContext(8, 8)
+    except (ImportError, RuntimeError, OSError, AttributeError) as err:  # no libEGL / no EGL display
+        return f"no EGL: {type(err).__name__}: {err}"
+    context.free()
+    return None
+
+
+def test_render_writes_png(tmp_path):
+    reason = _egl_missing()
+    if reason:
+        pytest.skip(reason)
+    out = tmp_path / "arm.png"
+    status = main(["render", "arm", "--out", str(out), "--width", "96", "--height", "96"])
     assert status == 0
     import matplotlib.image as mpimg
 
@@ -58,8 +89,16 @@ def test_model_errors(tmp_path):
         load_model(motor)
     broken = tmp_path / "broken.xml"
     broken.write_text("<mujoco><worldbody>")
-    with pytest.raises(ModelLoadError, match="broken.xml"):
+    with pytest.raises(ModelLoadError, match="broken.xml:1: .*MISMATCHED_ELEMENT"):
         load_model(broken)
+    bad = tmp_path / "bad.xml"
+    bad.write_text('<mujoco>\n<worldbody>\n<body>\n<geom size="a b"/>\n</body>\n</worldbody>\n</mujoco>\n')
+    with pytest.raises(ModelLoadError) as err:
+        load_model(bad)
+    message = str(err.value)
+    assert message.startswith(f"{bad}:4: ")  # the file and the line
+    assert "bad format in attribute 'size'" in message  # the parser's message
+    assert '<geom size="a b"/>' in message and "\n" not in message  # the line itself, one line
 
 
 def test_free_base_adds_a_free_joint():
@@ -96,6 +135,11 @@ def test_load_groups_sources_and_errors(tmp_path):
         load_groups({"x": ["a", "b", "c"]}, muscle_names=names)
     with pytest.raises(GroupingFileError, match="names muscle 'z'"):
         load_groups({"x": ["a", "b", "c", "d", "z"]}, muscle_names=names)
+    with pytest.raises(GroupingFileError, match="'c' is in more than one group: x, y"):
+        load_groups({"x": ["a", "b", "c"], "y": ["c", "d"]})  # a partition, even without names
+    muscles = ["biceps_long", "biceps_short", "triceps"]
+    with pytest.raises(GroupingFileError, match="'bicep_long'.*did you mean 'biceps_long'"):
+        load_groups({"x": ["bicep_long", "biceps_short"], "y": ["triceps"]}, muscle_names=muscles)
     foreign = tmp_path / "foreign.json"
     foreign.write_text('{"hello": 1}')
     with pytest.raises(GroupingFileError, match="neither a musclegym grouping result"):

@@ -115,7 +115,8 @@ def test_bad_actions_raise(env_id):
     env = _make(env_id)
     env.reset(seed=0)
     n = env.unwrapped.n_muscles
-    with pytest.raises(ValueError, match=rf"shape \({n + 1},\).*expected \({n},\)"):
+    body = env.unwrapped.body
+    with pytest.raises(ValueError, match=rf"shape \({n + 1},\).*expected \({n},\).*muscle of {body}\)"):
         env.step(np.zeros(n + 1))
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros((1, n)))
@@ -126,6 +127,14 @@ def test_bad_actions_raise(env_id):
     bad[n - 1] = np.inf
     with pytest.raises(ValueError, match="not finite"):
         env.step(bad)
+
+
+def test_body_specific_id_refuses_another_body():
+    with pytest.raises(ValueError, match=r"MusashiPose-v0 is the 'musashi' body's id.*musclegym/Pose-v0', body='arm'"):
+        gym.make("musclegym/MusashiPose-v0", body="arm")
+    env = gym.make("musclegym/Pose-v0", body="arm")
+    assert env.unwrapped.body == "arm" and env.spec.id == "musclegym/Pose-v0"
+    assert gym.make("musclegym/ArmPose-v0", body="arm").spec.max_episode_steps == 100  # its own body: fine
 
 
 def test_out_of_range_actions_are_clipped():

@@ -15,6 +15,7 @@ import numpy as np
 
 from grouping.discovery.validate import BabblingError, check_lengths
 from musclegym.io import atomic_savez
+from musclegym.model import did_you_mean
 
 __all__ = ["BabblingData", "save_babbling", "load_babbling"]
 
@@ -80,6 +81,7 @@ def load_babbling(path: str | os.PathLike, muscle_names: list[str] | None = None
         extra = sorted(set(names) - set(muscle_names))
         absent = sorted(set(muscle_names) - set(names))
         detail = (f"file has {extra[:5]} the model lacks; model has {absent[:5]} the file lacks"
+                  + (did_you_mean(extra[0], absent) if extra and absent else "")
                   if extra or absent else "same muscles in a different order")
         raise BabblingError(f"{path}: muscle names do not match the model ({detail})")
     return BabblingData(lengths, names, model, mode, None if seed < 0 else seed, config)

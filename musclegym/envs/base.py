@@ -347,7 +347,7 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
         if a.shape != self.action_space.shape:
             raise ValueError(
                 f"action has shape {a.shape}, expected {self.action_space.shape} "
-                f"(one activation per muscle of {self._model_path.name})"
+                f"(one activation per muscle of {self.body})"
             )
         if not math.isfinite(a.sum()):
             bad = np.flatnonzero(~np.isfinite(a))

@@ -12,7 +12,7 @@ from gymnasium import utils
 
 from musclegym.envs.base import MuscleEnv
 from musclegym.kinematics import sample_postures
-from musclegym.model import ModelLoadError
+from musclegym.model import ModelLoadError, did_you_mean
 
 __all__ = ["ReachEnv", "DEFAULT_HAND_SITES"]
 
@@ -120,7 +120,8 @@ class ReachEnv(MuscleEnv):
             missing = [h for h in self._requested_hands if h not in names]
             if missing:
                 raise ModelLoadError(
-                    f"{self._model_path}: no site(s) {', '.join(missing)}; sites are "
+                    f"{self._model_path}: no site(s) {', '.join(missing)}"
+                    f"{did_you_mean(missing[0], [n for n in names if n])}; sites are "
                     f"{', '.join(n for n in names if n) or '(none)'}"
                 )
             hands = self._requested_hands

@@ -22,9 +22,10 @@ from grouping.discovery.babbling import DynamicConfig, babble
 from grouping.discovery.babbling_data import BabblingData, load_babbling
 from grouping.discovery.estimator import MuscleGrouper
 from grouping.discovery.metrics import consistency_rates
+from grouping.discovery.schemas import did_you_mean
 from grouping.discovery.spatial import load_distances, muscle_distances
 from grouping.discovery.truth import bundled_truth, derive_truth
-from musclegym.model import available_bodies, load_model, muscle_names
+from musclegym.model import available_bodies, body_groups_path, load_model, muscle_names
 
 logger = logging.getLogger(__name__)
 
@@ -118,10 +119,12 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
     else:
         truth, truth_source = _truth_for(body, model)
     known = set(names)
+    where = cfg.truth or (str(body_groups_path(body)) if truth_source == "groups.json" else body)
     for g, ms in truth.items():
         bad = [m for m in ms if m not in known]
         if bad:
-            raise ValueError(f"{body}: ground-truth group {g!r} names muscle(s) the model lacks: {', '.join(bad)}")
+            raise ValueError(f"{where}: ground-truth group {g!r} names muscle(s) that {body} lacks: "
+                             f"{', '.join(bad)}{did_you_mean(bad[0], names)}")
     params = asdict(cfg.grouper) if not isinstance(cfg.grouper, dict) else dict(cfg.grouper)
     n_groups = params["n_groups"]
     if n_groups is None:

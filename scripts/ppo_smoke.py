@@ -14,20 +14,18 @@ stable-baselines3 recommends for MuJoCo tasks; rewards are reported unnormalised
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
-import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import torch
+import tyro
+from matplotlib.figure import Figure
 
 import musclegym  # noqa: F401  (registers the ids)
+from musclegym.io import atomic_write_bytes, atomic_write_json
 
 
 @dataclass
@@ -50,8 +48,10 @@ class Args:
     """Adam learning rate"""
     gamma: float = 0.98
     """discount factor"""
-    eval_episodes: int = 20
-    """evaluation episodes before and after training (same seeds)"""
+    eval_episodes: int = 4
+    """evaluation episodes before and after training (reset seeds 100, 101, ...; one eval env each)"""
+    progress: bool = False
+    """show SB3's progress bar (rich)"""
     output_dir: str = "runs"
     """where the learning curve PNG, the JSON summary (and TensorBoard logs) go"""
     tensorboard: bool = False
@@ -60,53 +60,32 @@ class Args:
     """torch CPU threads"""
 
 
-def parse_args() -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    for field in dataclasses.fields(Args):
-        flag = "--" + field.name.replace("_", "-")
-        if field.type in ("bool", bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=field.default)
-        else:
-            kind = {"int": int, "float": float, "str": str}[str(field.type)]
-            parser.add_argument(flag, type=kind, default=field.default)
-    return Args(**vars(parser.parse_args()))
+def parse_args(argv: list[str] | None = None) -> Args:
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
-def evaluate(model, vec_normalize, env_id: str, episodes: int, seed: int) -> tuple[float, float]:
-    """Mean return and mean final ``length_error`` (Pose) / ``distance`` (Reach) of the
-    deterministic policy over ``episodes`` episodes with seeds ``seed, seed+1, ...``."""
-    env = gym.make(env_id)
-    returns, finals = [], []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        total, done, info = 0.0, False, {}
-        while not done:
-            norm = vec_normalize.normalize_obs(obs[None].astype(np.float32))
-            action, _ = model.predict(norm, deterministic=True)
-            obs, reward, terminated, truncated, info = env.step(action[0])
-            total += reward
-            done = terminated or truncated
-        returns.append(total)
-        finals.append(info.get("length_error", info.get("distance", np.nan)))
-    env.close()
+def evaluate(model, eval_env, seed: int, episodes: int) -> tuple[float, float]:
+    """SB3's ``evaluate_policy`` on the episodes reset with seeds ``seed .. seed + episodes − 1``
+    (one per eval env), and the mean final ``length_error`` (Pose) / ``distance`` (Reach)."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    finals: list[float] = []
+
+    def last_info(locals_, _globals):
+        if locals_["done"]:
+            info = locals_["info"]
+            finals.append(float(info.get("length_error", info.get("distance", np.nan))))
+
+    eval_env.seed(seed)
+    returns, _ = evaluate_policy(model, eval_env, n_eval_episodes=episodes, deterministic=True,
+                                 return_episode_rewards=True, callback=last_info)
     return float(np.mean(returns)), float(np.mean(finals))
-
-
-def atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def main(args: Args) -> dict:
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
     torch.set_num_threads(args.torch_threads)
     run_name = f"{args.env_id.replace('/', '_')}__ppo_smoke__{args.seed}__{int(time.time())}"
@@ -121,18 +100,19 @@ def main(args: Args) -> dict:
         learning_rate=args.learning_rate, gamma=args.gamma, seed=args.seed, device="cpu", verbose=0,
         tensorboard_log=str(out / "tb") if args.tensorboard else None,
     )
-    eval_seed = 10_000 + args.seed
-    venv.training = False
-    start_return, start_error = evaluate(model, venv, args.env_id, args.eval_episodes, eval_seed)
-    venv.training = True
+    eval_seed = 100  # the same episodes for every run (docs/results.md evaluates on seeds 100-103)
+    eval_env = VecNormalize(make_vec_env(args.env_id, n_envs=args.eval_episodes, seed=eval_seed), training=False,
+                            norm_reward=False)
+    sync_envs_normalization(venv, eval_env)
+    start_return, start_error = evaluate(model, eval_env, eval_seed, args.eval_episodes)
     print(f"[{run_name}] untrained policy: mean return {start_return:.3f}, final error {start_error:.4f}")
 
     t0 = time.perf_counter()
-    model.learn(total_timesteps=args.steps, tb_log_name=run_name, progress_bar=False)
+    model.learn(total_timesteps=args.steps, tb_log_name=run_name, progress_bar=args.progress)
     train_seconds = time.perf_counter() - t0
 
-    venv.training = False
-    end_return, end_error = evaluate(model, venv, args.env_id, args.eval_episodes, eval_seed)
+    sync_envs_normalization(venv, eval_env)
+    end_return, end_error = evaluate(model, eval_env, eval_seed, args.eval_episodes)
     print(f"[{run_name}] trained policy:   mean return {end_return:.3f}, final error {end_error:.4f} "
           f"({args.steps} steps in {train_seconds:.0f} s, {args.steps / train_seconds:.0f} steps/s)")
 
@@ -157,12 +137,8 @@ def main(args: Args) -> dict:
     print(f"[{run_name}] training episodes: first 10 % mean return {summary['train_return_first_10pct']:.3f}, "
           f"last 10 % {summary['train_return_last_10pct']:.3f} ({len(returns)} episodes)")
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig = Figure(figsize=(6, 3.5))
+    ax = fig.add_subplot()
     steps_axis = np.cumsum([e[2] for e in episodes])
     ax.plot(steps_axis, returns, ".", alpha=0.25, label="episode return")
     if len(returns) >= k:
@@ -176,10 +152,13 @@ def main(args: Args) -> dict:
     ax.legend(fontsize=7)
     fig.tight_layout()
     png = out / f"{run_name}.png"
-    atomic_write(png, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-    plt.close(fig)
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=100, format="png")
+    atomic_write_bytes(png, buf.getvalue())
     summary["curve_png"] = str(png)
-    atomic_write(out / f"{run_name}.json", lambda tmp: Path(tmp).write_text(json.dumps(summary, indent=2)))
+    atomic_write_json(out / f"{run_name}.json", summary)
     print(f"[{run_name}] wrote {png}")
     return summary
 

@@ -2,14 +2,23 @@
 
 One run = one (env, algo, policy kind, seed). The run folder ``<out>/<run_name>/`` holds:
 
-* ``monitor.csv``   — one row per training episode (return ``r``, length ``l``, time ``t``),
-* ``eval.csv``      — with ``--eval-every``: deterministic return on fixed evaluation episodes,
+* ``<i>.monitor.csv`` — one row per training episode of training env ``i`` (return ``r``,
+  length ``l``, time ``t``),
+* ``eval.csv``      — deterministic return on the fixed evaluation episodes (reset seeds
+  ``--eval-seed`` .. ``+ --eval-episodes − 1``, default 100–103) at step 0, every
+  ``--eval-every`` env steps and at the end (SB3's ``EvalCallback``; ``evaluations.npz`` too),
 * ``progress.csv`` and TensorBoard event files — SB3's training scalars,
-* ``model.zip``     — the trained model (``PPO.load`` / ``SAC.load``),
+* ``model.zip``     — the trained model (``PPO.load`` / ``GroupedPPO.load`` / ``SAC.load``),
 * ``vecnormalize.pkl`` — observation-normalisation statistics (``VecNormalize.load``), unless
   ``--no-normalize``,
 * ``grouping.json`` — the resolved grouping the policy was built from (grouped runs),
-* ``summary.json``  — arguments, parameter counts, wall time, final deterministic evaluation.
+* ``summary.json``  — arguments, parameter counts, wall time, env steps/s, final evaluation.
+
+PPO variants (``--algo ppo``): ``--obs full`` is SB3's PPO with a dense policy
+(:class:`~grouping.learn.policies.ActivationActorCriticPolicy`); ``--obs grouped`` is a per-group
+policy trained by :class:`~grouping.learn.ppo.GroupedPPO` with ``--advantage per_group`` (each
+group's own reward, value head and GAE advantage) or ``shared`` (the total reward's advantage
+for every group), or by SB3's plain PPO with ``--advantage joint`` (one joint ratio).
 
 Examples::
 
@@ -19,30 +28,34 @@ Examples::
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import logging
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
-import gymnasium as gym
 import numpy as np
 import torch
+import tyro
 from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-from tqdm.auto import tqdm
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
 import musclegym  # noqa: F401  (registers the env ids)
-from musclegym.io import atomic_write_json
-from grouping.learn.policies import GroupedActorCriticPolicy, GroupedSACPolicy, count_parameters
+from grouping.learn.policies import (
+    ActivationActorCriticPolicy,
+    GroupedActorCriticPolicy,
+    GroupedSACPolicy,
+    count_parameters,
+)
+from grouping.learn.ppo import GroupedPPO
 from grouping.learn.wrappers import GroupLayout
+from musclegym.io import atomic_write_json
 from musclegym.model import body_groups_path
 
 
@@ -50,46 +63,60 @@ from musclegym.model import body_groups_path
 class Args:
     env: str = "musclegym/MusashiPose-v0"
     """Gymnasium id of the musclegym environment."""
-    algo: str = "ppo"
-    """Learning algorithm: ppo or sac."""
-    obs: str = "grouped"
-    """Policy kind: full (SB3's dense MlpPolicy) or grouped (one sub-network per muscle group)."""
+    algo: Literal["ppo", "sac"] = "ppo"
+    """Learning algorithm."""
+    obs: Literal["full", "grouped"] = "grouped"
+    """Policy kind: full (one dense network) or grouped (one sub-network per muscle group)."""
+    advantage: Literal["per_group", "shared", "joint"] = "per_group"
+    """Grouped PPO's credit assignment: per_group (own reward, value head, GAE per group), shared (total reward's advantage for every group), joint (SB3's PPO: one joint ratio)."""
     grouping: str | None = None
     """Grouping file (a `musclegym group` result JSON or a groups.json); default: the body's groups.json."""
     trial: int | None = None
     """Trial of a result JSON to use (default: the best one)."""
-    overlap: str = "first"
-    """Rule for muscles listed in two groups: first or duplicate (observations only)."""
+    overlap: Literal["first", "duplicate"] = "first"
+    """Rule for muscles listed in two groups (duplicate: observations only)."""
     net_arch: list[int] | None = None
-    """Hidden widths: per group for grouped policies (default 24 for PPO, 64 64 for SAC), whole network for full ones (SB3's default)."""
-    critic: str = "grouped"
+    """Hidden widths: per group for grouped policies (default 24 for PPO, 64 64 for SAC), whole network for full ones (SB3's 64 64)."""
+    critic: Literal["grouped", "full"] = "grouped"
     """Critic of a grouped policy: grouped (sum of per-group values) or full (dense)."""
+    action_dist: Literal["beta", "sigmoid", "gaussian"] = "beta"
+    """PPO action distribution over the [0, 1] activations (gaussian: SB3's, clipped)."""
+    observe_error: bool = True
+    """Pose tasks: add the normalised length error (l - l*)/span to the observation (env option observe_error)."""
     seed: int = 0
     """Seed of the env, the network initialisation and the algorithm."""
     steps: int = 100_000
-    """Environment steps to train for."""
+    """Environment steps to train for (all envs together)."""
+    n_envs: int = 8
+    """Training environments per learner."""
+    vec: Literal["dummy", "subproc"] = "dummy"
+    """VecEnv: dummy (one process) or subproc (one process per env)."""
     learning_rate: float = 3e-4
     """Adam learning rate."""
-    n_steps: int = 2048
-    """PPO rollout length per update."""
-    gamma: float = 0.99
+    n_steps: int = 256
+    """PPO rollout length per env and update (the rollout holds n_steps * n_envs steps)."""
+    gamma: float = 0.9
     """Discount factor."""
-    gae_lambda: float = 0.95
+    gae_lambda: float = 0.9
     """PPO: GAE lambda."""
     n_epochs: int = 10
     """PPO: optimisation epochs per rollout."""
-    batch_size: int = 64
+    batch_size: int = 256
     """Mini-batch size (PPO and SAC)."""
     learning_starts: int = 1000
     """SAC: random steps before learning starts."""
     log_std_init: float = -1.0
-    """Initial log standard deviation of the Gaussian policy (activations live in [0, 1], so SB3's 0.0 mostly clips)."""
+    """Initial log std of the gaussian / sigmoid distributions (unused by beta)."""
     normalize: bool = True
-    """Normalise observations with running statistics (VecNormalize; saved beside the model as vecnormalize.pkl)."""
-    eval_episodes: int = 5
-    """Deterministic evaluation episodes (fixed reset seeds, so every run and checkpoint sees the same targets; 0: skip)."""
+    """Normalise observations with running statistics (VecNormalize; saved as vecnormalize.pkl)."""
+    norm_reward: bool = False
+    """Also scale rewards by VecNormalize's running return std (GroupedPPO scales group rewards alike)."""
+    eval_episodes: int = 4
+    """Deterministic evaluation episodes (reset seeds eval_seed, eval_seed+1, ...; 0: skip)."""
+    eval_seed: int = 100
+    """First evaluation reset seed (the same episodes for every run and checkpoint)."""
     eval_every: int = 0
-    """Evaluate every this many env steps into eval.csv (0: only at the end)."""
+    """Evaluate every this many env steps (0: only at step 0 and at the end)."""
     out: str = "runs"
     """Folder that receives the run folder."""
     run_name: str | None = None
@@ -97,127 +124,86 @@ class Args:
     threads: int = 1
     """torch CPU threads."""
     progress: bool = True
-    """Show a progress bar."""
-
-
-def dataclass_parser(cls, description: str, epilog: str | None = None) -> argparse.ArgumentParser:
-    """argparse built from a dataclass: one flag per field, help = the field's docstring.
-
-    Shared by the scripts in this folder (``from train import dataclass_parser``).
-    """
-    docs = _field_docs(cls)
-    parser = argparse.ArgumentParser(description=description, epilog=epilog)
-    for f in dataclasses.fields(cls):
-        flag = "--" + f.name.replace("_", "-")
-        if f.type in ("bool", bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default, help=docs[f.name])
-        elif "list" in str(f.type):
-            parser.add_argument(flag, type=int, nargs="+", default=None, help=docs[f.name])
-        else:
-            kind = {"int": int, "float": float}.get(str(f.type).split(" ")[0], str)
-            parser.add_argument(flag, type=kind, default=f.default, help=docs[f.name])
-    return parser
+    """Show SB3's progress bar (rich)."""
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    return Args(**vars(dataclass_parser(Args, __doc__.split("\n\n")[0]).parse_args(argv)))
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
-def _field_docs(cls) -> dict[str, str]:
-    import ast
-    import inspect
+class SeededEvalCallback(EvalCallback):
+    """SB3's :class:`EvalCallback` on the same episodes every time, at step 0 and at the end too.
 
-    tree = ast.parse(inspect.getsource(cls))
-    body = tree.body[0].body
-    docs = {}
-    for node, nxt in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
-            docs[node.target.id] = str(nxt.value.value)
-    return docs
+    Before each evaluation the eval VecEnv is seeded with ``seed`` (env ``i`` resets with
+    ``seed + i``; with as many eval envs as episodes each runs one episode); every evaluation is
+    appended to ``csv_path`` (``step,return_mean,return_std``).
+    """
 
-
-class TqdmCallback(BaseCallback):
-    """A tqdm bar over environment steps (SB3's own bar needs `rich`)."""
-
-    def __init__(self, total: int, enabled: bool = True):
-        super().__init__()
-        self.bar = tqdm(total=total, unit="step", disable=not enabled, dynamic_ncols=True)
+    def __init__(self, eval_env, seed: int, csv_path: Path, **kwargs):
+        super().__init__(eval_env, **kwargs)
+        self.seed, self.csv_path = int(seed), Path(csv_path)
+        self.seconds = 0.0  # wall time spent evaluating
+        self.csv_path.write_text("step,return_mean,return_std\n")
 
     def _on_step(self) -> bool:
-        self.bar.update(self.model.num_timesteps - self.bar.n)
-        return True
-
-    def _on_training_end(self) -> None:
-        self.bar.close()
-
-
-def evaluate(model, env_id: str, vec_env, n_episodes: int, seed: int) -> tuple[float, float]:
-    """Mean and std of deterministic returns on episodes reset with seeds ``seed .. seed+n-1``."""
-    env = gym.make(env_id)
-    normalizer = vec_env if isinstance(vec_env, VecNormalize) else None
-    returns = []
-    for i in range(n_episodes):
-        obs, _ = env.reset(seed=seed + i)
-        done, total = False, 0.0
-        while not done:
-            x = normalizer.normalize_obs(obs) if normalizer is not None else obs
-            action, _ = model.predict(x, deterministic=True)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += float(reward)
-            done = terminated or truncated
-        returns.append(total)
-    env.close()
-    return float(np.mean(returns)), float(np.std(returns))
-
-
-class EvalCallback(BaseCallback):
-    """Deterministic evaluation every ``every`` env steps, appended to ``eval.csv``."""
-
-    def __init__(self, every: int, env_id: str, vec_env, n_episodes: int, seed: int, path: Path):
-        super().__init__()
-        self.every, self.env_id, self.vec_env, self.n, self.seed, self.path = every, env_id, vec_env, n_episodes, seed, path
-        self.next = every
-        path.write_text("step,return_mean,return_std\n")
-
-    def record(self, step: int) -> None:
-        mean, std = evaluate(self.model, self.env_id, self.vec_env, self.n, self.seed)
-        with open(self.path, "a") as f:
-            f.write(f"{step},{mean:.6f},{std:.6f}\n")
-        self.logger.record("eval/return_mean", mean)
+        due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+        if due:
+            self.eval_env.seed(self.seed)
+            start = time.perf_counter()
+        keep_going = super()._on_step()
+        if due:
+            self.seconds += time.perf_counter() - start
+            returns = self.evaluations_results[-1]
+            with open(self.csv_path, "a") as f:
+                f.write(f"{self.num_timesteps},{np.mean(returns):.6f},{np.std(returns):.6f}\n")
+        return keep_going
 
     def _on_training_start(self) -> None:
-        self.record(0)
+        self._on_step()  # n_calls == 0: evaluates the untrained policy
 
-    def _on_step(self) -> bool:
-        if self.model.num_timesteps >= self.next:
-            self.record(self.model.num_timesteps)
-            self.next += self.every
-        return True
+    def _on_training_end(self) -> None:
+        self.num_timesteps = self.model.num_timesteps
+        if not self.evaluations_timesteps or self.evaluations_timesteps[-1] != self.num_timesteps:
+            calls, self.n_calls = self.n_calls, 0
+            self._on_step()
+            self.n_calls = calls
+
+
+def make_envs(args: Args, n_envs: int, seed: int, monitor_dir: str | None):
+    env_kwargs = {"observe_error": True} if args.observe_error and "Pose" in args.env else {}
+    vec_cls = SubprocVecEnv if args.vec == "subproc" and n_envs > 1 else DummyVecEnv
+    return make_vec_env(args.env, n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, monitor_dir=monitor_dir,
+                        env_kwargs=env_kwargs)
+
+
+def actor_parameters(policy) -> int:
+    """Parameters used at deployment: SAC's actor, or PPO's actor trunk, action head and log-std."""
+    if hasattr(policy, "actor"):
+        return count_parameters(policy.actor)
+    n = count_parameters(policy.mlp_extractor.policy_net) + count_parameters(policy.action_net)
+    return n + (policy.log_std.numel() if hasattr(policy, "log_std") else 0)
 
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    if args.algo not in ("ppo", "sac"):
-        raise SystemExit(f"--algo must be ppo or sac, not {args.algo!r}")
-    if args.obs not in ("full", "grouped"):
-        raise SystemExit(f"--obs must be full or grouped, not {args.obs!r}")
+    variant = args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"
     run_name = args.run_name or f"{args.env.split('/')[-1]}__{args.algo}_{args.obs}__{args.seed}"
     run_dir = Path(args.out) / run_name
     run_dir.mkdir(parents=True, exist_ok=True)
 
-    # seeding: one block
+    # seeding: one block (envs: make_vec_env seeds env i with seed + i)
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     np.random.seed(args.seed)
 
-    env = Monitor(gym.make(args.env), filename=str(run_dir / "monitor.csv"))  # raw returns, before normalising
-    env.reset(seed=args.seed)
-    env.action_space.seed(args.seed)
-    body = env.unwrapped.body
-    vec_env = DummyVecEnv([lambda: env])
+    vec_env = make_envs(args, args.n_envs, args.seed, str(run_dir))  # Monitor: raw returns, before normalising
+    body = vec_env.get_attr("body", indices=[0])[0]
+    eval_env = make_envs(args, args.eval_episodes, args.eval_seed, None) if args.eval_episodes > 0 else None
     if args.normalize:
-        vec_env = VecNormalize(vec_env, norm_obs=True, norm_reward=False)
+        vec_env = VecNormalize(vec_env, norm_obs=True, norm_reward=args.norm_reward, gamma=args.gamma)
+        if eval_env is not None:
+            eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
 
     policy_kwargs: dict = {}
     grouping_source = args.grouping
@@ -228,67 +214,83 @@ def main(argv: list[str] | None = None) -> dict:
                 raise SystemExit(f"{body} is not a bundled body: pass --grouping result.json")
             grouping_source = str(path)
         groups = grouping_source
+        muscles = vec_env.get_attr("muscle_names", indices=[0])[0]
         if args.trial is not None:
             from grouping.discovery.schemas import load_groups
 
-            groups = load_groups(grouping_source, trial=args.trial, muscle_names=env.unwrapped.muscle_names)
-        layout = GroupLayout.from_env(env, groups, overlap=args.overlap)
-        extra = dict(critic=args.critic)
+            groups = load_groups(grouping_source, trial=args.trial, muscle_names=muscles)
+        structure = vec_env.get_attr("observation_structure", indices=[0])[0]
+        per_muscle = vec_env.get_attr("per_muscle_observations", indices=[0])[0]
+        layout = GroupLayout.from_structure(groups, muscles, structure, per_muscle, overlap=args.overlap)
+        policy_kwargs = {**layout.policy_kwargs(), "critic": args.critic}
         if args.net_arch:
-            extra["net_arch"] = list(args.net_arch)
-        policy_kwargs = {**layout.policy_kwargs(), **extra}
-        policy_kwargs["log_std_init"] = args.log_std_init
+            policy_kwargs["net_arch"] = list(args.net_arch)
         atomic_write_json(run_dir / "grouping.json", {
             "env": args.env, "body": body, "source": grouping_source, "trial": args.trial, "overlap": args.overlap,
             "muscles": list(layout.muscle_names), "groups": layout.groups_by_name(),
             "observed": {g: [layout.muscle_names[i] for i in layout.group_indices[g]] for g in layout.group_names},
         })
-        policy = GroupedActorCriticPolicy if args.algo == "ppo" else GroupedSACPolicy
-    else:
-        policy = "MlpPolicy"
-        if args.net_arch:
-            policy_kwargs["net_arch"] = list(args.net_arch)
-        policy_kwargs["log_std_init"] = args.log_std_init
+    elif args.net_arch:
+        policy_kwargs["net_arch"] = list(args.net_arch)
 
     if args.algo == "ppo":
-        model = PPO(policy, vec_env, learning_rate=args.learning_rate, n_steps=args.n_steps, batch_size=args.batch_size,
-                    gamma=args.gamma, gae_lambda=args.gae_lambda, n_epochs=args.n_epochs,
-                    policy_kwargs=policy_kwargs, seed=args.seed, device="cpu", verbose=0)
+        policy_kwargs.update(action_dist=args.action_dist)
+        if args.action_dist != "beta":
+            policy_kwargs["log_std_init"] = args.log_std_init
+        common = dict(learning_rate=args.learning_rate, n_steps=args.n_steps, batch_size=args.batch_size,
+                      gamma=args.gamma, gae_lambda=args.gae_lambda, n_epochs=args.n_epochs,
+                      policy_kwargs=policy_kwargs, seed=args.seed, device="cpu", verbose=0)
+        if args.obs == "full":
+            model = PPO(ActivationActorCriticPolicy, vec_env, **common)
+        elif args.advantage == "joint":
+            model = PPO(GroupedActorCriticPolicy, vec_env, **common)
+        else:
+            model = GroupedPPO(GroupedActorCriticPolicy, vec_env, advantage=args.advantage, **common)
     else:
+        policy = GroupedSACPolicy if args.obs == "grouped" else "MlpPolicy"
         model = SAC(policy, vec_env, learning_rate=args.learning_rate, batch_size=args.batch_size, gamma=args.gamma,
                     learning_starts=args.learning_starts, policy_kwargs=policy_kwargs, seed=args.seed, device="cpu",
                     verbose=0)
     model.set_logger(configure(str(run_dir), ["csv", "tensorboard"]))
     n_params = count_parameters(model.policy)
-    if args.algo == "sac":
-        n_actor = count_parameters(model.policy.actor)
-    else:  # the part used at deployment: actor trunk, mean head, log-std
-        p = model.policy
-        n_actor = count_parameters(p.mlp_extractor.policy_net) + count_parameters(p.action_net) + p.log_std.numel()
-    logging.info("%s: %s %s policy, %d parameters (%d in the actor)", run_name, args.algo, args.obs, n_params, n_actor)
+    n_actor = actor_parameters(model.policy)
+    logging.info("%s: %s %s policy, %d parameters (%d in the actor)", run_name, args.algo, variant, n_params, n_actor)
 
+    callback = None
+    if eval_env is not None:
+        every = args.eval_every if args.eval_every > 0 else args.steps  # calls = env steps / n_envs
+        callback = SeededEvalCallback(eval_env, args.eval_seed, run_dir / "eval.csv", n_eval_episodes=args.eval_episodes,
+                                      eval_freq=max(1, every // args.n_envs), log_path=str(run_dir), deterministic=True,
+                                      verbose=0)
     start = time.perf_counter()
-    callbacks = [TqdmCallback(args.steps, args.progress)]
-    eval_seed = 10_000  # the same evaluation episodes (targets) for every run and seed
-    if args.eval_every > 0 and args.eval_episodes > 0:
-        callbacks.append(EvalCallback(args.eval_every, args.env, vec_env, args.eval_episodes, eval_seed, run_dir / "eval.csv"))
-    model.learn(total_timesteps=args.steps, callback=callbacks)
+    model.learn(total_timesteps=args.steps, callback=callback, progress_bar=args.progress)
     seconds = time.perf_counter() - start
     model.save(run_dir / "model.zip")
     if args.normalize:
         vec_env.save(str(run_dir / "vecnormalize.pkl"))
 
     eval_mean = eval_std = None
-    if args.eval_episodes > 0:
-        eval_mean, eval_std = evaluate(model, args.env, vec_env, args.eval_episodes, eval_seed)
+    eval_seconds = 0.0
+    if callback is not None:
+        last = callback.evaluations_results[-1]
+        eval_mean, eval_std = float(np.mean(last)), float(np.std(last))
+        eval_seconds = callback.seconds
     summary = {
-        "args": dataclasses.asdict(args), "run_name": run_name, "body": body, "grouping": grouping_source,
-        "parameters": n_params, "actor_parameters": n_actor, "seconds": seconds,
-        "steps_per_second": args.steps / seconds, "eval_return_mean": eval_mean, "eval_return_std": eval_std,
-        "command": " ".join([os.path.basename(sys.executable), "scripts/train.py", *(argv if argv is not None else sys.argv[1:])]),
+        "args": dataclasses.asdict(args), "run_name": run_name, "variant": variant, "body": body,
+        "grouping": grouping_source, "parameters": n_params, "actor_parameters": n_actor, "seconds": seconds,
+        "steps": int(model.num_timesteps), "eval_seconds": eval_seconds,
+        "steps_per_second": model.num_timesteps / max(seconds - eval_seconds, 1e-9),
+        "advantage_used": getattr(model, "advantage_used", None),
+        "eval_return_mean": eval_mean, "eval_return_std": eval_std, "load_average": list(os.getloadavg()),
+        "command": " ".join([os.path.basename(sys.executable), "scripts/train.py",
+                             *(argv if argv is not None else sys.argv[1:])]),
     }
     atomic_write_json(run_dir / "summary.json", summary)
-    logging.info("%s: %.0f s (%.0f steps/s), eval return %s", run_name, seconds, summary["steps_per_second"], eval_mean)
+    vec_env.close()
+    if eval_env is not None:
+        eval_env.close()
+    logging.info("%s: %.0f s (%.0f training steps/s, evaluations excluded), eval return %s", run_name, seconds,
+                 summary["steps_per_second"], eval_mean)
     return summary
 
 

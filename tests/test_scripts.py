@@ -21,19 +21,23 @@ def _run(script: str, *args: str, cwd: Path) -> str:
     return proc.stdout
 
 
-@pytest.mark.parametrize("algo,obs", [("ppo", "grouped"), ("sac", "grouped"), ("ppo", "full")])
-def test_train(tmp_path, algo, obs):
-    _run("train.py", "--env", "musclegym/ArmPose-v0", "--algo", algo, "--obs", obs, "--steps", "256",
-         "--n-steps", "128", "--learning-starts", "64", "--eval-episodes", "1", "--eval-every", "128",
-         "--out", "runs", "--no-progress",
-         cwd=tmp_path)
+@pytest.mark.parametrize("algo,obs,advantage", [("ppo", "grouped", "per_group"), ("ppo", "grouped", "shared"),
+                                            ("sac", "grouped", "per_group"), ("ppo", "full", "per_group")])
+def test_train(tmp_path, algo, obs, advantage):
+    _run("train.py", "--env", "musclegym/ArmPose-v0", "--algo", algo, "--obs", obs, "--advantage", advantage,
+         "--steps", "256", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--learning-starts", "64",
+         "--eval-episodes", "2", "--eval-every", "128", "--out", "runs", "--no-progress", cwd=tmp_path)
     run = tmp_path / "runs" / f"ArmPose-v0__{algo}_{obs}__0"
     summary = json.loads((run / "summary.json").read_text())
     assert summary["parameters"] > 0 and summary["eval_return_mean"] is not None
-    for name in ("model.zip", "monitor.csv", "progress.csv", "eval.csv", "vecnormalize.pkl"):
+    for name in ("model.zip", "0.monitor.csv", "1.monitor.csv", "progress.csv", "eval.csv", "evaluations.npz",
+                 "vecnormalize.pkl"):
         assert (run / name).is_file(), name
-    assert len((run / "eval.csv").read_text().splitlines()) == 1 + 3  # header, steps 0, 128, 256
+    rows = (run / "eval.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows] == ["step", "0", "128", "256"]
     assert any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
+    if algo == "ppo" and obs == "grouped":
+        assert summary["advantage_used"] == advantage
     if obs == "grouped":
         grouping = json.loads((run / "grouping.json").read_text())
         assert sorted(m for g in grouping["groups"].values() for m in g) == sorted(grouping["muscles"])
@@ -41,15 +45,41 @@ def test_train(tmp_path, algo, obs):
         assert not (run / "grouping.json").exists()
 
 
-def test_compare(tmp_path):
-    out = _run("compare.py", "--env", "musclegym/ArmPose-v0", "--seeds", "1", "--steps", "256", "--n-steps", "128",
-               "--eval-every", "128", "--eval-episodes", "1", "--out", "cmp", cwd=tmp_path)
-    assert "| grouped |" in out and "| full |" in out
+def test_train_rejects_an_unknown_choice(tmp_path):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), "--algo", "dqn"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0 and "dqn" in proc.stderr
+
+
+@pytest.mark.slow
+def test_compare_one_seed(tmp_path):
+    out = _run("compare.py", "--env", "musclegym/ArmPose-v0", "--seeds", "1", "--steps", "128", "--eval-every", "64",
+               "--eval-episodes", "2", "--out", "cmp", "--n-envs", "2", "--n-steps", "32", "--batch-size", "64",
+               cwd=tmp_path)
+    table = (tmp_path / "cmp" / "results.md").read_text()
+    for variant in ("full", "grouped-shared", "grouped-per_group"):
+        assert f"| {variant} |" in table
+    assert "±" not in table and "1 seed" in table
+    for ref in ("zero controller", "random controller", "proportional controller"):
+        assert ref in table
+    assert out.strip().splitlines()[0] == table.splitlines()[0]
     for name in ("curves.csv", "curves.png", "results.md", "results.json"):
         assert (tmp_path / "cmp" / name).stat().st_size > 0
     result = json.loads((tmp_path / "cmp" / "results.json").read_text())
-    assert result["grouped"]["actor_parameters"] < result["full"]["actor_parameters"]
-    assert result["grid"] == [0.0, 128.0, 256.0]  # evaluation checkpoints
+    assert result["grouped-per_group"]["actor_parameters"] < result["full"]["actor_parameters"]
+    assert result["grid"] == [0.0, 64.0, 128.0]  # evaluation checkpoints
+    assert set(result["references"]) == {"zero", "random", "proportional"}
+    assert result["references"]["proportional"]["mean"] > result["references"]["zero"]["mean"]
+
+
+def test_ppo_smoke(tmp_path):
+    out = _run("ppo_smoke.py", "--steps", "256", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64",
+               "--eval-episodes", "2", "--output-dir", "smoke", cwd=tmp_path)
+    assert "trained policy" in out
+    summary = json.loads(next((tmp_path / "smoke").glob("*.json")).read_text())
+    assert summary["eval_return_end"] is not None
+    assert next((tmp_path / "smoke").glob("*.png")).stat().st_size > 0
 
 
 def test_ae_loss(tmp_path):

@@ -22,8 +22,9 @@ def _check_result(path: Path, n_trials: int) -> dict:
     assert len(result["trials"]) == n_trials
     for trial in result["trials"]:
         assert set(trial) >= {"seed", "groups", "metrics", "seconds"}
-        assert set(trial["metrics"]) == {"A0", "A1", "A2", "ARI"}
-        assert sorted(sum(trial["groups"], [])) == sorted(result["muscles"])
+        assert set(trial["metrics"]) >= {"A0", "A1", "A2", "ARI"}
+        partition = trial.get("primary", trial["groups"])  # "groups" may overlap where "primary" exists
+        assert sorted(sum(partition, [])) == sorted(result["muscles"])
     png = path.with_suffix(".png")
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     return result
@@ -55,13 +56,42 @@ def test_babble_then_group_from_data(tmp_path):
     _check_result(out, 1)
 
 
-@pytest.mark.parametrize("extra", [["--method", "spectral", "--functional", "correlation"],
-                                   ["--connections", "func", "--functional", "mutual_info"],
-                                   ["--mode", "dynamic", "--samples", "40", "--restarts", "2", "--signed-weights"]])
-def test_group_other_methods(tmp_path, extra):
+# Measured (seed 0, arm, FAST): A0 = A1 = A2 = 1.0 for the first two (the arm's 3 groups are
+# easy); the 40-sample dynamic run: A0 0, A1 0.67, A2 1.0. Asserted: one group (1/3) below.
+@pytest.mark.parametrize("extra, key, measured", [
+    (["--method", "spectral", "--functional", "correlation"], "A0", 1.0),
+    (["--connections", "func", "--functional", "mutual_info"], "A0", 1.0),
+    (["--mode", "dynamic", "--samples", "40", "--restarts", "2", "--signed-weights"], "A2", 1.0),
+])
+def test_group_other_methods(tmp_path, extra, key, measured):
     out = tmp_path / "r.json"
     assert main(["group", "arm", "--out", str(out), "--no-plot", *FAST, *extra]) == 0
-    assert json.loads(out.read_text())["trials"][0]["metrics"]["A2"] >= 0
+    assert json.loads(out.read_text())["trials"][0]["metrics"][key] >= measured - 0.34
+
+
+@pytest.mark.slow
+def test_group_musashi_default_reaches_the_measured_scores(tmp_path):
+    # `musclegym group musashi` (the defaults: posture, 100,000 samples, |corr| + gated spatial
+    # affinity, spectral, 10 restarts), 1 trial, seed 0: measured A0 = A1 = A2 = 1.0 (14 of 14
+    # groups exact). Asserted: at most one of the 14 groups off (A0 ≥ 13/14).
+    out = tmp_path / "m.json"
+    assert main(["group", "musashi", "--out", str(out), "--no-plot", "--no-progress"]) == 0
+    metrics = json.loads(out.read_text())["trials"][0]["metrics"]
+    assert metrics["A0"] >= 13 / 14 - 1e-9 and metrics["A2"] >= 13 / 14 - 1e-9, metrics
+
+
+def test_group_writes_files_readable_by_others(tmp_path):
+    import os
+
+    out = tmp_path / "x.json"
+    old = os.umask(0o022)
+    try:
+        assert main(["group", "arm", "--out", str(out), "--samples", "800", "--restarts", "1",
+                     "--no-progress"]) == 0
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+    assert out.with_suffix(".png").stat().st_mode & 0o777 == 0o644
 
 
 def _fails(capsys, argv, match, out: Path):
@@ -108,6 +138,9 @@ def test_bad_input(tmp_path, capsys):
     _fails(capsys, ["group", "arm", "--truth", str(tmp_path / "foreign.json"), *base], "not a ground-truth", out)
     (tmp_path / "wrong.json").write_text('{"groups": {"a": ["biceps", "ghost"]}}')
     _fails(capsys, ["group", "arm", "--truth", str(tmp_path / "wrong.json"), *base], "ghost", out)
+    _fails(capsys, ["group", "arm", "--truth", str(tmp_path / "wrong.json"), *base], f"{tmp_path / 'wrong.json'}:", out)
+    (tmp_path / "typo.json").write_text('{"groups": {"a": ["bicepz"]}}')
+    _fails(capsys, ["group", "arm", "--truth", str(tmp_path / "typo.json"), *base], "did you mean 'biceps'", out)
     np.save(tmp_path / "d.npy", np.ones((3, 3)))
     _fails(capsys, ["group", "arm", "--distances", str(tmp_path / "d.npy"), *base], "shape", out)
 

@@ -103,3 +103,13 @@ def test_split_sizes_match_the_full_weight_count():
     assert sum(z for _, z in sizes) == pytest.approx(30, abs=len(group_sizes) / 2)
     order = sorted(range(len(group_sizes)), key=lambda g: group_sizes[g])  # widths grow with group size
     assert [sizes[g][0] for g in order] == sorted(sizes[g][0] for g in order)
+
+
+def test_bench_train(tmp_path):
+    out = _run("bench_train.py", "--env", "musclegym/ArmPose-v0", "--n-envs", "1", "2", "--vec", "dummy",
+               "--policies", "full", "grouped-per_group", "--steps", "64", "--rollout", "64", "--batch-size", "64",
+               "--n-epochs", "1", "--raw-steps", "50", "--out", "bench.json", cwd=tmp_path)
+    assert "raw env.step/s" in out and "load avg" in out
+    result = json.loads((tmp_path / "bench.json").read_text())
+    assert [(r["vec"], r["n_envs"]) for r in result["rows"]] == [("dummy", 1), ("dummy", 2)]
+    assert all(r["raw"] > 0 and r["full"] > 0 and r["grouped-per_group"] > 0 for r in result["rows"])

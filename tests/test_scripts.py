@@ -105,6 +105,7 @@ def test_split_sizes_match_the_full_weight_count():
     assert [sizes[g][0] for g in order] == sorted(sizes[g][0] for g in order)
 
 
+@pytest.mark.slow
 def test_bench_train(tmp_path):
     out = _run("bench_train.py", "--env", "musclegym/ArmPose-v0", "--n-envs", "1", "2", "--vec", "dummy",
                "--policies", "full", "grouped-per_group", "--steps", "64", "--rollout", "64", "--batch-size", "64",

@@ -97,8 +97,8 @@ def test_dataframe_columns_are_the_muscle_names():
 
 def test_bad_parameters_and_names():
     X, d, _ = _planted()
-    with pytest.raises(ValueError, match="n_groups=None"):
-        MuscleGrouper().fit(X, distances=d)
+    with pytest.raises(ValueError, match="'n_groups' parameter"):
+        MuscleGrouper(n_groups="many").fit(X, distances=d)
     with pytest.raises(ValueError, match="'method' parameter"):
         MuscleGrouper(n_groups=3, method="magic").fit(X, distances=d)
     with pytest.raises(ValueError, match="muscle_names has 3 names but X has 12 columns"):
@@ -116,8 +116,8 @@ def test_save_and_load_groups(tmp_path):
     path = tmp_path / "g.json"
     est.save(path)
     assert oct(path.stat().st_mode & 0o777) != oct(0o600)
-    assert grouping.load_groups(path) == est.groups_
-    assert grouping.load_groups(path, muscle_names=NAMES) == est.groups_
+    assert grouping.load_groups(path) == est.primary_
+    assert grouping.load_groups(path, muscle_names=NAMES) == est.primary_
     doc = json.loads(path.read_text())
     assert doc["params"]["n_groups"] == 3 and doc["muscles"] == NAMES
     doc["groups"]["group1"].append(doc["groups"]["group0"][0])  # a partition lists each muscle once

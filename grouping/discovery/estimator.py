@@ -14,6 +14,7 @@ import logging
 import os
 from collections.abc import Sequence
 from numbers import Integral, Real
+from typing import Literal
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClusterMixin
@@ -21,7 +22,15 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from grouping.discovery.schemas import GROUPS_FORMAT
-from grouping.discovery.validate import check_lengths
+from grouping.discovery.validate import split_unmoved
+from grouping.discovery.overlap import (
+    OVERLAP_THRESHOLD,
+    SOURCE_PURITY,
+    choose_n_groups,
+    overlap_memberships,
+    overlapping_groups,
+    source_shares,
+)
 from grouping.discovery.partition import (
     BASELINES,
     COMBINES,
@@ -53,9 +62,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
     """Group muscles from babbling data with functional and spatial connections.
 
     Args:
-        n_groups: number of groups N_g. Required today: ``None`` is reserved for choosing it
-            automatically and raises until that is implemented (``musclegym group`` uses the
-            number of ground-truth groups).
+        n_groups: number of groups N_g; ``None`` or ``"auto"`` chooses it from the data: the
+            largest drop in the dendrogram of the independent sources of the lengths
+            (:func:`grouping.discovery.overlap.choose_n_groups`), at most M/min_x.
         muscle_names: the muscle (column) names, when ``X`` is not a DataFrame; they become
             ``feature_names_in_`` and the members of ``groups_``.
         connections: ``both`` (the paper's Both), ``func`` or ``spac``.
@@ -91,13 +100,29 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         lr: AutoEncoder Adam learning rate (the paper: 1e-3).
         batch_size: AutoEncoder minibatch size.
         hidden: AutoEncoder hidden layer width.
+        overlap: ``ica`` (default): besides its primary group a muscle joins every group from
+            whose independent sources (FastICA of the lengths) ≥ overlap_threshold of its
+            variance comes (:mod:`grouping.discovery.overlap`); ``none``: groups = the partition.
+        overlap_threshold: the part of a muscle's variance that makes it a member of a group.
+        source_purity: an independent source counts for a group only when ≥ this part of its
+            loading mass lies in the group's primary members.
         progress: tqdm bars while training.
         random_state: seed (int, Generator or None), resolved in fit.
 
     Attributes:
-        labels_: group label per muscle (``M``), 0.. in order of first appearance.
-        groups_: ``{"group0": [muscles], ...}`` — muscle names (column indices when no names
-            are known), a mapping the grouped wrappers (:mod:`grouping.learn.wrappers`) take.
+        labels_: primary group label per muscle (``M``), 0.. in order of first appearance;
+            -1 for an unmoved muscle.
+        primary_: ``{"group0": [muscles], ...}`` — the partition (each moved muscle in its main
+            group): muscle names (column indices when no names are known), the mapping the
+            grouped wrappers (:mod:`grouping.learn.wrappers`) take.
+        groups_: the same groups, overlapping: a polyarticular muscle is listed in every group
+            it moves with (equal to ``primary_`` with ``overlap="none"``).
+        memberships_: ``M × N_g`` membership strengths (rows sum to 1; 0 for unmoved muscles).
+        unmoved_: ``{muscle: reason}`` for the muscles whose length never changed; they are in
+            no group (:func:`grouping.discovery.validate.split_unmoved`).
+        n_groups_: the number of groups used; n_groups_criterion_: how it was chosen
+            (``{"criterion": "given"}`` or the automatic choice's criterion and gap).
+        source_shares_: ``moved muscles × sources`` ICA variance shares (None if not needed).
         feature_names_in_: the muscle names (from a DataFrame or ``muscle_names``), when known.
         n_features_in_: M.
         n_latent_: the latent size used (None without an AutoEncoder).
@@ -123,7 +148,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
     """
 
     _parameter_constraints: dict = {
-        "n_groups": [Interval(Integral, 1, None, closed="left"), None],
+        "n_groups": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"}), None],
         "muscle_names": ["array-like", None],
         "connections": [StrOptions(set(CONNECTIONS))],
         "functional": [StrOptions(set(FUNCTIONALS))],
@@ -147,11 +172,14 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "lr": [Interval(Real, 0, None, closed="neither")],
         "batch_size": [Interval(Integral, 1, None, closed="left")],
         "hidden": [Interval(Integral, 1, None, closed="left")],
+        "overlap": [StrOptions({"ica", "none"})],
+        "overlap_threshold": [Interval(Real, 0, 1, closed="right")],
+        "source_purity": [Interval(Real, 0, 1, closed="both")],
         "progress": ["boolean"],
         "random_state": ["random_state", np.random.Generator],
     }
 
-    def __init__(self, n_groups: int | None = None, *, muscle_names: Sequence[str] | None = None,
+    def __init__(self, n_groups: int | Literal["auto"] | None = None, *, muscle_names: Sequence[str] | None = None,
                  connections: str = "both", functional: str = "correlation",
                  n_latent: int | None = None, method: str = "spectral", combine: str = "gated",
                  spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE,
@@ -159,8 +187,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  use_abs: bool = True, distance_noise_std: float = 0.1, beta_scale: float = 0.3,
                  n_restarts: int = 10, restart_select: str = "objective", epochs: int | None = None,
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
-                 batch_size: int = 100, hidden: int = 300, progress: bool = False,
-                 random_state: int | None = None):
+                 batch_size: int = 100, hidden: int = 300, overlap: str = "ica",
+                 overlap_threshold: float = OVERLAP_THRESHOLD, source_purity: float = SOURCE_PURITY,
+                 progress: bool = False, random_state: int | None = None):
         self.n_groups = n_groups
         self.muscle_names = muscle_names
         self.connections = connections
@@ -185,6 +214,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.lr = lr
         self.batch_size = batch_size
         self.hidden = hidden
+        self.overlap = overlap
+        self.overlap_threshold = overlap_threshold
+        self.source_purity = source_purity
         self.progress = progress
         self.random_state = random_state
 
@@ -192,10 +224,15 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
     def _uses_latents(self) -> bool:
         return self.connections in ("func", "both") and self.functional == "autoencoder"
 
+    def _auto_groups(self) -> bool:
+        return self.n_groups is None or self.n_groups == "auto"
+
     def _resolved_groups(self) -> int:
-        if self.n_groups is None:
-            raise ValueError("n_groups=None (choose the number of groups automatically) is not "
-                             "implemented yet; pass n_groups, e.g. the number of ground-truth groups")
+        if self._auto_groups():
+            chosen = getattr(self, "n_groups_", None)
+            if chosen is None:
+                raise ValueError("the number of groups is chosen from the data in fit (n_groups=None/'auto')")
+            return int(chosen)
         return int(self.n_groups)
 
     def _resolved_latent(self, n_muscles: int) -> int | None:
@@ -214,6 +251,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
     def check_feasible(self, n_muscles: int) -> None:
         """Raise (before any work) if these parameters cannot group ``n_muscles`` muscles."""
         self._validate_params()
+        if self._auto_groups() and getattr(self, "n_groups_", None) is None:
+            check_feasible(n_muscles, 0, 1, self.min_x, self.min_z)  # N is chosen in fit
+            return
         n_groups = self._resolved_groups()
         n_z = self._resolved_latent(n_muscles) if self.method == "paper" else None
         # the paper's N_x^min holds for every partitioner: a group is an antagonist set
@@ -239,15 +279,35 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2)
         m = X.shape[1]
         names = self._muscle_names(m)
-        X = check_lengths(X, names)
+        full_m = m
+        moved, self.unmoved_ = split_unmoved(X, names)
+        if self.unmoved_:
+            X = X[:, moved]
+            names_fit = [names[i] for i in moved] if names is not None else None
+            m = X.shape[1]
+        else:
+            names_fit = names
         try:
             self.check_feasible(m)
         except PartitionError as err:
-            raise PartitionError(f"X has {m} feature(s) (muscles): {err}") from None
-        n_groups = self._resolved_groups()
-        self.n_latent_ = self._resolved_latent(m)
+            raise PartitionError(f"X has {m} feature(s) (muscles) that move: {err}") from None
         rng = np.random.default_rng(self.random_state)
-        seeds = rng.integers(0, 2**31 - 1, size=3 + int(self.n_restarts)).tolist()
+        seeds = rng.integers(0, 2**31 - 1, size=4 + int(self.n_restarts)).tolist()
+        self.source_shares_ = None
+        if self.overlap == "ica" or self._auto_groups():
+            self.source_shares_ = source_shares(X, random_state=seeds[-1])
+        if self._auto_groups():
+            n_auto, crit = choose_n_groups(self.source_shares_, max_groups=max(1, m // int(self.min_x)))
+            self.n_groups_, self.n_groups_criterion_ = n_auto, crit
+            logger.info("chose %d groups (%s, gap %.3f)", n_auto, crit["criterion"], crit["gap"])
+        else:
+            self.n_groups_, self.n_groups_criterion_ = int(self.n_groups), {"criterion": "given"}
+        n_groups = self._resolved_groups()
+        try:
+            self.check_feasible(m)
+        except PartitionError as err:
+            raise PartitionError(f"X has {m} feature(s) (muscles) that move: {err}") from None
+        self.n_latent_ = self._resolved_latent(m)
         need_func = self.connections in ("func", "both")
         need_spac = self.connections in ("spac", "both")
 
@@ -255,19 +315,23 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         W = None
         if need_func and functional_weights is not None:
             W = np.asarray(functional_weights, dtype=float)
-            if W.ndim != 2 or W.shape[1] != m or not np.all(np.isfinite(W)):
-                raise ValueError(f"functional_weights must be a finite (Nz or M) × {m} matrix, got shape {W.shape}")
+            if W.ndim != 2 or W.shape[1] != full_m or not np.all(np.isfinite(W)):
+                raise ValueError(f"functional_weights must be a finite (Nz or M) × {full_m} matrix, got shape {W.shape}")
             if self._uses_latents() and W.shape[0] != self.n_latent_:
                 raise ValueError(f"functional_weights has {W.shape[0]} latent rows, n_latent is {self.n_latent_}")
+            if self.unmoved_:
+                W = W[np.ix_(moved, moved)] if W.shape[0] == full_m and not self._uses_latents() else W[:, moved]
         elif need_func:
-            W = self._functional(X, names, seeds[0])
+            W = self._functional(X, names_fit, seeds[0])
         self.functional_weights_ = W
 
         self.distances_ = self.spatial_weights_ = self.beta_ = None
         if need_spac:
             if distances is None:
                 raise ValueError(f"connections={self.connections!r} needs the muscle distance matrix (fit(X, distances=...))")
-            d = validate_distances(distances, m)
+            d = validate_distances(distances, full_m)
+            if self.unmoved_:
+                d = d[np.ix_(moved, moved)]
             if self.distance_noise_std and self.distance_noise_std > 0:
                 d = add_distance_noise(d, float(self.distance_noise_std), seeds[1])
             self.distances_ = d
@@ -278,16 +342,29 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.affinity_ = None
         self.latent_labels_ = None
         if self.method == "paper":
-            labels = self._fit_paper(W, n_groups, seeds[3:])
+            labels = self._fit_paper(W, n_groups, seeds[3:-1])
         else:
             A = muscle_affinity(W, self.distances_, self.connections, combine=self.combine,
                                 spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale))
             self.affinity_ = A
-            labels = self._fit_baseline(A, n_groups, seeds[2:])
-        self.labels_ = _relabel(labels)
-        members = names if names is not None else list(range(m))
-        self.groups_ = {f"group{g}": [members[i] for i in idx]
-                        for g, idx in enumerate(labels_to_groups(self.labels_))}
+            labels = self._fit_baseline(A, n_groups, seeds[2:-1])
+        labels = _relabel(labels)
+        G = int(labels.max()) + 1
+        if self.overlap == "ica":
+            memb = overlap_memberships(self.source_shares_, labels, float(self.source_purity))
+            over = overlapping_groups(memb, labels, float(self.overlap_threshold))
+        else:
+            memb = np.eye(G)[labels]
+            over = labels_to_groups(labels)
+        full = np.full(full_m, -1, dtype=np.int64)
+        full[moved] = labels
+        self.labels_ = full
+        self.memberships_ = np.zeros((full_m, G))
+        self.memberships_[moved] = memb
+        members = names if names is not None else list(range(full_m))
+        self.primary_ = {f"group{g}": [members[moved[i]] for i in idx]
+                         for g, idx in enumerate(labels_to_groups(labels))}
+        self.groups_ = {f"group{g}": [members[moved[i]] for i in idx] for g, idx in enumerate(over)}
         return self
 
     def _reset(self) -> None:
@@ -373,9 +450,11 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
 
     # -- files -----------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> "os.PathLike":
-        """Write ``groups_`` (with the muscle names and parameters) as JSON, atomically.
+        """Write the grouping (with the muscle names and parameters) as JSON, atomically.
 
-        Read it back with :func:`grouping.load_groups` (a partition: each muscle once).
+        ``groups`` is ``primary_`` (a partition of the moved muscles); ``overlapping_groups``,
+        ``memberships`` (rows in ``muscles`` order), ``unmoved`` and the chosen ``n_groups``
+        sit beside it. Read it back with :func:`grouping.load_groups` (the partition).
         """
         from musclegym.io import atomic_write_json
 
@@ -386,7 +465,10 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         params = {k: v for k, v in self.get_params(deep=False).items()
                   if k != "muscle_names" and (v is None or isinstance(v, (bool, int, float, str)))}
         return atomic_write_json(path, {"format": GROUPS_FORMAT, "version": 1, "muscles": muscles,
-                                        "groups": self.groups_, "params": params})
+                                        "groups": self.primary_, "overlapping_groups": self.groups_,
+                                        "memberships": np.round(self.memberships_, 4).tolist(),
+                                        "unmoved": list(self.unmoved_), "n_groups": self.n_groups_,
+                                        "n_groups_criterion": self.n_groups_criterion_, "params": params})
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

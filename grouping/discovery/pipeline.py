@@ -21,7 +21,7 @@ from sklearn.utils._param_validation import StrOptions
 from grouping.discovery.babbling import DynamicConfig, babble
 from grouping.discovery.babbling_data import BabblingData, load_babbling
 from grouping.discovery.estimator import MuscleGrouper
-from grouping.discovery.metrics import consistency_rates
+from grouping.discovery.metrics import all_rates
 from grouping.discovery.schemas import did_you_mean
 from grouping.discovery.spatial import load_distances, muscle_distances
 from grouping.discovery.truth import bundled_truth, derive_truth
@@ -51,7 +51,7 @@ def _grouper_params_class() -> type:
             continue
         annotation = param.annotation
         options = [c for c in constraints.get(name, ()) if isinstance(c, StrOptions)]
-        if options:  # choices on the command line
+        if options and isinstance(param.default, str):  # choices on the command line (n_groups keeps int | "auto")
             annotation = Literal[tuple(sorted(options[0].options))]
         if name in _ALIASES:
             annotation = Annotated[annotation, tyro.conf.arg(aliases=_ALIASES[name])]
@@ -90,7 +90,8 @@ class GroupingConfig:
     truth: str | None = None
     """A ground-truth groups.json to score against (default: the bundled one, or derived)."""
     grouper: Annotated[GrouperParams, tyro.conf.OmitArgPrefixes] = field(default_factory=_grouper_params)
-    """The MuscleGrouper hyperparameters; n_groups None = the number of ground-truth groups."""
+    """The MuscleGrouper hyperparameters; n_groups None = the number of ground-truth groups,
+    ``auto`` = chosen from the data (reported per trial as n_groups and n_groups_criterion)."""
     model_kwargs: Annotated[dict, tyro.conf.Suppress] = field(default_factory=dict)
     """Model-loading fixes (see musclegym.model.load_model)."""
     progress: Annotated[bool, tyro.conf.Suppress] = True
@@ -127,7 +128,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
                              f"{', '.join(bad)}{did_you_mean(bad[0], names)}")
     params = asdict(cfg.grouper) if not isinstance(cfg.grouper, dict) else dict(cfg.grouper)
     n_groups = params["n_groups"]
-    if n_groups is None:
+    if n_groups is None and truth:
         n_groups = len(truth)
         if len(names) < 2 * n_groups:  # N_x^min = 2 holds for every partitioner
             n_groups = max(1, len(names) // 2)
@@ -156,11 +157,20 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
         est.fit(trial_data.lengths, distances=distances)
         seconds = time.perf_counter() - start
         groups = list(est.groups_.values())
-        metrics = consistency_rates(truth, groups)
-        logger.info("trial %d (seed %d): A0=%.2f A1=%.2f A2=%.2f ARI=%.3f in %.1f s", t, seed,
-                    metrics["A0"], metrics["A1"], metrics["A2"], metrics["ARI"], seconds)
-        trial = {"seed": seed, "groups": groups, "metrics": metrics, "seconds": round(seconds, 3),
-                 "babbling_seconds": round(babble_s, 3), "score": est.score_}
+        primary = list(est.primary_.values())
+        metrics = all_rates(truth, groups, names) if truth else {}
+        if truth:
+            logger.info("trial %d (seed %d): %d groups, A0=%.2f A1=%.2f ARI=%.3f PC=%.3f mA1=%.2f in %.1f s",
+                        t, seed, est.n_groups_, metrics["A0"], metrics["A1"], metrics["ARI"],
+                        metrics["PC"], metrics["mA1"], seconds)
+        trial = {"seed": seed, "groups": groups, "primary": primary,
+                 "memberships": {n: {f"group{g}": round(float(v), 4) for g, v in enumerate(row) if v >= 0.01}
+                                 for n, row in zip(names, est.memberships_)},
+                 "unmoved": list(est.unmoved_), "unmoved_reasons": dict(est.unmoved_),
+                 "n_groups": int(est.n_groups_), "n_groups_criterion": est.n_groups_criterion_,
+                 "metrics": metrics,
+                 "primary_metrics": all_rates(truth, primary, names) if truth else {},
+                 "seconds": round(seconds, 3), "babbling_seconds": round(babble_s, 3), "score": est.score_}
         if est.connection_ is not None:
             trial["autoencoder"] = {"best_epoch": est.connection_.best_epoch_,
                                     "best_test_loss": est.connection_.best_test_loss_,

@@ -1,0 +1,167 @@
+"""Overlapping groups and the number of groups, from babbling lengths alone (independent sources).
+
+Under posture babbling every joint moves independently, so a muscle's length is (nearly) a sum
+of contributions of the joint groups it spans, and muscles that share no joint are
+statistically independent. Independent component analysis (scikit-learn's
+:class:`~sklearn.decomposition.FastICA`) of the z-scored lengths recovers those independent
+*sources* — the joint angles, and the non-linear functions of them that lengths carry — and its
+mixing matrix says how much of each muscle's variance each source explains:
+
+``share[i, c] = A[i, c]² / Σ_c' A[i, c']²``  (sources are unit-variance and independent).
+
+From the shares (:func:`source_shares`):
+
+* **Number of groups** (:func:`choose_n_groups`): sources of one joint group load on the same
+  muscles (a muscle crossing a joint changes length with every axis of it); sources of two
+  groups share only the polyarticular muscles that span both. Sources are clustered by average
+  linkage on ``1 - cos`` of their ``√share`` profiles over the muscles; the number of groups is
+  where the dendrogram's merge heights drop most (the largest gap between consecutive heights).
+* **Memberships** (:func:`overlap_memberships`): given a primary partition of the muscles
+  (each muscle's main group: the spectral partition of the muscle affinity), each source is
+  given to the primary group that holds the largest part of its loading mass, if that part
+  is at least ``purity`` (sources mixed over several groups — cross-group non-linear terms,
+  noise — are given to none). A muscle's membership in group ``g`` is the part of its
+  explained variance from the sources of ``g`` (rows sum to 1).
+* **Groups** (:func:`overlapping_groups`): a muscle is in its primary group and in every group
+  where its membership is at least ``threshold``.
+
+Constants (``purity`` 0.5, ``threshold`` 0.2, 99.9 % of the variance kept, at most 20,000
+samples) were chosen on development bodies only (see docs/grouping.md).
+"""
+from __future__ import annotations
+
+import logging
+import warnings
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["source_shares", "source_linkage", "choose_n_groups", "overlap_memberships",
+           "overlapping_groups", "OVERLAP_THRESHOLD", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
+
+OVERLAP_THRESHOLD = 0.2
+"""A muscle joins a group besides its primary one when ≥ this part of its variance comes from it."""
+SOURCE_PURITY = 0.5
+"""A source is given to a group only when ≥ this part of its loading mass lies in that group."""
+EXPLAINED_VARIANCE = 0.999
+"""Number of sources: the principal components that explain this part of the variance."""
+MAX_SAMPLES = 20_000
+MAX_SOURCES = 400
+
+
+def _standardize(X: np.ndarray) -> np.ndarray:
+    X = np.asarray(X, dtype=np.float64)
+    return (X - X.mean(axis=0)) / X.std(axis=0)
+
+
+def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
+                  max_samples: int = MAX_SAMPLES, max_sources: int = MAX_SOURCES,
+                  random_state=None) -> np.ndarray:
+    """``share`` (muscles × sources): the part of each muscle's variance each ICA source explains.
+
+    Args:
+        X: babbling lengths (samples × muscles), every column moving (see
+            :func:`grouping.discovery.validate.split_unmoved`).
+        explained_variance: keep the principal components explaining this part of the
+            z-scored variance (at least 1, at most ``max_sources`` and the number of muscles).
+        max_samples: ICA on a random subset of at most this many samples.
+        random_state: seed for the subset and FastICA.
+    """
+    from sklearn.decomposition import FastICA
+
+    if not 0 < explained_variance <= 1:
+        raise ValueError(f"explained_variance must be in (0, 1], got {explained_variance}")
+    rng = np.random.default_rng(random_state)
+    X = np.asarray(X, dtype=np.float64)
+    if X.ndim != 2 or X.shape[0] < 2 or X.shape[1] < 1:
+        raise ValueError(f"expected a (samples × muscles) array, got shape {X.shape}")
+    if len(X) > max_samples:
+        X = X[np.sort(rng.choice(len(X), int(max_samples), replace=False))]
+    Z = _standardize(X)
+    m = Z.shape[1]
+    if m == 1:
+        return np.ones((1, 1))
+    ev = np.clip(np.linalg.eigvalsh(np.cov(Z.T))[::-1], 0.0, None)
+    r = int(np.searchsorted(np.cumsum(ev) / ev.sum(), explained_variance) + 1)
+    r = int(np.clip(r, 1, min(m, max_sources, len(Z) - 1)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # FastICA's convergence warning: the shares are still usable
+        ica = FastICA(r, whiten="unit-variance", random_state=int(rng.integers(2**31 - 1)),
+                      max_iter=1000, tol=1e-4)
+        ica.fit(Z)
+    A2 = np.asarray(ica.mixing_, dtype=np.float64) ** 2  # muscles × sources
+    return A2 / np.maximum(A2.sum(axis=1, keepdims=True), 1e-300)
+
+
+def source_linkage(share: np.ndarray) -> np.ndarray:
+    """Average-linkage dendrogram (scipy ``Z``) of the sources on ``1 - cos`` of √share profiles."""
+    from scipy.cluster.hierarchy import linkage
+    from scipy.spatial.distance import squareform
+
+    P = np.sqrt(np.asarray(share, dtype=np.float64))
+    P = P / np.maximum(np.linalg.norm(P, axis=0, keepdims=True), 1e-300)
+    D = np.clip(1.0 - P.T @ P, 0.0, None)
+    np.fill_diagonal(D, 0.0)
+    D = (D + D.T) / 2
+    return linkage(squareform(D, checks=False), method="average")
+
+
+def choose_n_groups(share: np.ndarray, max_groups: int | None = None, min_groups: int = 1) -> tuple[int, dict]:
+    """The number of groups: the largest drop in the sources' dendrogram heights.
+
+    Cutting the dendrogram below its ``k`` highest merges leaves ``k + 1`` clusters; ``k`` is
+    where ``h_k - h_{k+1}`` (heights in decreasing order, ``h_0`` the highest) is largest.
+
+    Returns:
+        (N, {"criterion": "ica_source_gap", "gap": ..., "heights": [...]}).
+    """
+    n_src = share.shape[1]
+    hi = n_src if max_groups is None else max(1, min(int(max_groups), n_src))
+    lo = max(1, min(int(min_groups), hi))
+    if n_src < 2 or hi == 1:
+        return 1, {"criterion": "ica_source_gap", "gap": 0.0, "heights": []}
+    h = np.sort(source_linkage(share)[:, 2])[::-1]  # n_src - 1 heights
+    h_ext = np.append(h, 0.0)  # cutting below every merge: n_src clusters
+    # N clusters <=> cut between h[N-2] and h[N-1]; N = 1 <=> above h[0]
+    gaps = {n: float(h_ext[n - 2] - h_ext[n - 1]) for n in range(max(lo, 2), hi + 1)}
+    if not gaps:
+        return lo, {"criterion": "ica_source_gap", "gap": 0.0, "heights": [round(float(x), 4) for x in h[:50]]}
+    n = max(gaps, key=lambda k: (gaps[k], -k))
+    return int(n), {"criterion": "ica_source_gap", "gap": round(gaps[n], 4),
+                    "heights": [round(float(x), 4) for x in h[: min(len(h), max(n + 5, 10))]]}
+
+
+def overlap_memberships(share: np.ndarray, labels: np.ndarray, purity: float = SOURCE_PURITY) -> np.ndarray:
+    """Membership strengths (muscles × groups, rows sum to 1) from the shares and a primary partition.
+
+    A muscle none of whose sources is given to a group (all its sources mixed) gets membership 1
+    in its primary group.
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    share = np.asarray(share, dtype=np.float64)
+    if share.shape[0] != len(labels):
+        raise ValueError(f"share has {share.shape[0]} muscles, labels {len(labels)}")
+    if not 0 <= purity <= 1:
+        raise ValueError(f"purity must be in [0, 1], got {purity}")
+    G = int(labels.max()) + 1 if len(labels) else 0
+    onehot = np.eye(G)[labels]  # muscles × groups
+    mass = onehot.T @ share  # groups × sources
+    frac = mass / np.maximum(mass.sum(axis=0, keepdims=True), 1e-300)
+    owner = frac.argmax(axis=0)
+    given = frac.max(axis=0) >= purity
+    memb = share @ (np.eye(G)[owner] * given[:, None])
+    total = memb.sum(axis=1, keepdims=True)
+    memb = np.where(total > 1e-12, memb / np.maximum(total, 1e-300), onehot)
+    return memb
+
+
+def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
+                       threshold: float = OVERLAP_THRESHOLD) -> list[list[int]]:
+    """Muscle indices per group: its primary members plus every muscle with membership ≥ threshold."""
+    memberships = np.asarray(memberships, dtype=np.float64)
+    labels = np.asarray(labels, dtype=np.int64)
+    if not 0 < threshold <= 1:
+        raise ValueError(f"threshold must be in (0, 1], got {threshold}")
+    return [np.flatnonzero((labels == g) | (memberships[:, g] >= threshold)).tolist()
+            for g in range(memberships.shape[1])]

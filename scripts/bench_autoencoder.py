@@ -11,11 +11,11 @@ paper schedule's extrapolated full time.
 """
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass
 
 import numpy as np
+import tyro
 import torch
 
 
@@ -39,11 +39,9 @@ def heldout_mse(ae, X_train_raw, X_eval_raw) -> float:
         return float(torch.nn.functional.mse_loss(ae.model_(x), x))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    for name, value in Args().__dict__.items():
-        parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=type(value), default=value)
-    args = Args(**vars(parser.parse_args()))
+def main(argv: list[str] | None = None) -> None:
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0],
+                    config=(tyro.conf.FlagCreatePairsOff,))
     torch.set_num_threads(1)
     from grouping.discovery.babbling import babble
     from grouping.discovery.functional import FAST_SCHEDULE, PAPER_SCHEDULE, AutoEncoderConnection

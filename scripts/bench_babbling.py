@@ -7,12 +7,12 @@ The baseline is measured in the same run; ratios are printed against it.
 """
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import tyro
 
 
 @dataclass
@@ -36,11 +36,9 @@ def plain_loop(model, qpos, ids):
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    for name, value in Args().__dict__.items():
-        parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=type(value), default=value)
-    args = Args(**vars(parser.parse_args()))
+def main(argv: list[str] | None = None) -> None:
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0],
+                    config=(tyro.conf.FlagCreatePairsOff,))
     from grouping.discovery.babbling import DynamicConfig, babble_dynamic
     from musclegym.kinematics import muscle_lengths_at, sample_postures
     from musclegym.model import available_bodies, load_model, muscle_actuator_ids

@@ -13,12 +13,13 @@ blocks of ``--steps`` steps, both simulations restarting from the same state eve
 """
 from __future__ import annotations
 
-import argparse
 import time
+from dataclasses import dataclass, field
 
 import mujoco
-import numpy as np
 import gymnasium as gym
+import numpy as np
+import tyro
 
 import musclegym
 from musclegym.model import available_bodies
@@ -66,13 +67,21 @@ def bench(body: str, task: str, steps: int, repeats: int) -> dict:
             "env_us": e * 1e6, "raw_us": r * 1e6, "ratio": e / r}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--bodies", nargs="*", default=None, help="default: every bundled body")
-    parser.add_argument("--tasks", nargs="*", default=["Babble", "Pose", "Reach"])
-    parser.add_argument("--steps", type=int, default=300, help="env steps per timed block")
-    parser.add_argument("--repeats", type=int, default=5, help="timed blocks")
-    args = parser.parse_args()
+@dataclass
+class Args:
+    bodies: list[str] | None = None
+    """bodies to time (default: every bundled body)"""
+    tasks: list[str] = field(default_factory=lambda: ["Babble", "Pose", "Reach"])
+    """tasks to time"""
+    steps: int = 300
+    """env steps per timed block"""
+    repeats: int = 5
+    """timed blocks"""
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0],
+                    config=(tyro.conf.FlagCreatePairsOff,))
     bodies = args.bodies or [b for b in musclegym.BODIES if b in available_bodies()]
     print(f"{'body':8s} {'task':7s} {'muscles':>7s} {'skip':>4s} {'env.step us':>12s} "
           f"{'mj_step x skip us':>18s} {'ratio':>6s}")

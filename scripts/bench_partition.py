@@ -8,11 +8,11 @@ speed of Algorithm 1 does not depend on how good W is). Prints per-variant times
 """
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass
 
 import numpy as np
+import tyro
 import torch
 
 
@@ -31,11 +31,9 @@ class Args:
     seed: int = 0
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    for name, value in Args().__dict__.items():
-        parser.add_argument(f"--{name}", type=type(value) if value is not None else int, default=value)
-    args = Args(**vars(parser.parse_args()))
+def main(argv: list[str] | None = None) -> None:
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0],
+                    config=(tyro.conf.FlagCreatePairsOff,))
     torch.set_num_threads(1)
     from grouping.discovery.babbling import babble
     from grouping.discovery.functional import AutoEncoderConnection

@@ -24,7 +24,7 @@ kept) and PNG figures into docs/figures/. Run:
 """
 from __future__ import annotations
 
-import argparse
+import io
 import json
 import logging
 import os
@@ -35,21 +35,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import tyro
+from matplotlib.figure import Figure
+from sklearn.base import clone
+from tqdm.auto import tqdm
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from sklearn.base import clone  # noqa: E402
-from tqdm.auto import tqdm  # noqa: E402
-
-from grouping.discovery.babbling import DynamicConfig, babble  # noqa: E402
-from grouping.discovery.estimator import MuscleGrouper  # noqa: E402
-from musclegym.io import atomic_write_bytes, atomic_write_text  # noqa: E402
-from grouping.discovery.metrics import consistency_rates  # noqa: E402
-from grouping.discovery.spatial import muscle_distances  # noqa: E402
-from grouping.discovery.truth import bundled_truth  # noqa: E402
-from musclegym.model import load_model, muscle_names  # noqa: E402
+from grouping.discovery.babbling import DynamicConfig, babble
+from grouping.discovery.estimator import MuscleGrouper
+from grouping.discovery.metrics import consistency_rates
+from grouping.discovery.spatial import muscle_distances
+from grouping.discovery.truth import bundled_truth
+from musclegym.io import atomic_write_bytes, atomic_write_text
+from musclegym.model import load_model, muscle_names
 
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- grouping-results:begin -->", "<!-- grouping-results:end -->"
@@ -76,16 +73,9 @@ class Args:
     """Tiny budget for a smoke test (not for results)."""
 
 
-def parse_args() -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    defaults = Args()
-    parser.add_argument("--bodies", nargs="+", default=defaults.bodies)
-    for name in ("trials", "sweep_trials", "posture_samples", "dynamic_samples"):
-        parser.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name))
-    parser.add_argument("--out", default=defaults.out)
-    parser.add_argument("--figures", default=defaults.figures)
-    parser.add_argument("--quick", action="store_true")
-    args = Args(**vars(parser.parse_args()))
+def parse_args(argv: list[str] | None = None) -> Args:
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0],
+                    config=(tyro.conf.FlagCreatePairsOff,))
     if args.quick:
         args.trials, args.sweep_trials, args.posture_samples, args.dynamic_samples = 1, 1, 2000, 60
     return args
@@ -131,7 +121,8 @@ def fmt(stat: tuple[float, float], percent: bool = True) -> str:
 
 def bar_figure(path: Path, title: str, summaries: dict[str, dict]) -> None:
     labels = list(summaries)
-    fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(labels) + 2), 4))
+    fig = Figure(figsize=(max(6, 0.9 * len(labels) + 2), 4))
+    ax = fig.subplots()
     width = 0.27
     x = np.arange(len(labels))
     for i, k in enumerate(("A0", "A1", "A2")):
@@ -144,11 +135,8 @@ def bar_figure(path: Path, title: str, summaries: dict[str, dict]) -> None:
     ax.set_title(title)
     ax.legend(loc="lower right")
     fig.tight_layout()
-    import io
-
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
-    plt.close(fig)
     atomic_write_bytes(path, buffer.getvalue())
 
 

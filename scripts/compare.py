@@ -72,6 +72,10 @@ class Args:
     """Evaluation episodes per checkpoint."""
     eval_seed: int = 100
     """First evaluation reset seed (reference controllers use the same episodes)."""
+    frame_skip: int | None = None
+    """Physics steps per env step, for every run and the reference controllers (default: the env's)."""
+    episode_steps: int | None = None
+    """Env steps per episode, for every run and the reference controllers (default: the registered one)."""
     jobs: int = 2
     """Runs at a time (one process each)."""
     out: str = "runs/compare"
@@ -103,6 +107,10 @@ def train_command(args: Args, variant: str, seed: int, runs_dir: Path, extra: li
         cmd += ["--obs", "grouped", "--advantage", variant.split("-", 1)[1]]
         if args.grouping:
             cmd += ["--grouping", args.grouping]
+    if args.frame_skip is not None:
+        cmd += ["--frame-skip", str(args.frame_skip)]
+    if args.episode_steps is not None:
+        cmd += ["--episode-steps", str(args.episode_steps)]
     arch = args.full_net_arch if variant == "full" else args.grouped_net_arch
     if arch:
         cmd += ["--net-arch", *map(str, arch)]
@@ -196,7 +204,9 @@ def main(argv: list[str] | None = None) -> dict:
     runs_dir.mkdir(parents=True, exist_ok=True)
     variants = list(dict.fromkeys(args.variants))
     seeds_eval = tuple(range(args.eval_seed, args.eval_seed + args.eval_episodes))
-    refs = reference_returns(args.env, seeds=seeds_eval)
+    ref_kwargs = {k: v for k, v in (("frame_skip", args.frame_skip), ("max_episode_steps", args.episode_steps))
+                  if v is not None}
+    refs = reference_returns(args.env, seeds=seeds_eval, env_kwargs=ref_kwargs)
     logging.info("reference controllers on seeds %s: %s", seeds_eval,
                  ", ".join(f"{k} {v['mean']:.2f}" for k, v in refs.items()))
 

@@ -83,6 +83,10 @@ class Args:
     """PPO action distribution over the [0, 1] activations (gaussian: SB3's, clipped)."""
     observe_error: bool = True
     """Pose tasks: add the normalised length error (l - l*)/span to the observation (env option observe_error)."""
+    frame_skip: int | None = None
+    """Physics steps per env step (the env's control period; default: the env's 10)."""
+    episode_steps: int | None = None
+    """Env steps per episode (TimeLimit; default: the registered one). With --frame-skip 50, 40 keeps the 4 s episode."""
     seed: int = 0
     """Seed of the env, the network initialisation and the algorithm."""
     steps: int = 100_000
@@ -169,11 +173,20 @@ class SeededEvalCallback(EvalCallback):
             self.n_calls = calls
 
 
+def env_kwargs(args: Args) -> dict:
+    """``gym.make`` keywords of the run's env (training and evaluation alike)."""
+    kwargs: dict = {"observe_error": True} if args.observe_error and "Pose" in args.env else {}
+    if args.frame_skip is not None:
+        kwargs["frame_skip"] = args.frame_skip
+    if args.episode_steps is not None:
+        kwargs["max_episode_steps"] = args.episode_steps
+    return kwargs
+
+
 def make_envs(args: Args, n_envs: int, seed: int, monitor_dir: str | None):
-    env_kwargs = {"observe_error": True} if args.observe_error and "Pose" in args.env else {}
     vec_cls = SubprocVecEnv if args.vec == "subproc" and n_envs > 1 else DummyVecEnv
     return make_vec_env(args.env, n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, monitor_dir=monitor_dir,
-                        env_kwargs=env_kwargs)
+                        env_kwargs=env_kwargs(args))
 
 
 def actor_parameters(policy) -> int:

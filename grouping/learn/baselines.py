@@ -62,8 +62,9 @@ def reference_returns(env_id: str, seeds: Sequence[int] = EVAL_SEEDS, *, env_kwa
                       seed: int = 0, gain: float = 2.0, bias: float = 0.05) -> dict[str, dict[str, Any]]:
     """``{controller: {"mean", "std", "returns", "final_error"}}`` on the episodes reset with ``seeds``.
 
-    The proportional controller is left out (not an error) for tasks without target lengths.
-    ``seed`` seeds the random controller.
+    ``env_kwargs`` go to ``gym.make`` (e.g. ``frame_skip``, ``max_episode_steps``: evaluate the
+    references in the configuration the policies ran in). The proportional controller is left
+    out (not an error) for tasks without target lengths. ``seed`` seeds the random controller.
     """
     import musclegym  # noqa: F401  (registers the ids)
 

@@ -179,3 +179,16 @@ def test_plot_falls_back_without_opengl(tmp_path, monkeypatch):
     out = tmp_path / "r.json"
     assert main(["group", "arm", "--out", str(out), *FAST]) == 0
     _check_result(out, 1)
+
+
+def test_readme_python_api_snippet_runs_as_written(tmp_path, monkeypatch):
+    """The README's Python API block needs no file made beforehand (only fewer samples here)."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = readme.split("### Python API", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    assert "out/" not in block
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(block.replace("100_000", "1500"), "README.md", "exec"), namespace)
+    grouper = namespace["grouper"]
+    assert set(namespace["groups"]) <= set(grouper.groups_) and (tmp_path / "musashi_groups.json").is_file()
+    assert namespace["paper"].method == "paper" and namespace["paper"].n_groups == 14

@@ -46,6 +46,7 @@ _LAZY = {
     "adjusted_rand": "grouping.discovery.metrics",
     "MuscleGrouper": "grouping.discovery.estimator",
     "GroupingConfig": "grouping.discovery.pipeline",
+    "GrouperParams": "grouping.discovery.pipeline",
     "run_grouping": "grouping.discovery.pipeline",
     "plot_result": "grouping.discovery.plotting",
     # --- grouped learning (wrappers, multi-agent view, per-group policies, parallel learners, AE split)

@@ -276,7 +276,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
 
         self._reset()
         self._validate_params()
-        X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2)
+        # NaN/inf are checked by split_unmoved, which names the muscle
+        X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2, ensure_all_finite=False)
         m = X.shape[1]
         names = self._muscle_names(m)
         full_m = m

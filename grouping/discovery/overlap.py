@@ -48,6 +48,10 @@ EXPLAINED_VARIANCE = 0.999
 """Number of sources: the principal components that explain this part of the variance."""
 MAX_SAMPLES = 20_000
 MAX_SOURCES = 400
+MAX_ITER = 200
+"""FastICA iterations (tolerance 1e-3): lengths are not exactly linear mixtures, so FastICA
+rarely converges to its tolerance; 200 iterations give the same number of groups as 1000 on
+700-muscle development bodies at a fifth of the time."""
 
 
 def _standardize(X: np.ndarray) -> np.ndarray:
@@ -57,7 +61,7 @@ def _standardize(X: np.ndarray) -> np.ndarray:
 
 def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
                   max_samples: int = MAX_SAMPLES, max_sources: int = MAX_SOURCES,
-                  random_state=None) -> np.ndarray:
+                  max_iter: int = MAX_ITER, random_state=None) -> np.ndarray:
     """``share`` (muscles × sources): the part of each muscle's variance each ICA source explains.
 
     Args:
@@ -66,6 +70,8 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
         explained_variance: keep the principal components explaining this part of the
             z-scored variance (at least 1, at most ``max_sources`` and the number of muscles).
         max_samples: ICA on a random subset of at most this many samples.
+        max_sources: at most this many sources.
+        max_iter: FastICA iterations.
         random_state: seed for the subset and FastICA.
     """
     from sklearn.decomposition import FastICA
@@ -82,15 +88,19 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
     m = Z.shape[1]
     if m == 1:
         return np.ones((1, 1))
-    ev = np.clip(np.linalg.eigvalsh(np.cov(Z.T))[::-1], 0.0, None)
+    ev, V = np.linalg.eigh(np.cov(Z.T))
+    ev, V = np.clip(ev[::-1], 0.0, None), V[:, ::-1]
     r = int(np.searchsorted(np.cumsum(ev) / ev.sum(), explained_variance) + 1)
     r = int(np.clip(r, 1, min(m, max_sources, len(Z) - 1)))
+    ev, V = np.maximum(ev[:r], 1e-12), V[:, :r]
+    Y = Z @ (V / np.sqrt(ev))  # whitened principal components
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # FastICA's convergence warning: the shares are still usable
-        ica = FastICA(r, whiten="unit-variance", random_state=int(rng.integers(2**31 - 1)),
-                      max_iter=1000, tol=1e-4)
-        ica.fit(Z)
-    A2 = np.asarray(ica.mixing_, dtype=np.float64) ** 2  # muscles × sources
+        ica = FastICA(r, whiten=False, random_state=int(rng.integers(2**31 - 1)),
+                      max_iter=max_iter, tol=1e-3)
+        ica.fit(Y)
+    # Z ≈ S · (V √ev · W⁻¹)ᵀ: the mixing matrix in muscle space (muscles × sources)
+    A2 = ((V * np.sqrt(ev)) @ np.linalg.pinv(ica.components_)) ** 2
     return A2 / np.maximum(A2.sum(axis=1, keepdims=True), 1e-300)
 
 
@@ -117,9 +127,9 @@ def choose_n_groups(share: np.ndarray, max_groups: int | None = None, min_groups
         (N, {"criterion": "ica_source_gap", "gap": ..., "heights": [...]}).
     """
     n_src = share.shape[1]
-    hi = n_src if max_groups is None else max(1, min(int(max_groups), n_src))
+    hi = n_src - 1 if max_groups is None else max(1, min(int(max_groups), n_src - 1))
     lo = max(1, min(int(min_groups), hi))
-    if n_src < 2 or hi == 1:
+    if n_src < 3 or hi <= 1:
         return 1, {"criterion": "ica_source_gap", "gap": 0.0, "heights": []}
     h = np.sort(source_linkage(share)[:, 2])[::-1]  # n_src - 1 heights
     h_ext = np.append(h, 0.0)  # cutting below every merge: n_src clusters

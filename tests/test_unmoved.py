@@ -46,7 +46,7 @@ def chain_spec(n_links: int = 3, mono: int = 4, bi: tuple[int, ...] = (), lock: 
             angle = 2 * np.pi * (i + 0.25) / mono
             muscle(f"j{k}_m{i}", [(k - 1, 0.08 if k == 0 else -0.22), (k, -0.08)], angle)
     for k in bi:
-        muscle(f"bi{k}", [(k - 1, 0.08 if k == 0 else -0.22), (k, -0.15), (k + 1, -0.08)], 0.3)
+        muscle(f"bi{k}", [(k - 1, 0.08 if k == 0 else -0.22), (k, -0.15), (k + 1, -0.08)], np.pi / 4)
     return spec
 
 

@@ -25,7 +25,7 @@ From the shares (:func:`source_shares`):
 * **Groups** (:func:`overlapping_groups`): a muscle is in its primary group and in every group
   where its membership is at least ``threshold``.
 
-Constants (``purity`` 0.5, ``threshold`` 0.2, 99.9 % of the variance kept, at most 20,000
+Constants (``purity`` 0.5, ``threshold`` 0.1, 99.9 % of the variance kept, at most 20,000
 samples) were chosen on development bodies only (see docs/grouping.md).
 """
 from __future__ import annotations
@@ -40,7 +40,7 @@ logger = logging.getLogger(__name__)
 __all__ = ["source_shares", "source_linkage", "choose_n_groups", "overlap_memberships",
            "overlapping_groups", "OVERLAP_THRESHOLD", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
 
-OVERLAP_THRESHOLD = 0.2
+OVERLAP_THRESHOLD = 0.1
 """A muscle joins a group besides its primary one when ≥ this part of its variance comes from it."""
 SOURCE_PURITY = 0.5
 """A source is given to a group only when ≥ this part of its loading mass lies in that group."""
@@ -127,9 +127,9 @@ def choose_n_groups(share: np.ndarray, max_groups: int | None = None, min_groups
         (N, {"criterion": "ica_source_gap", "gap": ..., "heights": [...]}).
     """
     n_src = share.shape[1]
-    hi = n_src - 1 if max_groups is None else max(1, min(int(max_groups), n_src - 1))
+    hi = n_src if max_groups is None else max(1, min(int(max_groups), n_src))
     lo = max(1, min(int(min_groups), hi))
-    if n_src < 3 or hi <= 1:
+    if n_src < 2 or hi <= 1:
         return 1, {"criterion": "ica_source_gap", "gap": 0.0, "heights": []}
     h = np.sort(source_linkage(share)[:, 2])[::-1]  # n_src - 1 heights
     h_ext = np.append(h, 0.0)  # cutting below every merge: n_src clusters

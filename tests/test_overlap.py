@@ -1,0 +1,106 @@
+"""Overlapping groups and the automatic number of groups (issue 8, items 2 and 3)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from grouping.discovery.estimator import MuscleGrouper
+from grouping.discovery.overlap import choose_n_groups, overlap_memberships, overlapping_groups
+from test_unmoved import chain_spec
+
+
+@pytest.fixture(scope="module")
+def chain():
+    """Three hinges in a chain, four monoarticular muscles each, and two biarticular muscles:
+    bi0 over joints 0+1, bi1 over joints 1+2."""
+    from grouping.discovery.babbling import babble
+    from grouping.discovery.spatial import muscle_distances
+    from grouping.discovery.truth import derive_truth
+    from musclegym.model import muscle_names
+
+    spec = chain_spec(3, mono=4, bi=(0, 1))
+    model = spec.compile()
+    return spec, model, muscle_names(model), babble(model, 10_000, seed=0), muscle_distances(model), derive_truth(model)
+
+
+def _group_of(groups: dict, muscle: str) -> set[str]:
+    return {g for g, ms in groups.items() if muscle in ms}
+
+
+def test_polyarticular_muscles_are_listed_in_both_of_their_groups(chain):
+    from grouping.discovery.metrics import all_rates
+
+    _, _, names, data, distances, truth = chain
+    assert sorted(len(v) for v in truth.values()) == [5, 5, 6]  # the truth agrees: bi muscles in two groups
+    est = MuscleGrouper(n_groups=3, muscle_names=names, random_state=0).fit(data.lengths, distances=distances)
+    mono = {k: {f"j{k}_m{i}" for i in range(4)} for k in range(3)}
+    # the primary partition: each joint's monoarticular muscles together, each muscle once
+    assert sorted(m for ms in est.primary_.values() for m in ms) == sorted(names)
+    home = {k: _group_of(est.primary_, f"j{k}_m0") for k in range(3)}
+    assert all(len(h) == 1 for h in home.values()) and len(set.union(*home.values())) == 3
+    for k in range(3):
+        assert all(_group_of(est.primary_, m) == home[k] for m in mono[k])
+    # overlapping groups: bi0 in joint 0's and joint 1's group, bi1 in joint 1's and joint 2's, nowhere else
+    assert _group_of(est.groups_, "bi0") == home[0] | home[1]
+    assert _group_of(est.groups_, "bi1") == home[1] | home[2]
+    for k in range(3):
+        assert all(_group_of(est.groups_, m) == home[k] for m in mono[k])
+    # memberships: rows sum to 1, the biarticular muscles split between their two groups
+    np.testing.assert_allclose(est.memberships_.sum(axis=1), 1.0)
+    g = {k: int(next(iter(home[k]))[len("group"):]) for k in range(3)}
+    bi0 = est.memberships_[names.index("bi0")]
+    assert bi0[g[0]] >= 0.2 and bi0[g[1]] >= 0.2 and bi0[g[2]] < 0.05
+    rates = all_rates(truth, list(est.groups_.values()), names)
+    assert rates["PC"] == 1.0 and rates["mA0"] == 1.0
+    # without overlap the groups are the partition
+    flat = MuscleGrouper(n_groups=3, muscle_names=names, overlap="none", random_state=0).fit(data.lengths, distances=distances)
+    assert flat.groups_ == flat.primary_ and len(_group_of(flat.groups_, "bi0")) == 1
+
+
+def test_auto_finds_the_true_number_of_groups(chain, tmp_path):
+    from grouping.cli import main
+
+    spec, _, names, data, distances, _ = chain
+    est = MuscleGrouper(muscle_names=names, random_state=0).fit(data.lengths, distances=distances)  # n_groups=None
+    assert est.n_groups_ == 3 and len(est.primary_) == 3
+    assert est.n_groups_criterion_["criterion"] == "ica_source_gap" and est.n_groups_criterion_["gap"] > 0
+    xml = tmp_path / "chain.xml"
+    xml.write_text(spec.to_xml())
+    out = tmp_path / "chain.json"
+    assert main(["group", str(xml), "--groups", "auto", "--samples", "10000", "--no-progress", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    trial = result["trials"][0]
+    assert trial["n_groups"] == 3 and trial["n_groups_criterion"]["criterion"] == "ica_source_gap"
+    assert {m for g in trial["groups"] for m in g} == set(names)
+    assert sum("bi0" in g for g in trial["groups"]) == 2  # an overlapping grouping, and a primary partition
+    assert sorted(m for g in trial["primary"] for m in g) == sorted(names)
+    assert set(trial["memberships"]["bi0"]) == {f"group{i}" for i, g in enumerate(trial["groups"]) if "bi0" in g}
+
+
+def test_memberships_from_hand_made_shares():
+    # 4 muscles, 3 sources; primary groups {0, 1}, {2, 3}; source 2 is mixed over both groups
+    share = np.array([[0.9, 0.0, 0.1],
+                      [0.6, 0.3, 0.1],   # 30 % from group 1's source: a member of both
+                      [0.0, 0.9, 0.1],
+                      [0.05, 0.85, 0.1]])
+    labels = np.array([0, 0, 1, 1])
+    memb = overlap_memberships(share, labels, purity=0.6)  # source 2: 0.2/0.2 split → given to none
+    np.testing.assert_allclose(memb[1], [0.6 / 0.9, 0.3 / 0.9])
+    assert overlapping_groups(memb, labels, threshold=0.2) == [[0, 1], [1, 2, 3]]
+    assert overlapping_groups(memb, labels, threshold=0.5) == [[0, 1], [2, 3]]
+    with pytest.raises(ValueError, match="threshold"):
+        overlapping_groups(memb, labels, threshold=0.0)
+    with pytest.raises(ValueError, match="4 muscles, labels 3"):
+        overlap_memberships(share, labels[:3])
+
+
+def test_choose_n_groups_on_block_shares():
+    # three groups of sources: 2, 2 and 1 sources, each loading on its own muscles
+    share = np.zeros((9, 5))
+    share[0:3, 0:2] = 0.5
+    share[3:6, 2:4] = 0.5
+    share[6:9, 4] = 1.0
+    n, crit = choose_n_groups(share)
+    assert n == 3 and crit["gap"] == pytest.approx(1.0)

@@ -133,8 +133,10 @@ def apply_presets(args) -> None:
         args.paper_schedule = True
         g.n_restarts, g.beta_scale, g.functional, g.method = 1, 1.0, "autoencoder", "paper"
     if args.paper_schedule:
-        g.epochs = 300 if g.epochs is None else g.epochs
-        g.patience, g.max_samples, g.lr = None, None, 1e-3
+        from grouping.discovery.functional import PAPER_SCHEDULE
+
+        g.epochs = PAPER_SCHEDULE["epochs"] if g.epochs is None else g.epochs
+        g.patience, g.max_samples, g.lr = PAPER_SCHEDULE["patience"], PAPER_SCHEDULE["max_samples"], PAPER_SCHEDULE["lr"]
 
 
 def run_group(args: GroupCommand) -> int:

@@ -167,3 +167,29 @@ def test_group_cli_writes_files_readable_by_others(tmp_path):
     finally:
         os.umask(old)
     assert out.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+
+
+def test_autoencoder_defaults_are_the_fast_schedule_and_the_estimators():
+    """The AutoEncoder's schedule is written in functional.FAST_SCHEDULE; the estimator's and
+    AutoEncoderConnection's defaults must not drift from it (epochs: the estimator's None =
+    automatic, documented)."""
+    from grouping.discovery.functional import FAST_SCHEDULE, AutoEncoderConnection
+
+    grouper = inspect.signature(MuscleGrouper).parameters
+    ae = inspect.signature(AutoEncoderConnection).parameters
+    for key, value in FAST_SCHEDULE.items():
+        assert ae[key].default == value, key
+        if key != "epochs":
+            assert grouper[key].default == value, key
+    assert grouper["hidden"].default == ae["hidden"].default
+
+
+def test_paper_flag_sets_the_papers_schedule():
+    from grouping.cli import apply_presets, parse_tyro_command
+    from grouping.discovery.functional import PAPER_SCHEDULE
+
+    args = parse_tyro_command("group", ["arm", "--paper"])
+    apply_presets(args)
+    g = args.config.grouper
+    assert (g.functional, g.method, g.n_restarts, g.beta_scale) == ("autoencoder", "paper", 1, 1.0)
+    assert {k: getattr(g, k) for k in PAPER_SCHEDULE} == PAPER_SCHEDULE

@@ -148,3 +148,17 @@ def test_posture_chunks_and_float32_do_not_change_the_data():
     assert np.array_equal(babble_postures(model, 500, 3, noise_std=0.001, chunk=7), whole)
     single = babble(model, 500, seed=3, noise_std=0.001, dtype=np.float32).lengths
     assert single.dtype == np.float32 and np.allclose(single, whole, rtol=1e-6, atol=0)
+
+
+def test_typod_muscle_names_get_a_did_you_mean(tmp_path):
+    from musclegym.model import MuscleInfo
+
+    info = MuscleInfo.from_model(load_model("arm"))
+    assert info.index("biceps") == info.names.index("biceps")
+    with pytest.raises(KeyError, match="no muscle 'bicepz'; did you mean 'biceps'"):
+        info.index("bicepz")
+    data = babble("arm", 50, seed=0)
+    data.muscle_names[data.muscle_names.index("biceps")] = "bicepz"
+    save_babbling(tmp_path / "typo.npz", data)
+    with pytest.raises(BabblingError, match="did you mean 'biceps'"):
+        load_babbling(tmp_path / "typo.npz", muscle_names=info.names)

@@ -1,6 +1,6 @@
 """musclegym: Gymnasium environments of MuJoCo tendon-driven bodies that observe raw muscle lengths.
 
-Importing ``musclegym`` registers the environment ids (cheap: entry-point strings only)::
+Importing ``musclegym`` registers the environment ids (cheap: no env module is imported before ``gym.make``)::
 
     import gymnasium as gym
     import musclegym  # noqa: F401

@@ -52,6 +52,12 @@ def test_unmoved_muscles_are_those_of_constant_length(body):
     assert np.all(span[[n not in constant for n in names]] > 1e-3)  # moved ones really move
     kinds = set(truth["unmoved"].values())
     assert len(kinds) == min(2, spec.n_unmoved)  # same-link tendons and a locked joint
+    if spec.n_unmoved:  # the project's own detector, on posture babbling, finds the same ones
+        from grouping.discovery.babbling import babble
+        from grouping.discovery.validate import split_unmoved
+
+        moved, unmoved = split_unmoved(babble(model, 500, seed=2).lengths, names)
+        assert set(unmoved) == set(truth["unmoved"]) and len(moved) == model.nu - spec.n_unmoved
 
 
 def test_groups_json_document(body):

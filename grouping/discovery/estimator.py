@@ -55,6 +55,8 @@ __all__ = ["MuscleGrouper", "FUNCTIONALS", "METHODS", "DEFAULT_LATENT", "GROUPS_
 
 FUNCTIONALS = ("autoencoder", "correlation", "mutual_info")
 METHODS = ("paper",) + tuple(BASELINES)
+#: Overlapping groups need at least this many babbling samples per muscle (ICA of fewer is noise).
+MIN_SAMPLES_PER_MUSCLE = 10
 #: ``n_latent=None``: this many latent units, fewer for bodies with < 30 + N_g muscles.
 DEFAULT_LATENT = 30
 
@@ -351,7 +353,12 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             labels = self._fit_baseline(A, n_groups, seeds[2:-1])
         labels = _relabel(labels)
         G = int(labels.max()) + 1
-        if self.overlap == "ica":
+        overlap = self.overlap == "ica"
+        if overlap and len(X) < MIN_SAMPLES_PER_MUSCLE * m:
+            logger.warning("%d samples are too few for overlapping groups of %d muscles (need %d × muscles); "
+                           "groups = the primary partition", len(X), m, MIN_SAMPLES_PER_MUSCLE)
+            overlap = False
+        if overlap:
             memb = overlap_memberships(self.source_shares_, labels, float(self.source_purity))
             over = overlapping_groups(memb, labels, float(self.overlap_threshold))
         else:

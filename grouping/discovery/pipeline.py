@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, make_dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import numpy as np
 import tyro
 from sklearn.base import clone
 from sklearn.utils._param_validation import StrOptions
@@ -28,6 +29,9 @@ from grouping.discovery.truth import bundled_truth, derive_truth
 from musclegym.model import available_bodies, body_groups_path, load_model, muscle_names
 
 logger = logging.getLogger(__name__)
+
+#: Result trials carry the muscle affinity matrix (rounded, moved muscles) up to this many muscles.
+AFFINITY_MAX = 300
 
 __all__ = ["GrouperParams", "GroupingConfig", "run_grouping", "write_result"]
 
@@ -171,6 +175,8 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
                  "metrics": metrics,
                  "primary_metrics": all_rates(truth, primary, names) if truth else {},
                  "seconds": round(seconds, 3), "babbling_seconds": round(babble_s, 3), "score": est.score_}
+        if est.affinity_ is not None and len(est.affinity_) <= AFFINITY_MAX:  # for the result PNG
+            trial["affinity"] = np.round(est.affinity_, 3).tolist()
         if est.connection_ is not None:
             trial["autoencoder"] = {"best_epoch": est.connection_.best_epoch_,
                                     "best_test_loss": est.connection_.best_test_loss_,

@@ -60,30 +60,50 @@ def render_groups(model, groups: list[list[str]], width: int = 640, height: int 
     m.tendon_rgba[:] = _GREY
     for t, c in zip(info.tendon_ids, per_muscle):
         m.tendon_rgba[t] = c
-    m.tendon_width[:] = np.maximum(m.tendon_width, 0.004) * 1.5
-    m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), width)
-    m.vis.global_.offheight = max(int(m.vis.global_.offheight), height)
-    m.geom_rgba[:, 3] = np.minimum(m.geom_rgba[:, 3], 0.35)  # see-through bones, muscles visible
     data = mujoco.MjData(m)
     data.qpos[:] = reference_qpos(m)
     mujoco.mj_forward(m, data)
+    extent = _body_extent(m, data, info.tendon_ids)
+    m.tendon_width[:] = np.maximum(m.tendon_width, 0.006 * extent)  # visible at any body size
+    m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), width)
+    m.vis.global_.offheight = max(int(m.vis.global_.offheight), height)
+    m.geom_rgba[:, 3] = np.minimum(m.geom_rgba[:, 3], 0.35)  # see-through bones, muscles visible
+    floor = (m.geom_type == int(mujoco.mjtGeom.mjGEOM_PLANE))
+    m.geom_rgba[floor, 3] = 0.0  # no floor in front of the body
     cam = _camera_facing_muscles(m, data, info.tendon_ids)
     renderer = mujoco.Renderer(m, height, width)
     try:
         renderer.update_scene(data, camera=cam)
-        return renderer.render().copy()
+        image = renderer.render().copy()
+        renderer.enable_segmentation_rendering()  # paint the background light: objects keep their pixels
+        renderer.update_scene(data, camera=cam)
+        seg = renderer.render()
+        image[seg[..., 0] < 0] = (245, 245, 242)
+        return image
     finally:
         renderer.close()
+
+
+def _body_extent(m, data, tendon_ids) -> float:
+    """The largest side of the box around the tendon paths and the bodies (m)."""
+    pts = _frame_points(m, data, tendon_ids)
+    return float(max(np.ptp(pts, axis=0).max(), 1e-3)) if len(pts) else 1.0
+
+
+def _frame_points(m, data, tendon_ids) -> np.ndarray:
+    from musclegym.kinematics import tendon_path_points
+
+    pts = [tendon_path_points(m, data, t) for t in tendon_ids]
+    pts.append(np.asarray(data.xpos[1:]))  # every body (not the world), so the whole body is framed
+    pts = [p for p in pts if len(p)]
+    return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
 def _camera_facing_muscles(m, data, tendon_ids):
     """A free camera looking along the muscles' thinnest direction, framing all of them."""
     import mujoco
 
-    from musclegym.kinematics import tendon_path_points
-
-    pts = [tendon_path_points(m, data, t) for t in tendon_ids]
-    pts = np.concatenate(pts) if pts else np.zeros((0, 3))
+    pts = _frame_points(m, data, tendon_ids)
     cam = mujoco.MjvCamera()
     mujoco.mjv_defaultFreeCamera(m, cam)
     if len(pts) < 3:
@@ -97,7 +117,8 @@ def _camera_facing_muscles(m, data, tendon_ids):
     cam.azimuth = float(np.degrees(np.arctan2(forward[1], forward[0])))
     cam.elevation = float(np.clip(np.degrees(np.arcsin(np.clip(forward[2], -1, 1))), -45, 45))
     span = np.ptp(pts @ vt[:2].T, axis=0).max()
-    cam.distance = float(max(span, 1e-3) * 1.4)
+    half_fov = np.radians(float(m.vis.global_.fovy) / 2)
+    cam.distance = float(max(span, 1e-3) * 0.5 / np.tan(half_fov) * 1.25 + np.ptp(pts @ vt[2]))  # margin: whole body in frame
     return cam
 
 
@@ -116,8 +137,68 @@ def _scatter(ax, model, groups) -> None:
     ax.set_yticks([])
 
 
+def _ordered(result: dict[str, Any], trial: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+    """The moved muscles ordered by primary group (and, inside one, by their other groups)."""
+    primary = trial.get("primary") or trial["groups"]
+    groups = trial["groups"]
+    order = []
+    for g in primary:
+        order += sorted(g, key=lambda m: [k for k, o in enumerate(groups) if m in o and m not in g][:1] or [-1])
+    return order, primary
+
+
+def _spans(order: list[str], members) -> list[tuple[int, int]]:
+    """Runs of consecutive positions of ``members`` in ``order`` (start, end exclusive)."""
+    pos = sorted(order.index(m) for m in members if m in order)
+    runs = []
+    for p in pos:
+        if runs and p == runs[-1][1]:
+            runs[-1] = (runs[-1][0], p + 1)
+        else:
+            runs.append((p, p + 1))
+    return runs
+
+
+def plot_affinity(ax, result: dict[str, Any], trial: dict[str, Any]) -> None:
+    """The connection (affinity) matrix, muscles ordered by primary group: proposed groups
+    outlined in their colours (an overlapping member's row and column outlined in its other
+    groups too), true groups dashed black."""
+    from matplotlib.patches import Rectangle
+
+    order, primary = _ordered(result, trial)
+    names = [m for m in result["muscles"] if m not in set(trial.get("unmoved") or ())]
+    A = trial.get("affinity")
+    if A is not None and len(A) == len(names):
+        A = np.asarray(A, dtype=float)
+        idx = [names.index(m) for m in order]
+        A = A[np.ix_(idx, idx)]
+        label = "affinity"
+    else:  # no matrix stored (large bodies): the co-membership of the proposed groups
+        memb = trial.get("memberships") or {}
+        keys = sorted({g for row in memb.values() for g in row})
+        M = np.array([[memb.get(m, {}).get(g, 0.0) for g in keys] for m in order]) if keys else np.eye(len(order))
+        A = M @ M.T
+        label = "co-membership"
+    ax.imshow(A, cmap="Greys", interpolation="nearest", vmin=0, vmax=max(float(np.percentile(A, 99)), 1e-12))
+    colors = group_colors(len(trial["groups"]))
+    for k, g in enumerate(trial["groups"]):
+        for a, b in _spans(order, g):
+            for c, d in _spans(order, g):
+                ax.add_patch(Rectangle((c - 0.5, a - 0.5), d - c, b - a, fill=False, lw=1.6, ec=colors[k]))
+    truth = (result.get("truth") or {}).get("groups") or {}
+    for members in truth.values():
+        for a, b in _spans(order, members):
+            for c, d in _spans(order, members):
+                ax.add_patch(Rectangle((c - 0.5, a - 0.5), d - c, b - a, fill=False, lw=0.9, ec="k", ls="--"))
+    n_over = sum(len(g) for g in trial["groups"]) - sum(len(g) for g in primary)
+    ax.set_title(f"{label}, muscles by group: proposed (colour), true (dashed); {n_over} overlapping", fontsize=9)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
 def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, trial: int | None = None) -> Path:
-    """Write ``path`` (PNG, atomically): body coloured by the best trial's groups + A_k bars."""
+    """Write ``path`` (PNG, atomically): the body coloured by the best trial's primary groups,
+    its affinity matrix with proposed and true groups outlined, and the scores."""
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
@@ -129,37 +210,42 @@ def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, tri
 
         model = load_model(result["body"], **(result.get("config", {}).get("model_kwargs") or {}))
     k = best_trial_index(result) if trial is None else trial
-    groups = result["trials"][k]["groups"]
-    fig = Figure(figsize=(12, 6))
-    ax_body, ax_bar = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 2]})
+    chosen = result["trials"][k]
+    groups = chosen.get("primary") or chosen["groups"]
+    fig = Figure(figsize=(17, 6))
+    ax_body, ax_aff, ax_bar = fig.subplots(1, 3, gridspec_kw={"width_ratios": [3, 3, 2]})
     try:
         image = render_groups(model, groups)
         ax_body.imshow(image)
         ax_body.axis("off")
-        ax_body.set_title(f"{Path(str(result['body'])).stem}: trial {k} (seed {result['trials'][k]['seed']})")
+        ax_body.set_title(f"{Path(str(result['body'])).stem}: trial {k} (seed {chosen['seed']})")
     except Exception as err:  # no OpenGL / EGL: never fail for lack of a GPU
         logger.warning("rendering unavailable (%s: %s); drawing a scatter of muscle centres instead",
                        type(err).__name__, err)
         _scatter(ax_body, model, groups)
     colors = group_colors(len(groups))
     handles = [Patch(color=colors[i], label=f"group {i} ({len(g)})") for i, g in enumerate(groups)]
+    if chosen.get("unmoved"):
+        handles.append(Patch(color=_GREY, label=f"unmoved ({len(chosen['unmoved'])})"))
     ax_body.legend(handles=handles, loc="upper left", fontsize=7, ncol=2 if len(groups) > 10 else 1,
                    framealpha=0.8)
-    names = ("A0", "A1", "A2")
+    plot_affinity(ax_aff, result, chosen)
+    names = ("A0", "A1", "A2", "PC", "mA1")
     trials = result["trials"]
     width = 0.8 / max(len(trials), 1)
     for t, tr in enumerate(trials):
         vals = [100.0 * float(tr.get("metrics", {}).get(n, np.nan)) for n in names]
-        ax_bar.bar(np.arange(3) + (t - (len(trials) - 1) / 2) * width, vals, width,
+        ax_bar.bar(np.arange(len(names)) + (t - (len(trials) - 1) / 2) * width, vals, width,
                    label=f"seed {tr['seed']}" if len(trials) <= 10 else None)
-    if trials and "metrics" in trials[0]:
+    if trials and all(n in (trials[0].get("metrics") or {}) for n in names):
         means = [100.0 * np.mean([tr["metrics"][n] for tr in trials]) for n in names]
-        ax_bar.scatter(np.arange(3), means, color="k", marker="_", s=600, zorder=3, label="mean")
-    ax_bar.set_xticks(np.arange(3), names)
+        ax_bar.scatter(np.arange(len(names)), means, color="k", marker="_", s=600, zorder=3, label="mean")
+    ax_bar.set_xticks(np.arange(len(names)), names)
     ax_bar.set_ylim(0, 105)
     ax_bar.set_ylabel("consistency with the geometric grouping [%]")
     conf = result.get("config", {})
-    ax_bar.set_title(f"{conf.get('connections', '')} / {conf.get('method', '')}, {len(trials)} trial(s)")
+    n_info = f", N={chosen['n_groups']}" if "n_groups" in chosen else ""
+    ax_bar.set_title(f"{conf.get('connections', '')} / {conf.get('method', '')}{n_info}, {len(trials)} trial(s)")
     ax_bar.legend(fontsize=7)
     fig.tight_layout()
     buffer = io.BytesIO()

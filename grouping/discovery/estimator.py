@@ -102,9 +102,12 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         lr: AutoEncoder Adam learning rate (the paper: 1e-3).
         batch_size: AutoEncoder minibatch size.
         hidden: AutoEncoder hidden layer width.
-        overlap: ``ica`` (default): besides its primary group a muscle joins every group from
-            whose independent sources (FastICA of the lengths) ≥ overlap_threshold of its
-            variance comes (:mod:`grouping.discovery.overlap`); ``none``: groups = the partition.
+        overlap: ``ica``: besides its primary group a muscle joins every group from whose
+            independent sources (FastICA of the lengths) ≥ overlap_threshold of its variance
+            comes (:mod:`grouping.discovery.overlap`; it assumes joints that move
+            independently, as in posture babbling); ``none``: groups = the partition;
+            ``auto`` (default): ``ica`` here, and in ``musclegym group`` ``ica`` for posture and
+            ``none`` for dynamic babbling (whose joints move together through the dynamics).
         overlap_threshold: the part of a muscle's variance that makes it a member of a group.
         source_purity: an independent source counts for a group only when ≥ this part of its
             loading mass lies in the group's primary members.
@@ -174,7 +177,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "lr": [Interval(Real, 0, None, closed="neither")],
         "batch_size": [Interval(Integral, 1, None, closed="left")],
         "hidden": [Interval(Integral, 1, None, closed="left")],
-        "overlap": [StrOptions({"ica", "none"})],
+        "overlap": [StrOptions({"auto", "ica", "none"})],
         "overlap_threshold": [Interval(Real, 0, 1, closed="right")],
         "source_purity": [Interval(Real, 0, 1, closed="both")],
         "progress": ["boolean"],
@@ -189,7 +192,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  use_abs: bool = True, distance_noise_std: float = 0.1, beta_scale: float = 0.3,
                  n_restarts: int = 10, restart_select: str = "objective", epochs: int | None = None,
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
-                 batch_size: int = 100, hidden: int = 300, overlap: str = "ica",
+                 batch_size: int = 100, hidden: int = 300, overlap: str = "auto",
                  overlap_threshold: float = OVERLAP_THRESHOLD, source_purity: float = SOURCE_PURITY,
                  progress: bool = False, random_state: int | None = None):
         self.n_groups = n_groups
@@ -297,7 +300,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         rng = np.random.default_rng(self.random_state)
         seeds = rng.integers(0, 2**31 - 1, size=4 + int(self.n_restarts)).tolist()
         self.source_shares_ = None
-        if self.overlap == "ica" or self._auto_groups():
+        if self.overlap in ("ica", "auto") or self._auto_groups():
             self.source_shares_ = source_shares(X, random_state=seeds[-1])
         if self._auto_groups():
             n_auto, crit = choose_n_groups(self.source_shares_, max_groups=max(1, m // int(self.min_x)))
@@ -353,7 +356,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             labels = self._fit_baseline(A, n_groups, seeds[2:-1])
         labels = _relabel(labels)
         G = int(labels.max()) + 1
-        overlap = self.overlap == "ica"
+        overlap = self.overlap in ("ica", "auto")
         if overlap and len(X) < MIN_SAMPLES_PER_MUSCLE * m:
             logger.warning("%d samples are too few for overlapping groups of %d muscles (need %d × muscles); "
                            "groups = the primary partition", len(X), m, MIN_SAMPLES_PER_MUSCLE)

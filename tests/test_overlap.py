@@ -104,3 +104,20 @@ def test_choose_n_groups_on_block_shares():
     share[6:9, 4] = 1.0
     n, crit = choose_n_groups(share)
     assert n == 3 and crit["gap"] == pytest.approx(1.0)
+
+
+def test_bench_synthetic_smoke(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_synthetic.py"
+    out = tmp_path / "b"
+    subprocess.run([sys.executable, str(script), "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples", "3000",
+                    "--methods", "new", "new_auto", "dynsyn", "--no-real-models", "--n-jobs", "1", "--out", str(out)],
+                   check=True, capture_output=True, timeout=300)
+    rows = json.loads(out.with_suffix(".json").read_text())["rows"]
+    assert len(rows) == 1 and set(rows[0]["scores"]) == {"new", "new_auto", "dynsyn"}
+    assert all(0.0 <= s["PC"] <= 1.0 for s in rows[0]["scores"].values())
+    assert "| new | 0.4 | 1 |" in out.with_suffix(".md").read_text()
+    assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,269 @@
+"""Benchmark: grouping polyarticular bodies (issue 8) — synthetic bodies with known truth + real models.
+
+For every polyarticular fraction p × size × body seed, one synthetic body
+(:mod:`envs_assets.synthetic`) is generated, babbled once (posture), and grouped by each method
+with the true number of groups N (and, for the new default, with N chosen automatically):
+
+* ``new``: the default ``MuscleGrouper`` — spectral primary partition + ICA-source overlap;
+* ``new_auto``: the same with ``n_groups="auto"``;
+* ``partition``: the previous default (spectral, ``overlap="none"``);
+* ``dynsyn``: a DynSyn-style reference — |corr| of the lengths only, K-medoids (``kmedoids``
+  package, FasterPAM) on ``1 - |corr|``;
+* ``paper_plus`` / ``paper``: AutoEncoder + Algorithm 1 (β × 0.3 and 10 restarts / the literal
+  settings) — slow, only on bodies of at most ``--paper-max-muscles`` muscles.
+
+Scores: PC, mA1, A1, ARI against the generator's truth (:mod:`grouping.discovery.metrics`),
+and the chosen N. Constants are chosen on body seeds 0–99 (``--first-seed 0``); the report
+uses seeds ≥ 1000 (``--first-seed 1000``). Writes a JSON of every row, a markdown table and a
+PNG (PC and mA1 against p, one line per method).
+
+    python scripts/bench_synthetic.py --first-seed 1000 --seeds 4 --out out/bench_synthetic
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+logger = logging.getLogger("bench_synthetic")
+
+METRICS = ("PC", "mA1", "A1", "ARI", "N")
+
+
+@dataclass
+class Args:
+    """Synthetic-body grouping benchmark."""
+
+    out: str = "out/bench_synthetic"
+    """Output stem: <out>.json (rows), <out>.md (table), <out>.png (figure)."""
+    p: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8)
+    """Polyarticular fractions."""
+    sizes: tuple[int, ...] = (50, 200, 700)
+    """Muscle counts."""
+    seeds: int = 3
+    """Body seeds per (p, size) cell at sizes ≤ 200."""
+    seeds_large: int = 2
+    """Body seeds per cell at sizes > 200."""
+    first_seed: int = 1000
+    """First body seed (0–99: development; ≥ 1000: report)."""
+    samples: int = 20_000
+    """Posture babbling samples per body."""
+    methods: tuple[str, ...] = ("new", "new_auto", "partition", "dynsyn", "paper_plus")
+    paper_max_muscles: int = 50
+    """Run paper / paper_plus only on bodies with at most this many muscles."""
+    paper_seeds: int = 1
+    """Body seeds per cell for paper / paper_plus."""
+    real_models: bool = True
+    """Also group the models in ../shared/models (when present)."""
+    n_jobs: int = 2
+    """Bodies in parallel (joblib)."""
+
+
+REAL_MODELS = {  # ../shared/models/README.md: load options
+    "mujoco_arm26/arm26.xml": dict(fix_lengthrange=True),
+    "myo_finger/myofinger_v0.xml": {},
+    "myoconverter_leg6dof9musc/leg6dof9musc_cvt3.xml": dict(strip_unknown_attributes=True),
+}
+
+
+def _grouper(method: str, n_groups, names):
+    from grouping.discovery.estimator import MuscleGrouper
+
+    if method == "new":
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names)
+    if method == "new_auto":
+        return MuscleGrouper(n_groups="auto", muscle_names=names)
+    if method == "partition":
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, overlap="none")
+    if method == "dynsyn":
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, connections="func",
+                             method="kmedoids", overlap="none")
+    if method == "paper_plus":
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, functional="autoencoder",
+                             method="paper", overlap="none")
+    if method == "paper":
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, functional="autoencoder",
+                             method="paper", beta_scale=1.0, n_restarts=1, overlap="none")
+    raise ValueError(f"unknown method {method!r}")
+
+
+def _score(model, truth: dict, samples: int, seed: int, methods, n_groups=None) -> dict:
+    from grouping.discovery.babbling import babble
+    from grouping.discovery.metrics import all_rates
+    from grouping.discovery.spatial import muscle_distances
+    from musclegym.model import muscle_names
+
+    names = muscle_names(model)
+    data = babble(model, samples, seed=seed)
+    distances = muscle_distances(model)
+    n_true = len(truth) if n_groups is None else n_groups
+    out = {}
+    for method in methods:
+        start = time.perf_counter()
+        try:
+            est = _grouper(method, n_true, names).set_params(random_state=seed)
+            est.fit(data.lengths, distances=distances)
+        except ValueError as err:  # e.g. the paper's feasibility on a tiny body
+            logger.warning("%s failed: %s", method, err)
+            continue
+        r = all_rates(truth, list(est.groups_.values()), names)
+        out[method] = {k: float(r[k]) for k in ("PC", "mA1", "A1", "ARI")}
+        out[method].update(N=int(est.n_groups_), N_true=len(truth), unmoved=len(est.unmoved_),
+                           seconds=round(time.perf_counter() - start, 2))
+    return out
+
+
+def _synthetic_row(p: float, size: int, seed: int, samples: int, methods) -> dict:
+    import mujoco
+
+    from envs_assets.synthetic import SyntheticBodySpec, make_synthetic_body
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    n_unmoved = max(1, size // 50)
+    xml, truth = make_synthetic_body(SyntheticBodySpec(n_muscles=size, poly_fraction=p, n_unmoved=n_unmoved,
+                                                       seed=seed))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "body.xml"
+        path.write_text(xml)
+        model = mujoco.MjModel.from_xml_path(str(path))
+    groups = truth["groups"]
+    scores = _score(model, groups, samples, seed, methods)
+    return {"kind": "synthetic", "p": p, "size": size, "seed": seed, "scores": scores}
+
+
+def _real_row(rel: str, kwargs: dict, samples: int, methods) -> dict | None:
+    from grouping.discovery.truth import derive_truth
+    from musclegym.model import load_model
+
+    path = Path(__file__).resolve().parents[1].parent / "shared" / "models" / rel
+    if not path.is_file():
+        return None
+    model = load_model(path, **kwargs)
+    truth = derive_truth(model)
+    return {"kind": "real", "model": rel, "scores": _score(model, truth, samples, 0, methods)}
+
+
+def _cells(args: Args) -> list[tuple]:
+    jobs = []
+    for size in args.sizes:
+        n_seeds = args.seeds if size <= 200 else args.seeds_large
+        for p in args.p:
+            for k in range(n_seeds):
+                seed = args.first_seed + k
+                methods = [m for m in args.methods if not m.startswith("paper")]
+                if size <= args.paper_max_muscles and k < args.paper_seeds:
+                    methods += [m for m in args.methods if m.startswith("paper")]
+                jobs.append((p, size, seed, methods))
+    return jobs
+
+
+def _aggregate(rows: list[dict], methods) -> dict:
+    table: dict = {}
+    for row in rows:
+        if row["kind"] != "synthetic":
+            continue
+        for method, s in row["scores"].items():
+            cell = table.setdefault((method, row["p"]), {k: [] for k in METRICS + ("hitN",)})
+            for k in ("PC", "mA1", "A1", "ARI"):
+                cell[k].append(s[k])
+            cell["N"].append(s["N"] - s["N_true"])
+            cell["hitN"].append(abs(s["N"] - s["N_true"]) <= 1)
+    return table
+
+
+def _markdown(table: dict, rows: list[dict], methods, args: Args) -> str:
+    ps = sorted({p for _, p in table})
+    lines = ["| method | p | bodies | PC | mA1 | A1 | ARI | N − N_true | N ± 1 |", "|---|---|---|---|---|---|---|---|---|"]
+    for method in methods:
+        for p in ps:
+            c = table.get((method, p))
+            if not c:
+                continue
+            f = lambda k: f"{np.mean(c[k]):.3f} ± {np.std(c[k]):.3f}"
+            lines.append(f"| {method} | {p:g} | {len(c['PC'])} | {f('PC')} | {f('mA1')} | {f('A1')} | {f('ARI')} | "
+                         f"{np.mean(c['N']):+.1f} ± {np.std(c['N']):.1f} | {100 * np.mean(c['hitN']):.0f} % |")
+    real = [r for r in rows if r["kind"] == "real"]
+    if real:
+        lines += ["", "| real model | method | PC | mA1 | A1 | ARI | N (true) | unmoved |", "|---|---|---|---|---|---|---|---|"]
+        for r in real:
+            for method, s in r["scores"].items():
+                lines.append(f"| {r['model']} | {method} | {s['PC']:.3f} | {s['mA1']:.2f} | {s['A1']:.2f} | "
+                             f"{s['ARI']:.3f} | {s['N']} ({s['N_true']}) | {s['unmoved']} |")
+    return "\n".join(lines) + "\n"
+
+
+def _figure(table: dict, methods, path: Path) -> None:
+    from matplotlib.figure import Figure
+
+    from musclegym.io import atomic_write_bytes
+    import io
+
+    fig = Figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2)
+    for ax, key in zip(axes, ("PC", "mA1")):
+        for method in methods:
+            ps = sorted(p for m, p in table if m == method)
+            if not ps:
+                continue
+            mean = [np.mean(table[(method, p)][key]) for p in ps]
+            std = [np.std(table[(method, p)][key]) for p in ps]
+            ax.errorbar(ps, mean, yerr=std, marker="o", capsize=3, label=method)
+        ax.set_xlabel("polyarticular fraction p")
+        ax.set_ylabel(key)
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+        ax.set_title(f"{key} vs p (synthetic bodies, mean ± std)")
+    axes[0].legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def main(argv: list[str] | None = None) -> int:
+    import tyro
+    from joblib import Parallel, delayed
+    from tqdm.auto import tqdm
+
+    from musclegym.io import atomic_write_json, atomic_write_text
+
+    args = tyro.cli(Args, args=argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    for name in ("grouping", "musclegym", "envs_assets"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    jobs = _cells(args)
+    start = time.perf_counter()
+    rows = []
+    with tqdm(total=len(jobs), desc="bodies", unit="body") as bar:
+        for row in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(
+                delayed(_synthetic_row)(p, size, seed, args.samples, methods) for p, size, seed, methods in jobs):
+            rows.append(row)
+            bar.update()
+            logger.info("p=%.1f size=%d seed=%d: %s", row["p"], row["size"], row["seed"],
+                        ", ".join(f"{m} PC={s['PC']:.3f} mA1={s['mA1']:.2f} N={s['N']}/{s['N_true']}"
+                                  for m, s in row["scores"].items()))
+    if args.real_models:
+        for rel, kw in REAL_MODELS.items():
+            row = _real_row(rel, kw, max(args.samples, 20_000), args.methods)
+            if row is not None:
+                rows.append(row)
+    table = _aggregate(rows, args.methods)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    md = _markdown(table, rows, args.methods, args)
+    atomic_write_json(out.with_suffix(".json"), {"args": dataclasses.asdict(args), "rows": rows,
+                                                 "seconds": round(time.perf_counter() - start, 1)})
+    atomic_write_text(out.with_suffix(".md"), md)
+    _figure(table, args.methods, out.with_suffix(".png"))
+    logger.info("wrote %s.{json,md,png} in %.0f s", out, time.perf_counter() - start)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

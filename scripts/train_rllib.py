@@ -151,6 +151,9 @@ def main(argv: list[str] | None = None) -> dict:
             rows.append(f"{it},{steps},{float(ret):.6f},{time.perf_counter() - start:.3f}")
             bar.update(min(steps, args.steps) - bar.n)
             bar.set_postfix(ret=f"{float(ret):.2f}")
+            if not args.progress and steps * 10 // args.steps > (steps - int(result["env_runners"].get("num_env_steps_sampled", 0))) * 10 // args.steps:
+                logger.info("%d / %d steps, training return %.3f, %.0f s", steps, args.steps, float(ret),
+                            time.perf_counter() - start)
         bar.close()
         seconds = time.perf_counter() - start
         atomic_write_text(run_dir / "progress.csv", "\n".join(rows) + "\n")

@@ -230,3 +230,20 @@ def test_unmoved_in_plain_and_result_shaped_mappings():
         GroupLayout.from_env(env, {"a": primary[0], "b": primary[1]})
     with pytest.raises(ValueError, match="partition='primary'.*no 'primary'"):
         read_grouping(shaped, partition="primary")
+
+
+def test_grouper_save_format(tmp_path):
+    """MuscleGrouper.save's file: 'groups' is the partition, 'overlapping_groups' beside it, 'unmoved'."""
+    env = gym.make("musclegym/ArmPose-v0")
+    names = list(env.unwrapped.muscle_names)
+    unmoved, primary, overlapping = _with_unmoved(names)
+    path = tmp_path / "groups.json"
+    path.write_text(json.dumps({"format": "musclegym-groups", "version": 1, "muscles": names,
+                                "groups": {"group0": primary[0], "group1": primary[1]},
+                                "overlapping_groups": {"group0": overlapping[0], "group1": overlapping[1]},
+                                "unmoved": unmoved}))
+    layout = GroupLayout.from_env(env, path)
+    assert layout.group_names == ("group0", "group1", UNMOVED_GROUP)
+    assert primary[1][0] in layout.groups_by_name()["group1"]  # the partition, not the overlapping groups
+    over = GroupLayout.from_env(env, read_grouping(path, partition="groups"), overlap="duplicate")
+    assert names.index(primary[1][0]) in over.group_indices["group0"]

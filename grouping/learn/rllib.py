@@ -75,8 +75,8 @@ def _grouped_parallel_env(config: Mapping[str, Any]):
 def make_grouped_env(config: Mapping[str, Any]):
     """Ray env factory: an RLlib ``MultiAgentEnv`` over :class:`GroupedMuscleParallelEnv`.
 
-    ``config`` (RLlib's ``env_config``): ``env_id``, ``groups`` (mapping or file path, readable
-    on the worker's machine), optional ``overlap``, ``trial``, ``reward``, ``make_kwargs``
+    ``config`` (RLlib's ``env_config``): ``env_id``, ``groups`` (a mapping, a
+    :class:`~grouping.learn.wrappers.Grouping`, or a file path readable on the worker's machine), optional ``overlap``, ``trial``, ``reward``, ``make_kwargs``
     (for ``gymnasium.make``) and ``reset_seeds`` (a list: episode ``k`` resets with
     ``reset_seeds[k % len]`` — fixed evaluation targets).
     """
@@ -163,8 +163,11 @@ def grouped_ppo_config(
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-    env_config = {"env_id": env_id, "groups": groups if isinstance(groups, Mapping) else str(groups),
-                  "overlap": overlap, "trial": trial, "reward": reward, "make_kwargs": dict(make_kwargs or {})}
+    from grouping.learn.wrappers import read_grouping
+
+    # read here, sent by value: workers on other nodes need no copy of the grouping file
+    env_config = {"env_id": env_id, "groups": read_grouping(groups, trial=trial), "overlap": overlap, "trial": None,
+                  "reward": reward, "make_kwargs": dict(make_kwargs or {})}
     probe = _grouped_parallel_env(env_config)  # validates the grouping here, with a clear error
     agents = list(probe.possible_agents)
     probe.close()

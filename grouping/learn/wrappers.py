@@ -8,9 +8,10 @@ index arrays; the wrappers and :mod:`grouping.learn.policies` only use those arr
 Groupings
 ---------
 A grouping is a plain mapping group name → muscle names, a grouping file (a ``musclegym group``
-result JSON — its best trial unless ``trial`` is given — or a ``groups.json`` ground truth), a
-result-shaped mapping (``{"groups": ..., "primary": ..., "unmoved": [...]}``) or a
-:class:`Grouping` from :func:`read_grouping`.
+result JSON — its best trial unless ``trial`` is given —, a file written by
+``MuscleGrouper.save`` — ``groups`` the partition, ``overlapping_groups`` beside it —, or a
+``groups.json`` ground truth), a result-shaped mapping (``{"groups": ..., "primary": ...,
+"unmoved": [...]}``) or a :class:`Grouping` from :func:`read_grouping`.
 
 * **Unmoved muscles.** Muscles a result lists as ``unmoved`` (their length never changed during
   babbling, so they were set aside before grouping) form one more group of their own, named
@@ -143,6 +144,10 @@ def _from_structured(data: Mapping[str, Any], where: str, partition: str, *, tru
                      outer: Mapping[str, Any] | None = None) -> Grouping:
     """A result trial (or a result-shaped mapping) or a ground truth: groups / primary / unmoved."""
     unmoved = _unmoved_list(data.get("unmoved", (outer or {}).get("unmoved")), where)
+    if data.get("overlapping_groups") is not None:  # MuscleGrouper.save: "groups" is the partition
+        data = {"primary": data.get("groups"), "groups": data["overlapping_groups"]}
+        if data["primary"] is None:
+            raise ValueError(f"{where}: 'overlapping_groups' without 'groups' (the partition)")
     has_primary = data.get("primary") is not None
     if partition == "primary" and not has_primary:
         raise ValueError(f"{where}: partition='primary' requested but there is no 'primary' partition")
@@ -198,7 +203,7 @@ def read_grouping(
             data = load_result_json(source)  # checks the result's shape, naming file and field
         elif not (isinstance(data, Mapping) and "groups" in data):
             raise ValueError(f"{where}: neither a musclegym grouping result (with 'trials') nor a groups.json (with 'groups')")
-        truth = "trials" not in data
+        truth = "trials" not in data and "overlapping_groups" not in data and "unmoved" not in data
     elif isinstance(source, Mapping):
         from grouping.discovery.schemas import best_trial_index
 

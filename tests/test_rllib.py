@@ -37,7 +37,6 @@ def local_ray():
 
 
 @needs_ray
-@pytest.mark.slow
 def test_per_group_ppo_trains_in_local_mode(local_ray):
     import torch
 

@@ -95,13 +95,13 @@ class Args:
     """Training environments per learner."""
     vec: Literal["dummy", "subproc"] = "dummy"
     """VecEnv: dummy (one process) or subproc (one process per env)."""
-    learning_rate: float = 3e-4
+    learning_rate: float = 1e-3
     """Adam learning rate."""
-    n_steps: int = 256
+    n_steps: int = 128
     """PPO rollout length per env and update (the rollout holds n_steps * n_envs steps)."""
-    gamma: float = 0.9
+    gamma: float = 0.95
     """Discount factor."""
-    gae_lambda: float = 0.9
+    gae_lambda: float = 0.95
     """PPO: GAE lambda."""
     n_epochs: int = 10
     """PPO: optimisation epochs per rollout."""

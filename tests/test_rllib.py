@@ -94,15 +94,44 @@ def test_bad_grouping_fails_before_ray_starts_work():
 @needs_ray
 @pytest.mark.slow
 def test_train_rllib_script(tmp_path):
-    cmd = [sys.executable, str(ROOT / "scripts" / "train_rllib.py"), "--env", "musclegym/ArmPose-v0", "--steps", "200",
+    cmd = [sys.executable, str(ROOT / "scripts" / "train_rllib.py"), "--env", "musclegym/ArmPose-v0", "--steps", "400",
            "--train-batch-size", "200", "--minibatch-size", "50", "--n-epochs", "1", "--hidden", "8",
-           "--eval-episodes", "1", "--num-cpus", "1", "--out", str(tmp_path), "--run-name", "r", "--no-progress"]
+           "--eval-episodes", "1", "--num-cpus", "2", "--num-env-runners", "1",  # a remote env runner, as on a cluster
+           "--out", str(tmp_path), "--run-name", "r", "--no-progress"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     run = tmp_path / "r"
     summary = json.loads((run / "summary.json").read_text())
-    assert summary["env_steps"] >= 200 and summary["groups"] == ["elbow", "shoulder", "wrist"]
+    assert summary["env_steps"] >= 400 and summary["groups"] == ["elbow", "shoulder", "wrist"]  # 2 merges of statistics
     assert np.isfinite(summary["eval_return_mean"]) and summary["api_stack"] == "new"
     assert (run / "checkpoint" / "rllib_checkpoint.json").is_file()
     rows = (run / "progress.csv").read_text().splitlines()
     assert rows[0] == "iteration,env_steps,episode_return_mean,seconds" and len(rows) >= 2
+
+
+@needs_ray
+def test_observation_statistics_merge_across_groups_of_different_sizes():
+    """Merging env runners' statistics (what a cluster run does) with agents of different observation sizes."""
+    import gymnasium as gym
+
+    from grouping.learn.rllib import _mean_std_filter
+
+    env = _grouped_parallel_env({"env_id": "musclegym/ArmPose-v0", "groups": ARM_TRUTH})
+    space = gym.spaces.Dict({g: env.observation_space(g) for g in env.possible_agents})
+    assert len({s.shape for s in space.values()}) > 1  # the groups differ in size
+    runners = []
+    rng = np.random.default_rng(0)
+    for k in range(2):
+        f = _mean_std_filter()
+        f.input_observation_space = space
+        f._init_new_filters()
+        for _ in range(10 + 10 * k):
+            for g, sp in space.items():
+                f._filters[g](rng.normal(k, 1.0, sp.shape), update=True)
+        runners.append(f)
+    merged = _mean_std_filter()
+    merged.input_observation_space = space
+    state = merged.merge_states([r.get_state() for r in runners])
+    for g in space:
+        assert merged._filters[g].running_stats.n == 30
+        assert np.asarray(state[g]["shape"]).tolist() == list(space[g].shape)

@@ -22,6 +22,7 @@ registry, so the env factory :func:`make_grouped_env` imports :mod:`musclegym` i
 """
 from __future__ import annotations
 
+import functools
 import logging
 import os
 from collections.abc import Mapping, Sequence
@@ -199,10 +200,43 @@ def grouped_ppo_config(
     return config
 
 
-def _mean_std_filter(env=None, spaces=None, device=None):
-    from ray.rllib.connectors.env_to_module import MeanStdFilter
+@functools.lru_cache(maxsize=None)
+def _per_agent_mean_std_filter_class():
+    """RLlib's multi-agent ``MeanStdFilter`` with a merge that checks each agent against itself.
 
-    return MeanStdFilter(multi_agent=True)
+    Ray 2.61's ``MeanStdFilter.merge_states`` (run when several env runners' statistics are
+    merged) asserts that every agent's filter has the *first* agent's observation shape, so it
+    fails for groups of different sizes — exactly the per-group case. This subclass merges each
+    agent's running statistics into that agent's filter, checking shapes per agent.
+    """
+    import tree
+    from ray.rllib.connectors.env_to_module import MeanStdFilter
+    from ray.rllib.utils.filter import MeanStdFilter as _RunningFilter
+    from ray.rllib.utils.filter import RunningStat
+
+    class PerAgentMeanStdFilter(MeanStdFilter):
+        def merge_states(self, states):
+            if self._filters is None:
+                self._init_new_filters()
+            for state in states:
+                for agent_id, agent_state in state.items():
+                    mine = self._filters[agent_id]
+                    if not np.array_equal(np.asarray(agent_state["shape"]), np.asarray(mine.shape)):
+                        raise ValueError(f"observation statistics of agent {agent_id!r} have shape "
+                                         f"{agent_state['shape']}, expected {mine.shape}")
+                    incoming = _RunningFilter(agent_state["shape"], demean=agent_state["de_mean_to_zero"],
+                                              destd=agent_state["de_std_to_one"], clip=agent_state["clip_by_value"])
+                    incoming.buffer = tree.unflatten_as(
+                        agent_state["shape"], [RunningStat.from_state(st) for st in agent_state["running_stats"]]
+                    )
+                    mine.apply_changes(incoming, with_buffer=False)
+            return MeanStdFilter._get_state_from_filters(self._filters)
+
+    return PerAgentMeanStdFilter
+
+
+def _mean_std_filter(env=None, spaces=None, device=None):
+    return _per_agent_mean_std_filter_class()(multi_agent=True)
 
 
 def module_parameter_counts(algo) -> dict[str, dict[str, int]]:

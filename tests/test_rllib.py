@@ -84,6 +84,24 @@ def test_per_group_ppo_trains_in_local_mode(local_ray):
 
 
 @needs_ray
+def test_env_factory_is_the_grouped_view_with_fixed_reset_seeds():
+    from grouping.learn.multiagent import GroupedMuscleParallelEnv
+    from grouping.learn.rllib import make_grouped_env
+
+    env = make_grouped_env({"env_id": "musclegym/ArmPose-v0", "groups": ARM_TRUTH, "reset_seeds": [5, 6]})
+    ref = GroupedMuscleParallelEnv("musclegym/ArmPose-v0", ARM_TRUTH)
+    for expected_seed in (5, 6, 5):
+        obs, _ = env.reset(seed=123)  # the list wins over RLlib's seed
+        want, _ = ref.reset(seed=expected_seed)
+        for g in ref.possible_agents:
+            np.testing.assert_array_equal(obs[g], want[g])
+    actions = {g: env.action_space[g].sample() for g in ref.possible_agents}
+    _, rewards, term, trunc, _ = env.step(actions)
+    _, want_rewards, *_ = ref.step(actions)
+    assert rewards == want_rewards and term["__all__"] is False and trunc["__all__"] is False
+
+
+@needs_ray
 def test_bad_grouping_fails_before_ray_starts_work():
     from grouping.learn.rllib import grouped_ppo_config
 

@@ -77,9 +77,10 @@ def make_grouped_env(config: Mapping[str, Any]):
     """Ray env factory: an RLlib ``MultiAgentEnv`` over :class:`GroupedMuscleParallelEnv`.
 
     ``config`` (RLlib's ``env_config``): ``env_id``, ``groups`` (a mapping, a
-    :class:`~grouping.learn.wrappers.Grouping`, or a file path readable on the worker's machine), optional ``overlap``, ``trial``, ``reward``, ``make_kwargs``
-    (for ``gymnasium.make``) and ``reset_seeds`` (a list: episode ``k`` resets with
-    ``reset_seeds[k % len]`` — fixed evaluation targets).
+    :class:`~grouping.learn.wrappers.Grouping`, or a file path readable on the worker's
+    machine), optional ``overlap``, ``trial``, ``reward``, ``make_kwargs`` (for
+    ``gymnasium.make``) and ``reset_seeds`` (a list: the ``k``-th reset uses
+    ``reset_seeds[k % len]``, whatever seed RLlib passes — fixed targets for evaluation runners).
     """
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
@@ -143,7 +144,6 @@ def grouped_ppo_config(
     num_learners: int = 0,
     num_cpus_per_env_runner: float = 1,
     num_gpus_per_learner: float = 0,
-    eval_seeds: Sequence[int] | None = None,
 ):
     """An RLlib ``PPOConfig`` training one PPO policy per muscle group.
 
@@ -152,8 +152,7 @@ def grouped_ppo_config(
     observation normalisation) with one tanh MLP of ``hidden`` per group for the actor and one
     for the critic. ``num_env_runners=0`` and ``num_learners=0`` sample and learn in the driver
     process ("local mode": what the tests use); raise them to spread rollouts and updates over
-    Ray workers. ``eval_seeds`` configures an evaluation env runner whose episodes reset with
-    those seeds (``algo.evaluate()``, deterministic actions).
+    Ray workers. Evaluate with :func:`evaluate_grouped` (seeded episodes, deterministic actions).
 
     Returns:
         A ``ray.rllib.algorithms.ppo.PPOConfig``; ``config.build_algo()`` builds the algorithm.
@@ -191,12 +190,6 @@ def grouped_ppo_config(
     )
     if normalize_observations:
         config = config.env_runners(env_to_module_connector=_mean_std_filter)
-    if eval_seeds:
-        config = config.evaluation(
-            evaluation_interval=None, evaluation_duration=len(eval_seeds), evaluation_duration_unit="episodes",
-            evaluation_num_env_runners=0,
-            evaluation_config={"explore": False, "env_config": {**env_config, "reset_seeds": list(eval_seeds)}},
-        )
     return config
 
 

@@ -10,8 +10,8 @@ own optimizer and loss — independent PPO learners. Ray spreads the work: ``num
 rollout workers and ``num_learners`` learner workers, each an actor Ray may place on another core
 or node (docs/ray.md).
 
-RLlib's **new API stack** (RLModule / Learner / EnvRunner with ConnectorV2, the default in Ray
-≥ 2.40) is used: it has the multi-agent RLModule spec per policy, a multi-agent
+RLlib's **new API stack** (RLModule / Learner / EnvRunner with ConnectorV2, PPO's default in the Ray
+version tested, 2.61) is used: it has the multi-agent RLModule spec per policy, a multi-agent
 observation-normalising connector (:class:`ray.rllib.connectors.env_to_module.MeanStdFilter`, the
 counterpart of SB3's ``VecNormalize`` in ``scripts/train.py``) and no deprecation warnings. The
 old stack (``ModelV2`` / ``RolloutWorker``) is deprecated in Ray 2.x and not needed here.

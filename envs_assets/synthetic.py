@@ -642,6 +642,8 @@ class SynthArgs:
     """Muscles that never change length (one-link tendons, muscles across a locked joint)."""
     wrapping: bool = False
     """Add wrapping cylinders at the joints."""
+    min_mono: int = 1
+    """Fewest monoarticular muscles per joint group (0 allows --poly 1)."""
     seed: int = 0
     """Seed of everything random."""
     name: str | None = None
@@ -650,7 +652,7 @@ class SynthArgs:
     def to_spec(self) -> SyntheticBodySpec:
         return SyntheticBodySpec(n_muscles=self.muscles, poly_fraction=self.poly, n_groups=self.groups,
                                  dofs=(self.dofs_min, self.dofs_max), n_unmoved=self.unmoved,
-                                 wrapping=self.wrapping, seed=self.seed, name=self.name)
+                                 wrapping=self.wrapping, min_mono=self.min_mono, seed=self.seed, name=self.name)
 
 
 def run(args: SynthArgs) -> list[Path]:

@@ -159,9 +159,17 @@ def run_group(args: GroupCommand) -> int:
         path, png = write_result(result, out, model=model, plot=not args.no_plot)
     except _USER_ERRORS as err:
         return _error("group", err)
-    metrics = [t["metrics"] for t in result["trials"]]
-    summary = ", ".join(f"{k}={100 * sum(m[k] for m in metrics) / len(metrics):.0f}%" for k in ("A0", "A1", "A2"))
-    print(f"wrote {path}" + (f" and {png}" if png else "") + f" ({len(metrics)} trial(s): mean {summary})")
+    trials = result["trials"]
+    metrics = [t.get("metrics") or {} for t in trials]
+    keys = [k for k in ("A0", "A1", "A2", "PC", "mA1") if all(k in m for m in metrics)]
+    summary = ", ".join(f"{k}={100 * sum(m[k] for m in metrics) / len(metrics):.0f}%" for k in keys)
+    extra = ""
+    if "n_groups" in trials[0]:
+        extra += f"; {'/'.join(str(t['n_groups']) for t in trials)} groups"
+    if trials[0].get("unmoved"):
+        extra += f"; {len(trials[0]['unmoved'])} unmoved muscle(s) left out"
+    print(f"wrote {path}" + (f" and {png}" if png else "")
+          + f" ({len(trials)} trial(s): mean {summary or 'no ground truth'}{extra})")
     return 0
 
 

@@ -1,11 +1,12 @@
 """Evaluate a policy trained by scripts/train.py over seeded episodes and record a video of one.
 
 Reads ``MODEL_DIR/model.zip`` (PPO or SAC, full or grouped policy), ``MODEL_DIR/vecnormalize.pkl``
-(observation statistics, when the run normalised) and ``MODEL_DIR/summary.json`` (the env id and
-algorithm, unless given). Runs ``--episodes`` episodes reset with seeds ``--seed``, ``--seed`` + 1,
-... (default 10000: the evaluation episodes of scripts/train.py, so the mean return matches its
-``eval_return_mean``), with deterministic actions unless ``--no-deterministic``, and writes into
-``--out`` (default ``MODEL_DIR/eval``):
+(observation statistics, when the run normalised) and ``MODEL_DIR/summary.json`` (env id, env
+keywords, algorithm, evaluation seeds, unless given). Runs ``--episodes`` episodes reset with seeds
+``--seed``, ``--seed`` + 1, ... (default: the run's own ``eval_seed`` / ``eval_episodes``, so the
+mean return matches its ``eval_return_mean``; 10000 × 5 for runs that do not record them), with
+deterministic actions unless ``--no-deterministic``, and writes into ``--out`` (default
+``MODEL_DIR/eval``):
 
 * ``eval.json``       — per episode: return, length, final and mean success, final and mean error
   (Pose: RMS normalised muscle-length error ``info["length_error"]``; Reach: hand–target distance
@@ -44,16 +45,16 @@ logger = logging.getLogger("evaluate")
 class Args:
     model_dir: Annotated[Path, tyro.conf.Positional]
     """Run folder of scripts/train.py (model.zip, vecnormalize.pkl, summary.json)."""
-    episodes: int = 5
-    """Evaluation episodes."""
-    seed: int = 10_000
-    """Reset seed of the first episode (the others: seed + 1, ...); 10000 = scripts/train.py's evaluation."""
+    episodes: int | None = None
+    """Evaluation episodes (default: the run's eval_episodes from summary.json, else 5)."""
+    seed: int | None = None
+    """Reset seed of the first episode, the others seed + 1, ... (default: the run's eval_seed, else 10000)."""
     env: str | None = None
     """Gymnasium id (default: from summary.json / grouping.json)."""
     algo: Literal["ppo", "sac"] | None = None
     """Algorithm of model.zip (default: from summary.json)."""
     max_episode_steps: int | None = None
-    """Cut episodes at this many steps (default: the env's own limit)."""
+    """Cut episodes at this many steps (default: the run's episode length, else the env's own limit)."""
     deterministic: bool = True
     """Take the policy's mean action (else sample)."""
     video: Literal["gif", "mp4", "none"] = "gif"
@@ -81,10 +82,17 @@ def _read_json(path: Path) -> dict[str, Any]:
         raise SystemExit(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
 
 
-def _run_info(args: Args) -> tuple[str, str]:
-    """(env id, algo) from the arguments or the run folder's summary.json / grouping.json."""
-    summary = args.model_dir / "summary.json"
-    saved = _read_json(summary).get("args", {}) if summary.is_file() else {}
+def _run_info(args: Args) -> dict[str, Any]:
+    """Env id, ``gym.make`` keywords, algorithm class and evaluation seeds of the run folder.
+
+    From the arguments first, then ``summary.json`` (``args``, as scripts/train.py writes it),
+    then ``grouping.json``. The env keywords follow scripts/train.py: ``observe_error`` on Pose
+    tasks, ``frame_skip`` and ``episode_steps`` (→ ``max_episode_steps``) when the run set them,
+    or ``env_kwargs`` when the summary stores them.
+    """
+    summary_path = args.model_dir / "summary.json"
+    summary = _read_json(summary_path) if summary_path.is_file() else {}
+    saved = summary.get("args", {})
     grouping = args.model_dir / "grouping.json"
     env_id = args.env or saved.get("env") or (_read_json(grouping).get("env") if grouping.is_file() else None)
     if not env_id:
@@ -93,28 +101,48 @@ def _run_info(args: Args) -> tuple[str, str]:
     if algo is None:
         raise SystemExit(f"{args.model_dir}: no summary.json names the algorithm: pass --algo ppo or --algo sac")
     if algo not in ("ppo", "sac"):
-        raise SystemExit(f"{summary}: algo {algo!r} is neither ppo nor sac")
-    return env_id, algo
+        raise SystemExit(f"{summary_path}: algo {algo!r} is neither ppo nor sac")
+    if "env_kwargs" in summary:
+        kwargs = dict(summary["env_kwargs"])
+    else:
+        kwargs = {"observe_error": True} if saved.get("observe_error") and "Pose" in env_id else {}
+        if saved.get("frame_skip") is not None:
+            kwargs["frame_skip"] = int(saved["frame_skip"])
+        if saved.get("episode_steps") is not None:
+            kwargs["max_episode_steps"] = int(saved["episode_steps"])
+    if args.max_episode_steps is not None:
+        kwargs["max_episode_steps"] = args.max_episode_steps
+    grouped_ppo = algo == "ppo" and str(summary.get("variant", "")).startswith("grouped")
+    return {
+        "env": env_id, "algo": algo, "env_kwargs": kwargs, "grouped_ppo": grouped_ppo,
+        "seed": args.seed if args.seed is not None else int(saved.get("eval_seed", 10_000)),
+        "episodes": args.episodes if args.episodes is not None else int(saved.get("eval_episodes") or 5),
+    }
 
 
-def load_run(model_dir: Path, env_id: str, algo: str):
+def load_run(model_dir: Path, env_id: str, algo: str, env_kwargs: dict | None = None, grouped_ppo: bool = False):
     """The model and (if saved) the frozen VecNormalize of a scripts/train.py run folder."""
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     import grouping.learn.policies  # noqa: F401  (the grouped policy classes model.zip refers to)
 
+    env_kwargs = dict(env_kwargs or {})
     path = model_dir / "model.zip"
     if not path.is_file():
         raise SystemExit(f"{path}: no such file (a scripts/train.py run folder holds model.zip)")
-    model = (PPO if algo == "ppo" else SAC).load(path, device="cpu")
-    expected = gym.make(env_id).observation_space.shape
+    cls = SAC if algo == "sac" else PPO
+    if grouped_ppo:
+        from grouping.learn.ppo import GroupedPPO as cls  # per-group advantages: its own class
+    model = cls.load(path, device="cpu")
+    expected = gym.make(env_id, **env_kwargs).observation_space.shape
     if model.observation_space.shape != expected:
-        raise SystemExit(f"{path}: the model observes shape {model.observation_space.shape}, {env_id} gives {expected}")
+        raise SystemExit(f"{path}: the model observes shape {model.observation_space.shape}, "
+                         f"{env_id} with {env_kwargs} gives {expected}")
     normalizer = None
     stats = model_dir / "vecnormalize.pkl"
     if stats.is_file():
-        normalizer = VecNormalize.load(str(stats), DummyVecEnv([lambda: gym.make(env_id)]))
+        normalizer = VecNormalize.load(str(stats), DummyVecEnv([lambda: gym.make(env_id, **env_kwargs)]))
         normalizer.training = False
         normalizer.norm_reward = False
     else:
@@ -201,22 +229,22 @@ def main(argv: list[str] | None = None) -> dict:
     torch.set_num_threads(1)
     if not args.model_dir.is_dir():
         raise SystemExit(f"{args.model_dir}: no such run folder")
-    if args.episodes < 1:
-        raise SystemExit(f"--episodes must be ≥ 1, got {args.episodes}")
+    run = _run_info(args)
+    env_id, algo, make_kwargs, n_episodes, seed = run["env"], run["algo"], run["env_kwargs"], run["episodes"], run["seed"]
+    if n_episodes < 1:
+        raise SystemExit(f"--episodes must be ≥ 1, got {n_episodes}")
     if args.frame_every < 1:
         raise SystemExit(f"--frame-every must be ≥ 1, got {args.frame_every}")
-    if args.video != "none" and not 0 <= args.video_episode < args.episodes:
-        raise SystemExit(f"--video-episode {args.video_episode} is not one of the {args.episodes} episode(s)")
-    env_id, algo = _run_info(args)
-    model, normalizer = load_run(args.model_dir, env_id, algo)
+    if args.video != "none" and not 0 <= args.video_episode < n_episodes:
+        raise SystemExit(f"--video-episode {args.video_episode} is not one of the {n_episodes} episode(s)")
+    model, normalizer = load_run(args.model_dir, env_id, algo, make_kwargs, run["grouped_ppo"])
     out = args.out or args.model_dir / "eval"
     out.mkdir(parents=True, exist_ok=True)
 
-    make_kwargs = {} if args.max_episode_steps is None else {"max_episode_steps": args.max_episode_steps}
     env = gym.make(env_id, **make_kwargs)
     episodes = []
-    for k in tqdm(range(args.episodes), desc="episodes", disable=not args.progress):
-        episodes.append(run_episode(env, model, normalizer, args.seed + k, args.deterministic))
+    for k in tqdm(range(n_episodes), desc="episodes", disable=not args.progress):
+        episodes.append(run_episode(env, model, normalizer, seed + k, args.deterministic))
     env.close()
 
     video_path = None
@@ -224,7 +252,7 @@ def main(argv: list[str] | None = None) -> dict:
         os.environ.setdefault("MUJOCO_GL", "egl")
         renv = gym.make(env_id, render_mode="rgb_array", width=args.width, height=args.height, **make_kwargs)
         frames: list[np.ndarray] = []
-        recorded = run_episode(renv, model, normalizer, args.seed + args.video_episode, args.deterministic, frames,
+        recorded = run_episode(renv, model, normalizer, seed + args.video_episode, args.deterministic, frames,
                                args.frame_every)
         fps = args.fps or 1.0 / (float(renv.unwrapped.dt) * args.frame_every)
         renv.close()
@@ -237,7 +265,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     returns = [e["return"] for e in episodes]
     result = {
-        "model_dir": str(args.model_dir), "env": env_id, "algo": algo, "normalized": normalizer is not None,
+        "model_dir": str(args.model_dir), "env": env_id, "env_kwargs": make_kwargs, "algo": algo,
+        "model_class": type(model).__name__, "normalized": normalizer is not None,
         "deterministic": args.deterministic, "seeds": [e["seed"] for e in episodes],
         "return_mean": float(np.mean(returns)), "return_std": float(np.std(returns)),
         "length_mean": float(np.mean([e["length"] for e in episodes])),

@@ -18,6 +18,7 @@ from musclegym.model import body_groups_path
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "musclegym/ArmPose-v0"
 STEPS = 6  # short episodes: offscreen rendering is software rendering on CI machines
+KWARGS = {"observe_error": True, "max_episode_steps": STEPS}
 
 
 @pytest.fixture(scope="module")
@@ -33,14 +34,18 @@ def run_dir(tmp_path_factory):
     torch.set_num_threads(1)
     d = tmp_path_factory.mktemp("run") / "ArmPose-v0__ppo_grouped__0"
     d.mkdir()
-    vec = VecNormalize(DummyVecEnv([lambda: gym.make(ENV)]), norm_obs=True, norm_reward=False)
-    kwargs = GroupLayout.from_env(gym.make(ENV), body_groups_path("arm")).policy_kwargs()
+    make = lambda: gym.make(ENV, **KWARGS)  # noqa: E731
+    vec = VecNormalize(DummyVecEnv([make]), norm_obs=True, norm_reward=False)
+    kwargs = GroupLayout.from_env(make(), body_groups_path("arm")).policy_kwargs()
     model = PPO(GroupedActorCriticPolicy, vec, n_steps=64, batch_size=32, n_epochs=1, policy_kwargs=kwargs, seed=0,
                 device="cpu")
     model.learn(128)
     model.save(d / "model.zip")
     vec.save(str(d / "vecnormalize.pkl"))
-    (d / "summary.json").write_text(json.dumps({"args": {"env": ENV, "algo": "ppo"}}))
+    # the fields of scripts/train.py's summary.json that evaluate.py reads
+    (d / "summary.json").write_text(json.dumps({"variant": "grouped-shared", "args": {
+        "env": ENV, "algo": "ppo", "obs": "grouped", "observe_error": True, "episode_steps": STEPS, "frame_skip": None,
+        "eval_seed": 100, "eval_episodes": 2}}))
     return d, model, vec
 
 
@@ -68,14 +73,14 @@ def test_metrics_and_gif(run_dir, tmp_path):
     from PIL import Image
 
     d, model, vec = run_dir
-    _evaluate(d, "--episodes", "2", "--video-episode", "1", "--width", "64", "--height", "48", "--out", tmp_path,
-              "--max-episode-steps", STEPS)
+    _evaluate(d, "--video-episode", "1", "--width", "64", "--height", "48", "--out", tmp_path)
     result = json.loads((tmp_path / "eval.json").read_text())
-    assert result["seeds"] == [10_000, 10_001] and result["normalized"] and result["error_name"] == "length_error"
+    assert result["seeds"] == [100, 101]  # the run's own evaluation episodes
+    assert result["env_kwargs"] == KWARGS and result["normalized"] and result["error_name"] == "length_error"
     # the returns are those of the saved policy on the saved statistics, recomputed here independently
     vec.training = False
     for ep in result["episodes"]:
-        env = gym.make(ENV, max_episode_steps=STEPS)
+        env = gym.make(ENV, **KWARGS)
         obs, _ = env.reset(seed=ep["seed"])
         total, done, errors = 0.0, False, []
         while not done:
@@ -101,7 +106,7 @@ def test_metrics_and_gif(run_dir, tmp_path):
 def test_mp4(run_dir, tmp_path):
     d, *_ = run_dir
     result = _evaluate(d, "--episodes", "1", "--video", "mp4", "--width", "64", "--height", "48", "--out", tmp_path,
-                       "--max-episode-steps", STEPS, "--frame-every", 2)
+                       "--frame-every", 2)
     assert result["video_frames"] == 1 + STEPS // 2
     data = (tmp_path / "episode0.mp4").read_bytes()
     assert data[4:8] == b"ftyp"  # an MP4 container
@@ -111,7 +116,7 @@ def test_errors_name_the_problem(run_dir, tmp_path):
     assert "pass --env" in _fails(tmp_path, "--episodes", "1")
     assert "model.zip: no such file" in _fails(tmp_path, "--env", ENV, "--algo", "ppo", "--video", "none")
     d, *_ = run_dir
-    assert "observes shape (32,)" in _fails(d, "--env", "musclegym/ArmReach-v0", "--video", "none")
+    assert "observes shape (48,)" in _fails(d, "--env", "musclegym/ArmReach-v0", "--video", "none")
     assert "--video-episode 3" in _fails(d, "--episodes", "2", "--video-episode", "3")
 
 
@@ -124,4 +129,20 @@ def test_command_line(run_dir, tmp_path):
                            "--no-progress"],
                           capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "return" in proc.stderr and (tmp_path / "episode0.gif").is_file() and (tmp_path / "eval.json").is_file()
+    assert "return" in proc.stderr and (tmp_path / "episode0.gif").is_file()
+    assert json.loads((tmp_path / "eval.json").read_text())["episodes"][0]["length"] == 3
+
+
+def test_matches_train_py_evaluation(tmp_path):
+    """A run written by scripts/train.py itself: evaluate.py reproduces its eval_return_mean."""
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": "1"}
+    train = [sys.executable, str(ROOT / "scripts" / "train.py"), "--env", ENV, "--steps", "64", "--n-envs", "1",
+             "--n-steps", "32", "--batch-size", "32", "--n-epochs", "1", "--episode-steps", str(STEPS),
+             "--eval-episodes", "2", "--out", str(tmp_path), "--run-name", "run", "--no-progress"]
+    proc = subprocess.run(train, capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run = tmp_path / "run"
+    summary = json.loads((run / "summary.json").read_text())
+    result = _evaluate(run, "--video", "none")
+    assert len(result["episodes"]) == 2
+    assert result["return_mean"] == pytest.approx(summary["eval_return_mean"], rel=1e-6)

@@ -10,7 +10,8 @@ The run folder ``<out>/<run_name>/`` holds:
 
 * ``progress.csv``  — one row per RLlib iteration (env steps, mean training return, seconds),
 * ``summary.json``  — arguments, per-group parameter counts, wall time, deterministic evaluation
-  on the same reset seeds as ``scripts/train.py`` (10000, 10001, ...),
+  on the reset seeds ``--eval-seed``, ``--eval-seed`` + 1, ... (default 100 × 4, as
+  ``scripts/train.py``),
 * ``checkpoint/``   — the RLlib checkpoint (``Algorithm.from_checkpoint``), unless ``--no-save``.
 
 Examples::
@@ -38,8 +39,6 @@ from grouping.learn.rllib import evaluate_grouped, grouped_ppo_config, module_pa
 from musclegym.io import atomic_write_json, atomic_write_text
 
 logger = logging.getLogger("train_rllib")
-
-EVAL_SEED = 10_000  # the evaluation reset seeds of scripts/train.py
 
 
 @dataclass
@@ -82,8 +81,10 @@ class Args:
     """Ray cluster address (`auto` on a cluster node); default: start a local Ray instance."""
     num_cpus: int | None = None
     """CPUs of the local Ray instance (default: Ray's detection); ignored with --address."""
-    eval_episodes: int = 5
-    """Deterministic evaluation episodes after training (reset seeds 10000, 10001, ...; 0: skip)."""
+    eval_episodes: int = 4
+    """Deterministic evaluation episodes after training (0: skip)."""
+    eval_seed: int = 100
+    """Reset seed of the first evaluation episode (the others: + 1, ...); scripts/train.py's default."""
     save: bool = True
     """Write an RLlib checkpoint into the run folder."""
     out: str = "runs"
@@ -161,7 +162,7 @@ def main(argv: list[str] | None = None) -> dict:
             algo.save_to_path(str(run_dir / "checkpoint"))
         eval_mean = eval_std = None
         if args.eval_episodes > 0:
-            returns = evaluate_grouped(algo, args.env, grouping, args.eval_episodes, EVAL_SEED, overlap=args.overlap,
+            returns = evaluate_grouped(algo, args.env, grouping, args.eval_episodes, args.eval_seed, overlap=args.overlap,
                                        trial=args.trial)
             eval_mean, eval_std = float(np.mean(returns)), float(np.std(returns))
         algo.stop()
@@ -172,7 +173,7 @@ def main(argv: list[str] | None = None) -> dict:
         "groups": sorted(counts), "parameters": sum(c["parameters"] for c in counts.values()),
         "actor_parameters": sum(c["actor_parameters"] for c in counts.values()), "per_group": counts,
         "env_steps": steps, "iterations": it, "seconds": seconds, "steps_per_second": steps / seconds,
-        "eval_return_mean": eval_mean, "eval_return_std": eval_std, "eval_seeds": list(range(EVAL_SEED, EVAL_SEED + args.eval_episodes)),
+        "eval_return_mean": eval_mean, "eval_return_std": eval_std, "eval_seeds": list(range(args.eval_seed, args.eval_seed + args.eval_episodes)),
         "command": " ".join([os.path.basename(sys.executable), "scripts/train_rllib.py", *(argv if argv is not None else sys.argv[1:])]),
     }
     atomic_write_json(run_dir / "summary.json", summary)

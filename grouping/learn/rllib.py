@@ -147,7 +147,7 @@ def grouped_ppo_config(
 ):
     """An RLlib ``PPOConfig`` training one PPO policy per muscle group.
 
-    Defaults mirror ``scripts/train.py``'s PPO (rollout 2048 steps, minibatch 64, 10 epochs, lr
+    Defaults mirror ``scripts/train.py``'s PPO as of commit 9afd21c (rollout 2048 steps, minibatch 64, 10 epochs, lr
     3e-4, γ 0.99, λ 0.95, clip 0.2, value coefficient 0.5, gradient norm 0.5, no KL penalty,
     observation normalisation) with one tanh MLP of ``hidden`` per group for the actor and one
     for the critic. ``num_env_runners=0`` and ``num_learners=0`` sample and learn in the driver

@@ -85,12 +85,13 @@ def estimators(body: str, n_groups: int, quick: bool) -> dict[str, MuscleGrouper
     """The three methods of experiment 1 (connections set per run)."""
     schedule = {"epochs": 2, "n_iter": 2000} if quick else {}
     n_iter = schedule.pop("n_iter", 30000)
+    # Section V scores partitions: overlapping groups (issue 8) are measured by bench_synthetic.py
     paper = dict(functional="autoencoder", method="paper", n_latent=PAPER_LATENT.get(body, 30), n_iter=n_iter,
-                 **schedule)
+                 overlap="none", **schedule)
     return {
         "paper": MuscleGrouper(n_groups=n_groups, beta_scale=1.0, n_restarts=1, **paper),
         "paper+": MuscleGrouper(n_groups=n_groups, beta_scale=0.3, n_restarts=10, **paper),
-        "ours": MuscleGrouper(n_groups=n_groups),
+        "ours": MuscleGrouper(n_groups=n_groups, overlap="none"),
     }
 
 
@@ -258,7 +259,8 @@ def main() -> int:
         for seed in range(args.trials):
             X = data(body, model, "posture", seed)
             for functional in ("correlation", "mutual_info", "autoencoder"):
-                est = MuscleGrouper(n_groups=len(truth), functional=functional, n_latent=PAPER_LATENT.get(body, 30))
+                est = MuscleGrouper(n_groups=len(truth), functional=functional, n_latent=PAPER_LATENT.get(body, 30),
+                                    overlap="none")
                 W = ae_weights.get((body, seed)) if functional == "autoencoder" else None
                 _, row = run_trial(est, "both", seed, X, D, names, truth, W=W)
                 func_rows.setdefault(f"{body} {functional}", []).append(row)
@@ -277,7 +279,7 @@ def main() -> int:
     base_rows: dict[str, list] = {}
     for method in ("spectral", "agglomerative", "kmedoids", "kruskal", "stoer_wagner"):
         for combine in ("gated", "mean"):
-            est = MuscleGrouper(n_groups=len(truth), method=method, combine=combine)
+            est = MuscleGrouper(n_groups=len(truth), method=method, combine=combine, overlap="none")
             for seed in range(args.trials):
                 X = data(body, model, "posture", seed)
                 _, row = run_trial(est, "both", seed, X, D, names, truth)

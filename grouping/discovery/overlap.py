@@ -48,6 +48,9 @@ EXPLAINED_VARIANCE = 0.999
 """Number of sources: the principal components that explain this part of the variance."""
 MAX_SAMPLES = 20_000
 MAX_SOURCES = 400
+DENSE_MAX_MUSCLES = 2000
+"""Above this many muscles the principal components come from a randomized SVD of the data
+(float32), not from the M × M covariance."""
 MAX_ITER = 200
 """FastICA iterations (tolerance 1e-3): lengths are not exactly linear mixtures, so FastICA
 rarely converges to its tolerance; 200 iterations give the same number of groups as 1000 on
@@ -88,10 +91,20 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
     m = Z.shape[1]
     if m == 1:
         return np.ones((1, 1))
-    ev, V = np.linalg.eigh(np.cov(Z.T))
-    ev, V = np.clip(ev[::-1], 0.0, None), V[:, ::-1]
-    r = int(np.searchsorted(np.cumsum(ev) / ev.sum(), explained_variance) + 1)
-    r = int(np.clip(r, 1, min(m, max_sources, len(Z) - 1)))
+    if m <= DENSE_MAX_MUSCLES:
+        ev, V = np.linalg.eigh(np.cov(Z.T))
+        ev, V = np.clip(ev[::-1], 0.0, None), V[:, ::-1]
+        total = ev.sum()
+    else:  # no M × M covariance (10,000 muscles: 800 MB): the leading components only, float32
+        from sklearn.utils.extmath import randomized_svd
+
+        Z = Z.astype(np.float32)
+        k = int(min(max_sources, m - 1, len(Z) - 1))
+        _, sv, Vt = randomized_svd(Z, k, n_iter=4, random_state=int(rng.integers(2**31 - 1)))
+        ev, V = sv.astype(np.float64) ** 2 / (len(Z) - 1), Vt.T
+        total = float(m)  # z-scored: every muscle has unit variance
+    r = int(np.searchsorted(np.cumsum(ev) / total, explained_variance) + 1)
+    r = int(np.clip(r, 1, min(m, max_sources, len(Z) - 1, len(ev))))
     ev, V = np.maximum(ev[:r], 1e-12), V[:, :r]
     Y = Z @ (V / np.sqrt(ev))  # whitened principal components
     with warnings.catch_warnings():

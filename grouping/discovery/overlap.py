@@ -34,6 +34,7 @@ import logging
 import warnings
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 logger = logging.getLogger(__name__)
 
@@ -107,7 +108,9 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
     r = int(np.clip(r, 1, min(m, max_sources, len(Z) - 1, len(ev))))
     ev, V = np.maximum(ev[:r], 1e-12), V[:, :r]
     Y = Z @ (V / np.sqrt(ev))  # whitened principal components
-    with warnings.catch_warnings():
+    # one BLAS thread: FastICA's products are small (r × samples), and on shared, busy cores
+    # OpenBLAS threads spin against each other (musashi: 26 s with 2 threads, 3 s with 1)
+    with warnings.catch_warnings(), threadpool_limits(1):
         warnings.simplefilter("ignore")  # FastICA's convergence warning: the shares are still usable
         ica = FastICA(r, whiten=False, random_state=int(rng.integers(2**31 - 1)),
                       max_iter=max_iter, tol=1e-3)

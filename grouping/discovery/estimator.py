@@ -24,6 +24,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from grouping.discovery.schemas import GROUPS_FORMAT
 from grouping.discovery.validate import split_unmoved
 from grouping.discovery.overlap import (
+    OVERLAP_DISTANCE,
     OVERLAP_THRESHOLD,
     SOURCE_PURITY,
     choose_n_groups,
@@ -109,6 +110,10 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             ``auto`` (default): ``ica`` here, and in ``musclegym group`` ``ica`` for posture and
             ``none`` for dynamic babbling (whose joints move together through the dynamics).
         overlap_threshold: the part of a muscle's variance that makes it a member of a group.
+        overlap_distance: an extra membership also needs (with distances) the muscle's path
+            centre within this many typical within-group spacings of the group's nearest primary
+            member
+            (:func:`grouping.discovery.overlap.near_groups`); ``inf`` turns the test off.
         source_purity: an independent source counts for a group only when ≥ this part of its
             loading mass lies in the group's primary members.
         progress: tqdm bars while training.
@@ -179,6 +184,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "hidden": [Interval(Integral, 1, None, closed="left")],
         "overlap": [StrOptions({"auto", "ica", "none"})],
         "overlap_threshold": [Interval(Real, 0, 1, closed="right")],
+        "overlap_distance": [Interval(Real, 0, None, closed="neither")],
         "source_purity": [Interval(Real, 0, 1, closed="both")],
         "progress": ["boolean"],
         "random_state": ["random_state", np.random.Generator],
@@ -193,7 +199,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  n_restarts: int = 10, restart_select: str = "objective", epochs: int | None = None,
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
                  batch_size: int = 100, hidden: int = 300, overlap: str = "auto",
-                 overlap_threshold: float = OVERLAP_THRESHOLD, source_purity: float = SOURCE_PURITY,
+                 overlap_threshold: float = OVERLAP_THRESHOLD, overlap_distance: float = OVERLAP_DISTANCE,
+                 source_purity: float = SOURCE_PURITY,
                  progress: bool = False, random_state: int | None = None):
         self.n_groups = n_groups
         self.muscle_names = muscle_names
@@ -221,6 +228,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.hidden = hidden
         self.overlap = overlap
         self.overlap_threshold = overlap_threshold
+        self.overlap_distance = overlap_distance
         self.source_purity = source_purity
         self.progress = progress
         self.random_state = random_state
@@ -332,12 +340,14 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.functional_weights_ = W
 
         self.distances_ = self.spatial_weights_ = self.beta_ = None
+        gate_d = None  # the overlap's spatial test uses the distances without added noise
         if need_spac:
             if distances is None:
                 raise ValueError(f"connections={self.connections!r} needs the muscle distance matrix (fit(X, distances=...))")
             d = validate_distances(distances, full_m)
             if self.unmoved_:
                 d = d[np.ix_(moved, moved)]
+            gate_d = d
             if self.distance_noise_std and self.distance_noise_std > 0:
                 d = add_distance_noise(d, float(self.distance_noise_std), seeds[1])
             self.distances_ = d
@@ -363,7 +373,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             overlap = False
         if overlap:
             memb = overlap_memberships(self.source_shares_, labels, float(self.source_purity))
-            over = overlapping_groups(memb, labels, float(self.overlap_threshold))
+            over = overlapping_groups(memb, labels, float(self.overlap_threshold), distances=gate_d,
+                                      max_distance=float(self.overlap_distance))
         else:
             memb = np.eye(G)[labels]
             over = labels_to_groups(labels)

@@ -23,10 +23,13 @@ From the shares (:func:`source_shares`):
   noise — are given to none). A muscle's membership in group ``g`` is the part of its
   explained variance from the sources of ``g`` (rows sum to 1).
 * **Groups** (:func:`overlapping_groups`): a muscle is in its primary group and in every group
-  where its membership is at least ``threshold``.
+  where its membership is at least ``threshold`` and (when muscle distances are given) whose
+  nearest primary member is within ``max_distance`` typical within-group spacings of it
+  (:func:`near_groups`): ICA leaves some sources mixed over distant groups (non-linear cross
+  terms, noise), and a muscle far from a group's joints cannot move with them.
 
-Constants (``purity`` 0.5, ``threshold`` 0.1, 99.9 % of the variance kept, at most 20,000
-samples) were chosen on development bodies only (see docs/grouping.md).
+Constants (``purity`` 0.5, ``threshold`` 0.3, ``max_distance`` 3, 99.9 % of the variance kept,
+at most 20,000 samples) were chosen on development bodies only (see docs/grouping.md).
 """
 from __future__ import annotations
 
@@ -39,10 +42,13 @@ from threadpoolctl import threadpool_limits
 logger = logging.getLogger(__name__)
 
 __all__ = ["source_shares", "source_linkage", "choose_n_groups", "overlap_memberships",
-           "overlapping_groups", "OVERLAP_THRESHOLD", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
+           "overlapping_groups", "near_groups", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
 
-OVERLAP_THRESHOLD = 0.1
+OVERLAP_THRESHOLD = 0.3
 """A muscle joins a group besides its primary one when ≥ this part of its variance comes from it."""
+OVERLAP_DISTANCE = 3.0
+"""... and when its path centre is within this many typical within-group spacings of the group's
+nearest primary member (:func:`near_groups`)."""
 SOURCE_PURITY = 0.5
 """A source is given to a group only when ≥ this part of its loading mass lies in that group."""
 EXPLAINED_VARIANCE = 0.999
@@ -182,12 +188,57 @@ def overlap_memberships(share: np.ndarray, labels: np.ndarray, purity: float = S
     return memb
 
 
+def near_groups(distances: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """``muscles × groups``: each muscle's distance to the nearest primary member of each group,
+    in units of the typical within-group spacing (the median, over the muscles, of the distance
+    to the nearest other member of their own primary group).
+
+    A muscle's own group is 0. With no group of two or more members the unit is the median of
+    all off-diagonal distances.
+    """
+    d = np.asarray(distances, dtype=np.float64)
+    labels = np.asarray(labels, dtype=np.int64)
+    m = len(labels)
+    if d.shape != (m, m):
+        raise ValueError(f"distances must be {m} × {m} (one row per moved muscle), got shape {d.shape}")
+    G = int(labels.max()) + 1 if m else 0
+    out = np.zeros((m, G))
+    nn_own = np.full(m, np.nan)
+    for g in range(G):
+        idx = np.flatnonzero(labels == g)
+        out[:, g] = d[:, idx].min(axis=1)
+        if len(idx) > 1:
+            block = d[np.ix_(idx, idx)].copy()
+            np.fill_diagonal(block, np.inf)
+            nn_own[idx] = block.min(axis=1)
+    unit = np.nanmedian(nn_own) if np.isfinite(nn_own).any() else np.median(d[~np.eye(m, dtype=bool)]) if m > 1 else 1.0
+    out[np.arange(m), labels] = 0.0
+    return out / max(float(unit), 1e-12)
+
+
 def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
-                       threshold: float = OVERLAP_THRESHOLD) -> list[list[int]]:
-    """Muscle indices per group: its primary members plus every muscle with membership ≥ threshold."""
+                       threshold: float = OVERLAP_THRESHOLD, distances: np.ndarray | None = None,
+                       max_distance: float = OVERLAP_DISTANCE) -> list[list[int]]:
+    """Muscle indices per group: its primary members plus every muscle with membership ≥ threshold
+    that lies near the group.
+
+    Args:
+        memberships: ``muscles × groups`` strengths (:func:`overlap_memberships`).
+        labels: the primary partition.
+        threshold: the membership that makes a muscle a member of a group besides its primary one.
+        distances: ``muscles × muscles`` path-centre distances; when given, an extra membership
+            also needs the muscle within ``max_distance`` (:func:`near_groups` units: typical
+            within-group spacings) of the group's nearest primary member — a muscle moves with
+            a joint group only if its path passes that group's joints.
+        max_distance: see ``distances``; ``inf`` turns the test off.
+    """
     memberships = np.asarray(memberships, dtype=np.float64)
     labels = np.asarray(labels, dtype=np.int64)
     if not 0 < threshold <= 1:
         raise ValueError(f"threshold must be in (0, 1], got {threshold}")
-    return [np.flatnonzero((labels == g) | (memberships[:, g] >= threshold)).tolist()
-            for g in range(memberships.shape[1])]
+    if not max_distance > 0:
+        raise ValueError(f"max_distance must be > 0, got {max_distance}")
+    ok = memberships >= threshold
+    if distances is not None and np.isfinite(max_distance):
+        ok &= near_groups(distances, labels) <= max_distance
+    return [np.flatnonzero((labels == g) | ok[:, g]).tolist() for g in range(memberships.shape[1])]

@@ -290,7 +290,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self._reset()
         self._validate_params()
         # NaN/inf are checked by split_unmoved, which names the muscle
-        X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2, ensure_all_finite=False)
+        # float32 stays float32 (babbling of large bodies: half the memory); else float64
+        X = validate_data(self, X, dtype=[np.float64, np.float32], ensure_min_samples=2, ensure_all_finite=False)
         m = X.shape[1]
         names = self._muscle_names(m)
         full_m = m
@@ -308,7 +309,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         rng = np.random.default_rng(self.random_state)
         seeds = rng.integers(0, 2**31 - 1, size=4 + int(self.n_restarts)).tolist()
         self.source_shares_ = None
-        if self.overlap in ("ica", "auto") or self._auto_groups():
+        # overlapping groups from too few samples are discarded below: do not compute them
+        few = len(X) < MIN_SAMPLES_PER_MUSCLE * m
+        if (self.overlap in ("ica", "auto") and not few) or self._auto_groups():
             self.source_shares_ = source_shares(X, random_state=seeds[-1])
         if self._auto_groups():
             n_auto, crit = choose_n_groups(self.source_shares_, max_groups=max(1, m // int(self.min_x)))
@@ -367,7 +370,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         labels = _relabel(labels)
         G = int(labels.max()) + 1
         overlap = self.overlap in ("ica", "auto")
-        if overlap and len(X) < MIN_SAMPLES_PER_MUSCLE * m:
+        if overlap and few:
             logger.warning("%d samples are too few for overlapping groups of %d muscles (need %d × muscles); "
                            "groups = the primary partition", len(X), m, MIN_SAMPLES_PER_MUSCLE)
             overlap = False

@@ -31,6 +31,7 @@ __all__ = [
     "mutual_info_affinity",
     "PAPER_SCHEDULE",
     "FAST_SCHEDULE",
+    "FLOAT32_MIN_MUSCLES",
 ]
 
 PAPER_SCHEDULE = dict(epochs=300, batch_size=100, lr=1e-3, patience=None, max_samples=None)
@@ -197,12 +198,33 @@ class AutoEncoderConnection:
         return self.fit(X).weights_
 
 
+#: Above this many muscles :func:`correlation_affinity` works in float32 (z-scores and the
+#: ``M × M`` product: half the memory and time at 10,000 muscles; |corr| to ~1e-6).
+FLOAT32_MIN_MUSCLES = 2000
+
+
 def correlation_affinity(X: np.ndarray, muscle_names: list[str] | None = None) -> np.ndarray:
-    """``|corr(l_i, l_j)|`` (``M × M``, zero diagonal)."""
-    Xs = standardize(X, muscle_names)
-    C = np.abs(Xs.T @ Xs / len(Xs))
+    """``|corr(l_i, l_j)|`` (``M × M``, zero diagonal); float32 above :data:`FLOAT32_MIN_MUSCLES` muscles."""
+    X = np.asarray(X)
+    if X.ndim != 2 or X.shape[1] <= FLOAT32_MIN_MUSCLES:
+        Xs = standardize(X, muscle_names)
+        C = np.abs(Xs.T @ Xs / len(Xs))
+        np.fill_diagonal(C, 0.0)
+        return np.clip(C, 0.0, 1.0)
+    m = X.shape[1]
+    names = list(muscle_names) if muscle_names is not None else [f"muscle {i}" for i in range(m)]
+    if len(names) != m:
+        check_lengths(X, names)  # the error for mismatched names
+    Xs = np.empty(X.shape, dtype=np.float32)
+    for a in range(0, m, 1000):  # checked and z-scored in column blocks (no float64 copy of X)
+        block = check_lengths(X[:, a:a + 1000], names[a:a + 1000])
+        Xs[:, a:a + 1000] = (block - block.mean(axis=0)) / block.std(axis=0)
+    C = Xs.T @ Xs
+    del Xs
+    C /= len(X)
+    np.abs(C, out=C)
     np.fill_diagonal(C, 0.0)
-    return np.clip(C, 0.0, 1.0)
+    return np.clip(C, 0.0, 1.0, out=C)
 
 
 def mutual_info_affinity(X: np.ndarray, muscle_names: list[str] | None = None, *, n_bins: int = 16,

@@ -57,6 +57,7 @@ __all__ = [
     "normalized_cut",
     "functional_affinity",
     "spatial_kernel",
+    "spectral_embedding",
     "baseline_partition",
     "BASELINES",
     "labels_to_groups",
@@ -380,21 +381,59 @@ def functional_affinity(functional_weights: np.ndarray) -> np.ndarray:
     """``M × M`` functional affinity scaled to a maximum of 1, zero diagonal.
 
     For AutoEncoder weights ``W`` (``Nz × M``) it is the shared-latent strength ``|W|ᵀ|W|``; an
-    ``M × M`` affinity (correlation, mutual information) is used as it is.
+    ``M × M`` affinity (correlation, mutual information) is used as it is. Always a new float64
+    array (one ``M × M`` allocation; ``W`` may be float32).
     """
-    W = np.abs(np.asarray(functional_weights, dtype=float))
-    A = W if W.shape[0] == W.shape[1] and np.allclose(np.diag(W), 0) else W.T @ W
-    A = A.copy()
+    W = np.asarray(functional_weights)
+    square = W.ndim == 2 and W.shape[0] == W.shape[1] and np.allclose(np.diag(W), 0)
+    if square:
+        A = np.abs(W, dtype=np.float64)
+    else:
+        Wa = np.abs(W, dtype=np.float64)
+        A = Wa.T @ Wa  # one operand twice: numpy uses syrk (an exactly symmetric product)
     np.fill_diagonal(A, 0.0)
-    return A / max(float(A.max()), 1e-12)
+    A /= max(float(A.max()), 1e-12)
+    return A
+
+
+def _off_diagonal_median(d: np.ndarray) -> float:
+    """Median of the off-diagonal entries, row block by row block of one copy (no ``M × M`` mask)."""
+    m = len(d)
+    if m < 2:
+        return float("nan")
+    off = np.empty(m * (m - 1), dtype=np.float64)
+    pos = 0
+    for i in range(m):
+        off[pos:pos + i] = d[i, :i]
+        off[pos + i:pos + m - 1] = d[i, i + 1:]
+        pos += m - 1
+    return float(np.median(off, overwrite_input=True))
 
 
 def spatial_kernel(distances: np.ndarray, scale: float = 1.0) -> np.ndarray:
-    """``exp(-(d/σ)²)`` with ``σ = scale × median`` off-diagonal distance (unit-free)."""
+    """``exp(-(d/σ)²)`` with ``σ = scale × median`` off-diagonal distance (unit-free).
+
+    Computed in one ``M × M`` float64 array (a new one; ``distances`` is not changed).
+    """
     d = np.asarray(distances, dtype=float)
-    off = d[~np.eye(len(d), dtype=bool)]
-    sigma = float(scale) * float(np.median(off)) if off.size else 1.0
-    return np.exp(-((d / max(sigma, 1e-12)) ** 2))
+    off_median = _off_diagonal_median(d)
+    sigma = float(scale) * off_median if len(d) > 1 else 1.0
+    K = np.divide(d, max(sigma, 1e-12))
+    np.square(K, out=K)
+    np.negative(K, out=K)
+    return np.exp(K, out=K)
+
+
+def _symmetrize_(A: np.ndarray, block: int = 1024) -> np.ndarray:
+    """``A ← (A + Aᵀ) / 2`` in place, block by block (the same numbers as the expression)."""
+    m = len(A)
+    for i in range(0, m, block):
+        for j in range(i, m, block):
+            s = A[i:i + block, j:j + block] + A[j:j + block, i:i + block].T
+            s /= 2
+            A[i:i + block, j:j + block] = s
+            A[j:j + block, i:i + block] = s.T
+    return A
 
 
 def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray | None,
@@ -411,6 +450,9 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
       is damped, and ``spatial_floor`` lets space alone join muscles of one group whose
       lengths happen to be uncorrelated (two axes of a ball joint sampled independently).
     * ``"mean"``: the mean of the two parts, each scaled to [0, 1].
+
+    Memory: the parts are combined in place, so the peak is two ``M × M`` float64 arrays
+    (1.6 GB at 10,000 muscles) beside the inputs.
     """
     if combine not in COMBINES:
         raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
@@ -423,7 +465,11 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
         if distances is None:
             raise ValueError(f"connections={connections!r} needs distances")
         d = np.asarray(distances, dtype=float)
-        K = spatial_kernel(d, spatial_scale) if combine == "gated" else 1.0 - d / max(float(d.max()), 1e-12)
+        if combine == "gated":
+            K = spatial_kernel(d, spatial_scale)
+        else:
+            K = np.divide(d, -max(float(d.max()), 1e-12))
+            K += 1.0
     if F is None and K is None:
         raise ValueError(f"unknown connections {connections!r}")
     if F is None:
@@ -431,12 +477,17 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
     elif K is None:
         A = F
     elif combine == "gated":
-        A = (F + float(spatial_floor)) * K
+        A = F
+        A += float(spatial_floor)
+        A *= K
     else:
-        A = 0.5 * (F + K)
-    A = (A + A.T) / 2
+        A = F
+        A += K
+        A *= 0.5
+    del F, K
+    _symmetrize_(A)
     np.fill_diagonal(A, 0.0)
-    return np.clip(A, 0.0, None)
+    return np.clip(A, 0.0, None, out=A)
 
 
 def _stoer_wagner(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
@@ -481,12 +532,66 @@ def _kruskal(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
     return labels.astype(np.int64)
 
 
-def _spectral(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
-    from sklearn.cluster import SpectralClustering
+def _cluster_qr(vectors: np.ndarray) -> np.ndarray:
+    """Labels from a spectral embedding by column-pivoted QR (Damle, Minden & Ying 2019; the
+    ``cluster_qr`` of scikit-learn's spectral clustering): deterministic, no restarts needed."""
+    from scipy.linalg import qr, svd
 
-    model = SpectralClustering(n_clusters=n_groups, affinity="precomputed",
-                               random_state=random_state, assign_labels="cluster_qr")
-    return model.fit_predict(A + 1e-9).astype(np.int64)
+    k = vectors.shape[1]
+    _, _, piv = qr(vectors.T, pivoting=True)
+    ut, _, v = svd(vectors[piv[:k], :].T)
+    return np.abs(vectors @ (ut @ v.conj())).argmax(axis=1)
+
+
+def spectral_embedding(A: np.ndarray, n_components: int, random_state=None, eps: float = 1e-9) -> np.ndarray:
+    """The spectral embedding (``M × n_components``) of a dense affinity, as
+    :class:`sklearn.cluster.SpectralClustering` computes it for ``affinity="precomputed"`` on
+    ``A + eps`` (ARPACK shift-invert on the normalized Laplacian, ``v0`` from ``random_state``,
+    rows divided by √degree, deterministic signs) — with one ``M × M`` work matrix: ``eps`` is
+    added in it, not in a copy of ``A``, and the Laplacian is LU-factorised in place (scikit-learn
+    holds ``A + eps``, its Laplacian, ``L + 1e-5 I`` and its LU: 4 copies, 3.2 GB at 10,000 muscles).
+    """
+    from scipy.linalg import lu_factor, lu_solve
+    from scipy.sparse.linalg import LinearOperator, eigsh
+    from sklearn.utils import check_random_state
+
+    m = len(A)
+    L = np.array(A, dtype=np.float64, order="C", copy=True)
+    L += eps
+    np.fill_diagonal(L, 0.0)
+    w = L.sum(axis=0)  # scipy.sparse.csgraph.laplacian(normed=True), dense
+    isolated = w == 0
+    w = np.where(isolated, 1.0, np.sqrt(w))
+    L /= w
+    L /= w[:, None]
+    L *= -1
+    L.flat[:: m + 1] = 1.0  # scikit-learn's _set_diag(1)
+    v0 = check_random_state(random_state).uniform(-1, 1, m)
+    if int(n_components) >= m:  # ARPACK needs k < M; scipy's eigsh then takes every eigenpair
+        from scipy.linalg import eigh
+
+        _, vectors = eigh(L)
+    else:
+        sigma = -1e-5  # scikit-learn's shift: the smallest eigenvalues of L
+        L.flat[:: m + 1] -= sigma
+        lu = lu_factor(L, overwrite_a=True, check_finite=False)
+        del L
+        op_inv = LinearOperator((m, m), matvec=lambda x: lu_solve(lu, x, check_finite=False), dtype=np.float64)
+        shape_only = LinearOperator((m, m), matvec=lambda x: np.full_like(x, np.nan), dtype=np.float64)
+        _, vectors = eigsh(shape_only, k=int(n_components), sigma=sigma, which="LM", tol=0, v0=v0, OPinv=op_inv)
+    emb = vectors.T[: int(n_components)] / w
+    rows = np.arange(len(emb))
+    emb *= np.sign(emb[rows, np.abs(emb).argmax(axis=1)])[:, None]
+    return emb.T
+
+
+def _spectral(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
+    """Spectral clustering of the affinity: :func:`spectral_embedding` with ``n_groups``
+    components, labels by :func:`_cluster_qr` — the labels of scikit-learn's
+    ``SpectralClustering(affinity="precomputed", assign_labels="cluster_qr")`` on ``A + 1e-9``.
+    ``random_state`` seeds only ARPACK's start vector (converged to machine precision), so one
+    run is the answer: the estimator does not restart it."""
+    return _cluster_qr(spectral_embedding(A, n_groups, random_state)).astype(np.int64)
 
 
 def _agglomerative(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
@@ -519,8 +624,11 @@ BASELINES = {
 }
 
 
-#: Baselines whose result depends on their random state (restarts help them).
-RANDOMIZED_BASELINES = ("spectral", "kmedoids")
+#: Baselines whose result depends on their random state (restarts help them). Spectral
+#: clustering is not one: its labels come from cluster_qr (deterministic) of an embedding that
+#: ARPACK converges to machine precision whatever its start vector, so restarting it only
+#: recomputed the same M × M factorisation (10 × ~140 s at 10,000 muscles).
+RANDOMIZED_BASELINES = ("kmedoids",)
 
 
 def normalized_cut(affinity: np.ndarray, labels: np.ndarray) -> float:

@@ -78,21 +78,38 @@ def path_centers(model: mujoco.MjModel, qpos: np.ndarray | None = None, center: 
 
 
 def muscle_distances(model: mujoco.MjModel, qpos: np.ndarray | None = None, center: str = "mean") -> np.ndarray:
-    """Distances (``M × M``) between muscle path centres, no noise."""
+    """Distances (``M × M``) between muscle path centres, no noise.
+
+    ``scipy.spatial.distance.cdist``: no ``M × M × 3`` temporary (2.4 GB at 10,000 muscles).
+    """
+    from scipy.spatial.distance import cdist
+
     c = path_centers(model, qpos, center)
-    return np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
+    return cdist(c, c)
 
 
 def add_distance_noise(d: np.ndarray, std: float = 0.1, rng: np.random.Generator | int | None = None) -> np.ndarray:
-    """``d`` plus symmetric Gaussian noise (std ``std``), zero diagonal, clipped at 0."""
+    """``d`` plus symmetric Gaussian noise (std ``std``), zero diagonal, clipped at 0.
+
+    One draw per pair ``i < j``, row by row (the order of ``np.triu_indices``), added to
+    ``d[i, j]`` and mirrored to ``[j, i]`` (``d`` is symmetric: :func:`validate_distances`).
+    The noise is drawn one row at a time into the result, so beside it nothing ``M × M`` is
+    allocated (no index arrays: 800 MB at 10,000 muscles) and the numbers are those of one
+    draw of all pairs.
+    """
     rng = np.random.default_rng(rng)
-    d = np.array(d, dtype=float)
-    m = len(d)
-    noise = np.zeros_like(d)
-    iu = np.triu_indices(m, 1)
-    noise[iu] = rng.normal(0.0, std, size=len(iu[0])) if std > 0 else 0.0
-    noise = noise + noise.T
-    out = np.clip(d + noise, 0.0, None)
+    out = np.array(d, dtype=float)
+    m = len(out)
+    if std > 0:
+        for i in range(m - 1):
+            out[i, i + 1:] += rng.normal(0.0, std, size=m - 1 - i)
+        block = 512
+        for a in range(0, m, block):  # lower triangle ← upper: out[r, c] = out[c, r] for c < r
+            rows = np.arange(a, min(a + block, m))
+            upper = out[:, a:a + block].T  # upper[k, c] = out[c, rows[k]]
+            lower = np.arange(m)[None, :] < rows[:, None]
+            out[a:a + block][lower] = upper[lower]
+    np.clip(out, 0.0, None, out=out)
     np.fill_diagonal(out, 0.0)
     return out
 
@@ -137,8 +154,7 @@ def load_distances(path: str | os.PathLike, n_muscles: int) -> np.ndarray:
 def spatial_beta(functional_weights: np.ndarray | None, d: np.ndarray) -> float:
     """``β = mean(|W|) / mean(d)`` (off-diagonal ``d``); 1/mean(d) without functional weights."""
     m = len(d)
-    off = d[~np.eye(m, dtype=bool)]
-    mean_d = float(off.mean()) if off.size else 0.0
+    mean_d = float((np.sum(d) - np.trace(d)) / (m * (m - 1))) if m > 1 else 0.0
     if mean_d <= 0:
         raise DistanceError("all muscle distances are zero: spatial connections carry no information")
     mean_w = 1.0 if functional_weights is None else float(np.mean(np.abs(functional_weights)))

@@ -209,3 +209,92 @@ def test_gated_affinity_damps_far_functional_links():
     # same function, far apart: gating damps the far link more than the mean does
     assert A[0, 1] / A[0, 2] > 2 and A[0, 1] / A[0, 2] > 1.2 * M[0, 1] / M[0, 2]
     assert 0 < A[1, 2] < A[0, 2]  # space alone still joins (the floor), less than function
+
+
+# ----------------------------------------------------------------------------- scale (issue 8 item 7)
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_spectral_equals_scikit_learn_spectral_clustering(seed):
+    """One embedding, LU in place: the labels of SpectralClustering(cluster_qr) on A + 1e-9."""
+    import warnings
+
+    from sklearn.cluster import SpectralClustering
+
+    W, d, _ = planted(n_groups=5, per_group=8, seed=seed, noise=0.8)
+    A = muscle_affinity(W, d)
+    before = A.copy()
+    for rs, k in ((0, 5), (7, 3), (1, 40)):  # k = M: scipy's dense eigh fallback
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            ref = SpectralClustering(n_clusters=k, affinity="precomputed", random_state=rs,
+                                     assign_labels="cluster_qr").fit_predict(A + 1e-9)
+        np.testing.assert_array_equal(baseline_partition("spectral", A, k, rs), ref)
+    np.testing.assert_array_equal(A, before)  # the affinity is not changed
+
+
+def test_spectral_is_fitted_once():
+    W, d, truth = planted(n_groups=3, per_group=6, seed=4, noise=0.3)
+    X = np.random.default_rng(0).normal(size=(50, len(truth)))
+    est = MuscleGrouper(n_groups=3, connections="both", method="spectral", n_restarts=10,
+                        distance_noise_std=0.0, overlap="none", random_state=0)
+    est.fit(X, distances=d, functional_weights=muscle_affinity(W, None, "func"))
+    assert len(est.restart_scores_) == 1
+
+
+def test_muscle_affinity_in_place_equals_the_formula():
+    from grouping.discovery.partition import functional_affinity, spatial_kernel
+
+    rng = np.random.default_rng(5)
+    for m in (2, 7, 1500):  # 1500 > one symmetrisation block
+        F = np.abs(rng.normal(size=(m, m)))
+        np.fill_diagonal(F, 0.0)
+        c = rng.normal(size=(m, 3))
+        d = np.linalg.norm(c[:, None] - c[None], axis=-1)
+        Fc, dc = F.copy(), d.copy()
+        f = F / F.max()
+        sigma = np.median(d[~np.eye(m, dtype=bool)])
+        K = np.exp(-((d / sigma) ** 2))
+        for combine, expect in (("gated", (f + 0.2) * K), ("mean", 0.5 * (f + (1 - d / d.max())))):
+            expect = (expect + expect.T) / 2
+            np.fill_diagonal(expect, 0.0)
+            np.testing.assert_array_equal(muscle_affinity(F, d, "both", combine), np.clip(expect, 0, None))
+        np.testing.assert_array_equal(spatial_kernel(d), K)
+        np.testing.assert_array_equal(functional_affinity(F), f)
+        np.testing.assert_array_equal(F, Fc)
+        np.testing.assert_array_equal(d, dc)
+
+
+@pytest.mark.parametrize("m", [1, 2, 5, 600])
+def test_distance_noise_is_one_draw_of_the_upper_triangle(m):
+    """Row-by-row noise = the old one-shot draw over np.triu_indices (same seeded results)."""
+    from grouping.discovery.spatial import add_distance_noise, muscle_distances  # noqa: F401
+
+    rng = np.random.default_rng(m)
+    c = rng.normal(size=(m, 3))
+    d = np.linalg.norm(c[:, None] - c[None], axis=-1)
+    noise = np.zeros_like(d)
+    iu = np.triu_indices(m, 1)
+    noise[iu] = np.random.default_rng(11).normal(0.0, 0.3, size=len(iu[0]))
+    expect = np.clip(d + noise + noise.T, 0.0, None)
+    np.fill_diagonal(expect, 0.0)
+    out = add_distance_noise(d, 0.3, 11)
+    np.testing.assert_array_equal(out, expect)
+    np.testing.assert_array_equal(out, out.T)
+    np.testing.assert_array_equal(add_distance_noise(d, 0.0, 11), d)
+
+
+def test_correlation_float32_path_matches_float64(monkeypatch):
+    from grouping.discovery import functional
+    from grouping.discovery.validate import BabblingError
+
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=(400, 30)) @ rng.normal(size=(30, 30))
+    names = [f"m{i}" for i in range(30)]
+    exact = functional.correlation_affinity(X, names)
+    monkeypatch.setattr(functional, "FLOAT32_MIN_MUSCLES", 5)
+    fast = functional.correlation_affinity(X.astype(np.float32), names)
+    assert fast.dtype == np.float32 and fast.shape == (30, 30)
+    np.testing.assert_allclose(fast, exact, atol=2e-5)
+    X[:, 17] = 1.5
+    with pytest.raises(BabblingError, match="'m17' has constant length"):
+        functional.correlation_affinity(X, names)

@@ -32,8 +32,25 @@ logger = logging.getLogger(__name__)
 
 #: Result trials carry the muscle affinity matrix (rounded, moved muscles) up to this many muscles.
 AFFINITY_MAX = 300
+#: Posture babbling's default sample count: ``min(100_000, max(10_000, SAMPLE_BUDGET // M))``
+#: — 100,000 up to 2000 muscles (the paper's count), 20,000 at 10,000 muscles (a samples ×
+#: muscles budget of 2·10⁸ lengths: 0.8 GB in float32).
+SAMPLE_BUDGET = 200_000_000
+#: Above this many muscles posture babbling stores float32 lengths (the estimator keeps them).
+FLOAT32_MIN_MUSCLES = 2000
 
-__all__ = ["GrouperParams", "GroupingConfig", "run_grouping", "write_result"]
+__all__ = ["GrouperParams", "GroupingConfig", "run_grouping", "write_result", "default_samples"]
+
+
+def default_samples(mode: str, n_muscles: int) -> int:
+    """Babbling samples when none are given: posture ``min(100_000, max(10_000, 2·10⁸ // M))``
+    (:data:`SAMPLE_BUDGET`), dynamic 3000.
+
+    With fewer than 10 samples per muscle the estimator groups without overlaps (its
+    ``MIN_SAMPLES_PER_MUSCLE``): above 10,000 muscles pass ``--samples`` to get them."""
+    if mode != "posture":
+        return 3000
+    return int(min(100_000, max(10_000, SAMPLE_BUDGET // max(int(n_muscles), 1))))
 
 
 #: MuscleGrouper parameters that are not grouping hyperparameters of a run: the muscle names
@@ -86,7 +103,7 @@ class GroupingConfig:
     mode: Literal["posture", "dynamic"] = "posture"
     """Babbling mode: posture (random postures, kinematics only) or dynamic (physics)."""
     samples: int | None = None
-    """Babbling samples (default 100,000 posture / 3000 dynamic)."""
+    """Babbling samples (default: posture min(100,000, max(10,000, 2e8 // muscles)), 3000 dynamic)."""
     data: str | None = None
     """Use this babbling .npz (from 'musclegym babble', all trials) instead of babbling."""
     distances: str | None = None
@@ -154,12 +171,14 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
     trials = []
     from tqdm.auto import tqdm
 
+    n_samples = cfg.samples if cfg.samples is not None else default_samples(cfg.mode, len(names))
+    dtype = np.float32 if cfg.mode == "posture" and len(names) > FLOAT32_MIN_MUSCLES else np.float64
     for t in tqdm(range(cfg.trials), desc="trials", unit="trial", disable=not cfg.progress or cfg.trials == 1):
         seed = int(cfg.seed) + t
         start = time.perf_counter()
         trial_data = data if data is not None else babble(
-            model, cfg.samples, mode=cfg.mode, seed=seed, progress=cfg.progress, model_name=body,
-            dynamic=DynamicConfig() if cfg.mode == "dynamic" else None)
+            model, n_samples, mode=cfg.mode, seed=seed, progress=cfg.progress, model_name=body,
+            dynamic=DynamicConfig() if cfg.mode == "dynamic" else None, dtype=dtype)
         babble_s = time.perf_counter() - start
         est = clone(estimator).set_params(random_state=seed)
         est.fit(trial_data.lengths, distances=distances)
@@ -188,8 +207,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
         trials.append(trial)
     config = {k: v for k, v in asdict(cfg).items() if k not in ("progress", "grouper")}
     config.update(params)
-    config.update(n_groups=n_groups, n_latent=est.n_latent_, epochs=estimator.epochs if estimator.epochs is not None else "auto", samples=None if data is not None else (
-        cfg.samples if cfg.samples is not None else (100_000 if cfg.mode == "posture" else 3000)),
+    config.update(n_groups=n_groups, n_latent=est.n_latent_, epochs=estimator.epochs if estimator.epochs is not None else "auto", samples=None if data is not None else n_samples,
         truth_source=truth_source, estimator=repr(clone(estimator).set_params(muscle_names=None)))
     return {"body": body, "muscles": names, "truth": {"groups": truth}, "trials": trials, "config": config}
 

@@ -15,7 +15,9 @@ From the shares (:func:`source_shares`):
   muscles (a muscle crossing a joint changes length with every axis of it); sources of two
   groups share only the polyarticular muscles that span both. Sources are clustered by average
   linkage on ``1 - cos`` of their ``√share`` profiles over the muscles; the number of groups is
-  where the dendrogram's merge heights drop most (the largest gap between consecutive heights).
+  where the dendrogram's merge heights drop most (the largest gap between consecutive heights);
+  a second pass weights each muscle by how concentrated its variance is (so polyarticular
+  muscles do not glue adjacent groups' sources together) and cuts again.
 * **Memberships** (:func:`overlap_memberships`): given a primary partition of the muscles
   (each muscle's main group: the spectral partition of the muscle affinity), each source is
   given to the primary group that holds the largest part of its loading mass, if that part
@@ -53,6 +55,9 @@ SOURCE_PURITY = 0.5
 """A source is given to a group only when ≥ this part of its loading mass lies in that group."""
 EXPLAINED_VARIANCE = 0.999
 """Number of sources: the principal components that explain this part of the variance."""
+REWEIGHT_CLUSTERS = 2
+"""Automatic N, second pass: muscles are weighted by their concentration over this many × N₁
+source clusters (:func:`choose_n_groups`)."""
 MAX_SAMPLES = 20_000
 MAX_SOURCES = 400
 DENSE_MAX_MUSCLES = 2000
@@ -126,12 +131,15 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
     return A2 / np.maximum(A2.sum(axis=1, keepdims=True), 1e-300)
 
 
-def source_linkage(share: np.ndarray) -> np.ndarray:
-    """Average-linkage dendrogram (scipy ``Z``) of the sources on ``1 - cos`` of √share profiles."""
+def source_linkage(share: np.ndarray, muscle_weights: np.ndarray | None = None) -> np.ndarray:
+    """Average-linkage dendrogram (scipy ``Z``) of the sources on ``1 - cos`` of √share profiles
+    (each muscle's row times ``muscle_weights`` when given)."""
     from scipy.cluster.hierarchy import linkage
     from scipy.spatial.distance import squareform
 
     P = np.sqrt(np.asarray(share, dtype=np.float64))
+    if muscle_weights is not None:
+        P = P * np.asarray(muscle_weights, dtype=np.float64)[:, None]
     P = P / np.maximum(np.linalg.norm(P, axis=0, keepdims=True), 1e-300)
     D = np.clip(1.0 - P.T @ P, 0.0, None)
     np.fill_diagonal(D, 0.0)
@@ -139,29 +147,53 @@ def source_linkage(share: np.ndarray) -> np.ndarray:
     return linkage(squareform(D, checks=False), method="average")
 
 
-def choose_n_groups(share: np.ndarray, max_groups: int | None = None, min_groups: int = 1) -> tuple[int, dict]:
+def _largest_gap(Z: np.ndarray, lo: int, hi: int) -> tuple[int, float, np.ndarray]:
+    h = np.sort(Z[:, 2])[::-1]  # n_src - 1 heights
+    h_ext = np.append(h, 0.0)  # cutting below every merge: n_src clusters
+    # N clusters <=> cut between h[N-2] and h[N-1]; N = 1 <=> above h[0]
+    gaps = {n: float(h_ext[n - 2] - h_ext[n - 1]) for n in range(max(lo, 2), hi + 1)}
+    if not gaps:
+        return lo, 0.0, h
+    n = max(gaps, key=lambda k: (gaps[k], -k))
+    return int(n), gaps[n], h
+
+
+def choose_n_groups(share: np.ndarray, max_groups: int | None = None, min_groups: int = 1,
+                    reweight: bool = True) -> tuple[int, dict]:
     """The number of groups: the largest drop in the sources' dendrogram heights.
 
     Cutting the dendrogram below its ``k`` highest merges leaves ``k + 1`` clusters; ``k`` is
     where ``h_k - h_{k+1}`` (heights in decreasing order, ``h_0`` the highest) is largest.
 
+    With ``reweight`` (the default) this runs twice. Polyarticular muscles load on the sources
+    of every group they span, so where many muscles are polyarticular the sources of adjacent
+    groups look alike and merge (too few groups). The first pass gives ``N₁``; the sources are
+    cut into ``REWEIGHT_CLUSTERS × N₁`` clusters (finer than the groups, so merged neighbours
+    come apart), each muscle is weighted by ``(largest part of its variance in one cluster)²``
+    — near 1 for a muscle that moves with one joint group, small for one spread over several —
+    and the second pass on the weighted profiles gives N.
+
     Returns:
-        (N, {"criterion": "ica_source_gap", "gap": ..., "heights": [...]}).
+        (N, {"criterion": "ica_source_gap", "gap": ..., "heights": [...], "first_pass": N₁}).
     """
+    from scipy.cluster.hierarchy import fcluster
+
+    share = np.asarray(share, dtype=np.float64)
     n_src = share.shape[1]
     hi = n_src if max_groups is None else max(1, min(int(max_groups), n_src))
     lo = max(1, min(int(min_groups), hi))
     if n_src < 2 or hi <= 1:
         return 1, {"criterion": "ica_source_gap", "gap": 0.0, "heights": []}
-    h = np.sort(source_linkage(share)[:, 2])[::-1]  # n_src - 1 heights
-    h_ext = np.append(h, 0.0)  # cutting below every merge: n_src clusters
-    # N clusters <=> cut between h[N-2] and h[N-1]; N = 1 <=> above h[0]
-    gaps = {n: float(h_ext[n - 2] - h_ext[n - 1]) for n in range(max(lo, 2), hi + 1)}
-    if not gaps:
-        return lo, {"criterion": "ica_source_gap", "gap": 0.0, "heights": [round(float(x), 4) for x in h[:50]]}
-    n = max(gaps, key=lambda k: (gaps[k], -k))
-    return int(n), {"criterion": "ica_source_gap", "gap": round(gaps[n], 4),
-                    "heights": [round(float(x), 4) for x in h[: min(len(h), max(n + 5, 10))]]}
+    Z = source_linkage(share)
+    n, gap, h = _largest_gap(Z, lo, hi)
+    crit = {"criterion": "ica_source_gap"}
+    if reweight:
+        crit["first_pass"] = n
+        cl = fcluster(Z, min(n_src, REWEIGHT_CLUSTERS * n), criterion="maxclust") - 1
+        mass = np.stack([share[:, cl == k].sum(axis=1) for k in range(int(cl.max()) + 1)], axis=1)
+        n, gap, h = _largest_gap(source_linkage(share, mass.max(axis=1) ** 2), lo, hi)
+    crit.update(gap=round(gap, 4), heights=[round(float(x), 4) for x in h[: min(len(h), max(n + 5, 10))]])
+    return int(n), crit
 
 
 def overlap_memberships(share: np.ndarray, labels: np.ndarray, purity: float = SOURCE_PURITY) -> np.ndarray:

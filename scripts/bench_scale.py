@@ -2,7 +2,8 @@
 
     python scripts/bench_scale.py                              # 10 → 100 → 1000 → 10,000 muscles
     python scripts/bench_scale.py --sizes 10 100 700 --e2e     # + `musclegym group` end to end
-    python scripts/bench_scale.py --samples 100000 --no-float32   # the pipeline's own defaults
+    python scripts/bench_scale.py --samples 100000 --no-float32   # 100,000 float64 samples at every size
+    python scripts/bench_scale.py --png docs/figures/scale_stages.png   # + stage time vs muscles (log-log)
 
 Stages, each on the previous one's output (the default pipeline's public pieces):
 
@@ -46,21 +47,24 @@ class Args:
     poly: float = 0.4
     """Polyarticular fraction of the bodies."""
     samples: int | None = None
-    """Babbling samples; None = 100,000 (the pipeline's default) capped at
-    ``sample_budget / muscles`` (20,000 at 10,000 muscles)."""
-    sample_budget: int = 200_000_000
-    """samples × muscles cap of the default sample count."""
-    float32: bool = True
-    """Babble into float32 (half the memory; the estimator converts to float64 itself)."""
+    """Babbling samples; None = the pipeline's default
+    (:func:`grouping.discovery.pipeline.default_samples`: min(100,000, max(10,000, 2e8 // M)),
+    20,000 at 10,000 muscles)."""
+    float32: bool | None = None
+    """Babble into float32 (half the memory; the estimator keeps it); None = as the pipeline
+    (float32 above 2000 muscles)."""
     threads: int = 1
     """Threads for posture babbling."""
     mem_limit_gb: float = 8.0
     """Skip a stage whose estimated memory exceeds this."""
     e2e: bool = False
-    """Also time ``musclegym group BODY.xml --truth groups.json`` (subprocess, same samples)."""
+    """Also time ``musclegym group BODY.xml --truth groups.json`` (subprocess; its default
+    samples, or ``--samples`` when given)."""
     seed: int = 0
     out: Path | None = None
     """Write the measurements as JSON here."""
+    png: Path | None = None
+    """Write a log-log plot of each stage's time against muscle count here."""
 
 
 class _PeakRSS:
@@ -109,15 +113,17 @@ def _stage(rows: list, size: int, name: str, fn, need_bytes: float, limit: float
 
 
 def _samples(args: Args, m: int) -> int:
-    if args.samples is not None:
-        return int(args.samples)
-    return int(min(100_000, max(1000, args.sample_budget // m)))
+    from grouping.discovery.pipeline import default_samples
+
+    return int(args.samples) if args.samples is not None else default_samples("posture", m)
 
 
-def _e2e(rows: list, size: int, xml: Path, truth: Path, samples: int, seed: int) -> None:
+def _e2e(rows: list, size: int, xml: Path, truth: Path, samples: int | None, seed: int) -> None:
     out = xml.with_name("result.json")
-    cmd = [sys.executable, "-m", "grouping.cli", "group", str(xml), "--truth", str(truth), "--samples",
-           str(samples), "--seed", str(seed), "--no-plot", "--no-progress", "--out", str(out)]
+    cmd = [sys.executable, "-m", "grouping.cli", "group", str(xml), "--truth", str(truth),
+           "--seed", str(seed), "--no-plot", "--no-progress", "--out", str(out)]
+    if samples is not None:
+        cmd += ["--samples", str(samples)]
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -162,38 +168,80 @@ def run(args: Args) -> list[dict]:
             body_dir = tmp / f"m{m}"
             atomic_write_text(body_dir / "body.xml", xml)
             atomic_write_text(body_dir / "groups.json", json.dumps(truth))
-        item = 4 if args.float32 else 8
+        from grouping.discovery.pipeline import FLOAT32_MIN_MUSCLES
+
+        f32 = args.float32 if args.float32 is not None else m > FLOAT32_MIN_MUSCLES
+        item = 4 if f32 else 8
         print(f"{m:>7} {'':<12} {len(groups)} groups, {truth['n_polyarticular']} polyarticular, {n} samples", flush=True)
         data = _stage(rows, m, "babbling", lambda: babble(model, n, seed=args.seed, n_threads=args.threads,
-                                                         dtype=np.float32 if args.float32 else np.float64),
+                                                         dtype=np.float32 if f32 else np.float64),
                       n * m * item, limit)
         if data is None:
             continue
         X = data.lengths
-        # standardize copies X in float64, X.T @ X and |.| are M × M; distances build M × M × 3
+        # z-scores (float32 above 2000 muscles), |corr| and the distances are M × M
         conn = _stage(rows, m, "connections",
                       lambda: (correlation_affinity(X, names), muscle_distances(model)),
-                      n * m * 8 * 2 + 3 * m * m * 8 + m * m * 3 * 8, limit)
+                      n * m * item * 2 + 3 * m * m * 8, limit)
         if conn is None:
             continue
         W, D = conn
         est = _stage(rows, m, "partition",
                      lambda: MuscleGrouper(n_groups=len(groups), muscle_names=names, random_state=args.seed)
                      .fit(X, distances=D, functional_weights=W),
-                     n * m * 8 + 8 * m * m * 8, limit)
+                     n * m * 8 + 6 * m * m * 8, limit)
         if est is None:
             continue
         scores = _stage(rows, m, "metrics", lambda: all_rates(groups, est.groups_, names), 0.0, limit)
         rows[-1]["scores"] = scores
         print(f"{m:>7} {'':<12} " + " ".join(f"{k}={v:.3f}" for k, v in scores.items()), flush=True)
         if args.e2e:
-            _e2e(rows, m, tmp / f"m{m}" / "body.xml", tmp / f"m{m}" / "groups.json", n, args.seed)
+            _e2e(rows, m, tmp / f"m{m}" / "body.xml", tmp / f"m{m}" / "groups.json", args.samples, args.seed)
         del X, W, D, est, data
     _summary(rows)
     if args.out is not None:
-        atomic_write_json(args.out, {"args": {k: v for k, v in asdict(args).items()},
-                                     "rows": rows})
+        atomic_write_json(args.out, {"args": {k: (str(v) if isinstance(v, Path) else v)
+                                              for k, v in asdict(args).items()}, "rows": rows})
+    if args.png is not None:
+        plot_stages(rows, args.png)
     return rows
+
+
+def plot_stages(rows: list[dict], path: Path) -> Path:
+    """Log-log plot of each stage's seconds (and the end-to-end run) against muscle count."""
+    from matplotlib.figure import Figure
+
+    from musclegym.io import atomic_write_bytes
+    import io
+
+    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
+    ax = fig.add_subplot()
+    for stage in dict.fromkeys(r["stage"] for r in rows):
+        pts = sorted((r["muscles"], r["seconds"]) for r in rows if r["stage"] == stage and "seconds" in r)
+        if pts:
+            x, y = zip(*pts)
+            ax.plot(x, y, "o-" if stage != "musclegym group" else "s--", label=stage)
+    sizes = sorted({r["muscles"] for r in rows})
+    if len(sizes) > 1:  # guides: linear and quadratic growth from the smallest size
+        base = min((r["seconds"] for r in rows if r["muscles"] == sizes[0] and "seconds" in r), default=None)
+        if base:
+            xs = np.array([sizes[0], sizes[-1]], dtype=float)
+            for power, style in ((1, ":"), (2, "-.")):
+                ax.plot(xs, base * (xs / xs[0]) ** power, style, color="0.6", lw=1,
+                        label=f"∝ M{'²' if power == 2 else ''}")
+    ax.axhline(600, color="crimson", lw=0.8, ls="--")
+    ax.text(sizes[0], 600, " 10 min", color="crimson", va="bottom", fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("muscles M")
+    ax.set_ylabel("seconds")
+    ax.set_title("musclegym group stages vs body size (synthetic bodies, 2 shared cores)", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    atomic_write_bytes(path, buf.getvalue())
+    return path
 
 
 def _summary(rows: list[dict]) -> None:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from grouping.discovery.estimator import MuscleGrouper
-from grouping.discovery.overlap import choose_n_groups, overlap_memberships, overlapping_groups
+from grouping.discovery.overlap import choose_n_groups, near_groups, overlap_memberships, overlapping_groups
 from test_unmoved import chain_spec
 
 
@@ -104,6 +104,39 @@ def test_choose_n_groups_on_block_shares():
     share[6:9, 4] = 1.0
     n, crit = choose_n_groups(share)
     assert n == 3 and crit["gap"] == pytest.approx(1.0)
+
+
+def test_choose_n_groups_reweighting_separates_groups_glued_by_polyarticular_muscles():
+    # groups A, B, C: two sources and two monoarticular muscles each; 12 muscles span A and B
+    # (a quarter of their variance from each of A's and B's sources): A's and B's sources
+    # look alike, one pass merges them, the weighted second pass does not
+    share = np.zeros((18, 6))
+    for g in range(3):
+        share[2 * g:2 * g + 2, 2 * g:2 * g + 2] = 0.5
+    share[6:, 0:4] = 0.25
+    assert choose_n_groups(share, reweight=False)[0] == 2
+    n, crit = choose_n_groups(share)
+    assert n == 3 and crit["first_pass"] == 2 and crit["gap"] > 0.5
+
+
+def test_near_groups_and_the_spatial_test_of_extra_memberships():
+    # muscles on a line: group 0 at x = 0, 1, 2; group 1 at x = 3, 4; muscle 5 (group 1) far away at x = 20
+    x = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 20.0])
+    d = np.abs(x[:, None] - x[None, :])
+    labels = np.array([0, 0, 0, 1, 1, 1])
+    near = near_groups(d, labels)
+    # unit: median nearest own-group neighbour = median(1, 1, 1, 1, 1, 16) = 1
+    np.testing.assert_allclose(near[:, 0], [0, 0, 0, 1, 2, 18])
+    np.testing.assert_allclose(near[:, 1], [3, 2, 1, 0, 0, 0])
+    memb = np.array([[1, 0], [1, 0], [0.6, 0.4], [0.5, 0.5], [0.1, 0.9], [0.5, 0.5]])
+    # muscle 5's 50 % from group 0's sources: 18 spacings from group 0, so not a member
+    assert overlapping_groups(memb, labels, 0.3, distances=d, max_distance=3.0) == [[0, 1, 2, 3], [2, 3, 4, 5]]
+    assert overlapping_groups(memb, labels, 0.3) == [[0, 1, 2, 3, 5], [2, 3, 4, 5]]  # no distances: no test
+    assert overlapping_groups(memb, labels, 0.3, distances=d, max_distance=np.inf) == [[0, 1, 2, 3, 5], [2, 3, 4, 5]]
+    with pytest.raises(ValueError, match="max_distance"):
+        overlapping_groups(memb, labels, 0.3, distances=d, max_distance=0.0)
+    with pytest.raises(ValueError, match="6 × 6"):
+        near_groups(d[:5, :5], labels)
 
 
 def test_bench_synthetic_smoke(tmp_path):

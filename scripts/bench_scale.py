@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -124,17 +123,29 @@ def _e2e(rows: list, size: int, xml: Path, truth: Path, samples: int | None, see
            "--seed", str(seed), "--no-plot", "--no-progress", "--out", str(out)]
     if samples is not None:
         cmd += ["--samples", str(samples)]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    # the child's own high-water mark (VmHWM of its /proc status, polled until it exits):
+    # getrusage(RUSAGE_CHILDREN) would report at least this process's RSS at fork time
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    hwm_kb = 0
+    reader = threading.Thread(target=lambda: setattr(proc, "_err", proc.stderr.read()), daemon=True)
+    reader.start()
+    while proc.poll() is None:
+        try:
+            with open(f"/proc/{proc.pid}/status") as f:
+                hwm_kb = max(hwm_kb, next(int(x.split()[1]) for x in f if x.startswith("VmHWM:")))
+        except (OSError, StopIteration):
+            pass
+        time.sleep(0.05)
     seconds = time.perf_counter() - t0
-    maxrss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # KiB; max over children so far
+    reader.join()
+    stderr = getattr(proc, "_err", "")
     row = {"muscles": size, "stage": "musclegym group", "seconds": seconds,
-           "peak_mb": maxrss * 1024 / 1e6 if maxrss > before else None, "rc": proc.returncode}
+           "peak_mb": hwm_kb * 1024 / 1e6 if hwm_kb else None, "rc": proc.returncode}
     if proc.returncode != 0:
-        row["error"] = (proc.stderr.strip().splitlines() or ["?"])[-1]
+        row["error"] = (stderr.strip().splitlines() or ["?"])[-1]
     rows.append(row)
-    peak = f"{row['peak_mb']:8.0f} MB" if row["peak_mb"] else "   (≤ earlier child)"
+    peak = f"{row['peak_mb']:8.0f} MB" if row["peak_mb"] else "       ? MB"
     print(f"{size:>7} {'group (e2e)':<12} {seconds:9.2f} s  peak {peak}  rc={proc.returncode}"
           + (f"  {row['error']}" if proc.returncode else ""), flush=True)
 

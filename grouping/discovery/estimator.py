@@ -356,7 +356,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             self.distances_ = d
             S, beta = spatial_weights(d, np.abs(W) if W is not None else None)
             self.beta_ = beta * float(self.beta_scale)
-            self.spatial_weights_ = S * float(self.beta_scale)
+            S *= float(self.beta_scale)  # in place: S is M × M (800 MB at 10,000 muscles)
+            self.spatial_weights_ = S
 
         self.affinity_ = None
         self.latent_labels_ = None

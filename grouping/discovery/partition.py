@@ -416,9 +416,16 @@ def spatial_kernel(distances: np.ndarray, scale: float = 1.0) -> np.ndarray:
     Computed in one ``M × M`` float64 array (a new one; ``distances`` is not changed).
     """
     d = np.asarray(distances, dtype=float)
-    off_median = _off_diagonal_median(d)
-    sigma = float(scale) * off_median if len(d) > 1 else 1.0
-    K = np.divide(d, max(sigma, 1e-12))
+    return _kernel_rows(d, _kernel_sigma(d, scale))
+
+
+def _kernel_sigma(d: np.ndarray, scale: float) -> float:
+    return float(scale) * _off_diagonal_median(d) if len(d) > 1 else 1.0
+
+
+def _kernel_rows(d: np.ndarray, sigma: float, out: np.ndarray | None = None) -> np.ndarray:
+    """``exp(-(d/σ)²)`` of some rows of ``d`` (into ``out`` if given)."""
+    K = np.divide(d, max(sigma, 1e-12), out=out)
     np.square(K, out=K)
     np.negative(K, out=K)
     return np.exp(K, out=K)
@@ -451,19 +458,33 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
       lengths happen to be uncorrelated (two axes of a ball joint sampled independently).
     * ``"mean"``: the mean of the two parts, each scaled to [0, 1].
 
-    Memory: the parts are combined in place, so the peak is two ``M × M`` float64 arrays
-    (1.6 GB at 10,000 muscles) beside the inputs.
+    Memory: the parts are combined in place (the gated kernel row block by row block), so
+    beside the inputs the default holds one ``M × M`` float64 array (800 MB at 10,000 muscles)
+    plus, briefly, the off-diagonal distances for their median.
     """
     if combine not in COMBINES:
         raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
     F = K = None
+    if connections in ("func", "both") and functional_weights is None:
+        raise ValueError(f"connections={connections!r} needs functional weights")
+    if connections in ("spac", "both") and distances is None:
+        raise ValueError(f"connections={connections!r} needs distances")
+    if connections == "both" and combine == "gated":
+        # (F + floor) · K row block by row block: no M × M kernel beside F
+        d = np.asarray(distances, dtype=float)
+        sigma = _kernel_sigma(d, spatial_scale)  # before F: its median copy is freed first
+        A = functional_affinity(functional_weights)
+        if A.shape != d.shape:
+            raise ValueError(f"functional affinity {A.shape} and distances {d.shape} differ in size")
+        A += float(spatial_floor)
+        for a in range(0, len(d), 256):
+            A[a:a + 256] *= _kernel_rows(d[a:a + 256], sigma)
+        _symmetrize_(A)
+        np.fill_diagonal(A, 0.0)
+        return np.clip(A, 0.0, None, out=A)
     if connections in ("func", "both"):
-        if functional_weights is None:
-            raise ValueError(f"connections={connections!r} needs functional weights")
         F = functional_affinity(functional_weights)
     if connections in ("spac", "both"):
-        if distances is None:
-            raise ValueError(f"connections={connections!r} needs distances")
         d = np.asarray(distances, dtype=float)
         if combine == "gated":
             K = spatial_kernel(d, spatial_scale)
@@ -476,10 +497,6 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
         A = K
     elif K is None:
         A = F
-    elif combine == "gated":
-        A = F
-        A += float(spatial_floor)
-        A *= K
     else:
         A = F
         A += K

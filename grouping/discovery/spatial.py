@@ -126,9 +126,15 @@ def validate_distances(d: np.ndarray, n_muscles: int, where: str = "distance mat
     if (d < 0).any():
         i, j = np.argwhere(d < 0)[0]
         raise DistanceError(f"{where}: negative distance {d[i, j]:g} at ({i}, {j})")
-    asym = np.abs(d - d.T)
-    if (asym > atol * max(1.0, float(np.abs(d).max()))).any():
-        i, j = np.unravel_index(int(np.argmax(asym)), d.shape)
+    tol = atol * max(1.0, float(d.max()))  # d ≥ 0: max |d| = max d
+    worst, at = -1.0, (0, 0)
+    for a in range(0, n_muscles, 512):  # |d - dᵀ| row block by row block (no M × M temporaries)
+        asym = np.abs(d[a:a + 512] - d[:, a:a + 512].T)
+        k = int(np.argmax(asym))
+        if asym.flat[k] > worst:
+            worst, at = float(asym.flat[k]), (a + k // n_muscles, k % n_muscles)
+    if worst > tol:
+        i, j = at
         raise DistanceError(f"{where}: not symmetric: d[{i},{j}]={d[i, j]:g} but d[{j},{i}]={d[j, i]:g}")
     d = d.copy()
     np.fill_diagonal(d, 0.0)

@@ -58,6 +58,8 @@ FUNCTIONALS = ("autoencoder", "correlation", "mutual_info")
 METHODS = ("paper",) + tuple(BASELINES)
 #: Overlapping groups need at least this many babbling samples per muscle (ICA of fewer is noise).
 MIN_SAMPLES_PER_MUSCLE = 10
+#: ``fit`` runs on one BLAS thread up to this many muscles (small products; see ``fit``).
+SINGLE_BLAS_THREAD_MUSCLES = 2000
 #: ``n_latent=None``: this many latent units, fewer for bodies with < 30 + N_g muscles.
 DEFAULT_LATENT = 30
 
@@ -285,6 +287,18 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                 M × M affinity, as ``functional_weights_`` of an earlier fit); skips computing
                 it, e.g. to compare Func and Both on one trained AutoEncoder.
         """
+        import contextlib
+
+        from threadpoolctl import threadpool_limits
+
+        # one BLAS thread up to SINGLE_BLAS_THREAD_MUSCLES muscles: the products are small and on
+        # shared, busy cores OpenBLAS threads spin against each other (musashi, 100,000 × 74
+        # lengths: |corr| 3.0 s with 2 threads, 0.3 s with 1)
+        small = np.ndim(X) == 2 and np.shape(X)[1] <= SINGLE_BLAS_THREAD_MUSCLES
+        with threadpool_limits(1, user_api="blas") if small else contextlib.nullcontext():
+            return self._fit(X, distances=distances, functional_weights=functional_weights)
+
+    def _fit(self, X, *, distances, functional_weights) -> "MuscleGrouper":
         from grouping.discovery.spatial import add_distance_noise, spatial_weights, validate_distances
 
         self._reset()

@@ -606,8 +606,8 @@ def _spectral(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
     """Spectral clustering of the affinity: :func:`spectral_embedding` with ``n_groups``
     components, labels by :func:`_cluster_qr` — the labels of scikit-learn's
     ``SpectralClustering(affinity="precomputed", assign_labels="cluster_qr")`` on ``A + 1e-9``.
-    ``random_state`` seeds only ARPACK's start vector (converged to machine precision), so one
-    run is the answer: the estimator does not restart it."""
+    ``random_state`` seeds only ARPACK's start vector; the estimator runs it once (see
+    :data:`RANDOMIZED_BASELINES`)."""
     return _cluster_qr(spectral_embedding(A, n_groups, random_state)).astype(np.int64)
 
 
@@ -642,9 +642,11 @@ BASELINES = {
 
 
 #: Baselines whose result depends on their random state (restarts help them). Spectral
-#: clustering is not one: its labels come from cluster_qr (deterministic) of an embedding that
-#: ARPACK converges to machine precision whatever its start vector, so restarting it only
-#: recomputed the same M × M factorisation (10 × ~140 s at 10,000 muscles).
+#: clustering is not restarted: its labels come from cluster_qr (deterministic) of the
+#: embedding, and its random state only seeds ARPACK's start vector. On small bodies the
+#: restarts gave the same labels; on a 10,000-muscle synthetic body each recomputed the dense
+#: M × M factorisation (1,408 s for 10) and the lowest normalized cut among them scored PC
+#: 0.747, one run 0.982.
 RANDOMIZED_BASELINES = ("kmedoids",)
 
 

@@ -95,7 +95,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         beta_scale: multiplies β = mean|W| / mean d; with the literal β (1) the spatial term
             outweighs the functional one ~50:1 at α = 10; 0.3 measured best on musashi.
         n_restarts: runs with different seeds (the paper: 1). Algorithm 1 keeps the highest
-            objective (or see restart_select); spectral and kmedoids the lowest normalized cut.
+            objective (or see restart_select); kmedoids the lowest normalized cut (spectral
+            clustering runs once: its restarts differed only in ARPACK's start vector).
         restart_select: Algorithm 1's restarts: ``objective`` keeps the best run,
             ``consensus`` cuts the muscles by how often two share a group over the runs.
         epochs: AutoEncoder epochs; None = enough for ~16,000 updates (20 at 100,000 samples,

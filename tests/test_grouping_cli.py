@@ -192,3 +192,21 @@ def test_readme_python_api_snippet_runs_as_written(tmp_path, monkeypatch):
     grouper = namespace["grouper"]
     assert set(namespace["groups"]) <= set(grouper.groups_) and (tmp_path / "musashi_groups.json").is_file()
     assert namespace["paper"].method == "paper" and namespace["paper"].n_groups == 14
+
+
+def test_readme_grouped_learning_snippet_runs_as_written(tmp_path, monkeypatch):
+    """The README's grouped-learning block needs no file made beforehand (smaller budgets here)."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = readme.split("## Grouped learning", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    assert "out/" not in block
+    for big, small in (("100_000", "3000"), ("model.learn(71_680", "model.learn(256"),
+                       ("n_steps=128", "n_steps=32"), ("batch_size=256", "batch_size=64")):
+        assert big in block, f"the README block changed: {big!r} is gone; update this test"
+        block = block.replace(big, small)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(block, "README.md", "exec"), namespace)
+    groups, grouped = namespace["groups"], namespace["grouped"]
+    assert list(grouped.observation_space.spaces) == list(groups)  # Dict keys in grouping order
+    assert namespace["model"].num_timesteps >= 256
+    assert set(namespace["agents"].possible_agents) == set(groups)

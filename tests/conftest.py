@@ -9,6 +9,7 @@ without a logger of its own; ``SB3_LOGDIR`` sends those into the test session's 
 """
 import os
 
+import numpy as np
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -23,3 +24,31 @@ def _sb3_log_dir(tmp_path_factory):
         os.environ.pop("SB3_LOGDIR", None)
     else:
         os.environ["SB3_LOGDIR"] = previous
+
+
+@pytest.fixture
+def simulate_one_second():
+    """Check a compiled muscle model and step it 1 s under random activations (Menagerie-style).
+
+    Every actuator must be a MuJoCo muscle (``ctrlrange 0 1``, a length range); the run must
+    raise no MuJoCo warning and leave qpos, qvel and activations finite.
+    """
+    import mujoco
+
+    def check(model):
+        assert np.all(model.actuator_dyntype == mujoco.mjtDyn.mjDYN_MUSCLE)
+        assert np.all(model.actuator_gaintype == mujoco.mjtGain.mjGAIN_MUSCLE)
+        assert np.all(model.actuator_ctrlrange == [0.0, 1.0])
+        assert np.all(model.actuator_lengthrange[:, 1] > model.actuator_lengthrange[:, 0])
+        data = mujoco.MjData(model)
+        rng = np.random.default_rng(0)
+        for step in range(int(round(1.0 / model.opt.timestep))):
+            if step % 20 == 0:
+                data.ctrl[:] = rng.uniform(0.0, 1.0, model.nu)
+            mujoco.mj_step(model, data)
+        warnings = {mujoco.mjtWarning(k).name: data.warning[k].number for k in range(len(data.warning))
+                    if data.warning[k].number}
+        assert warnings == {}
+        assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)) and np.all(np.isfinite(data.act))
+
+    return check

@@ -78,24 +78,10 @@ def test_all_three_bodies_are_built():
 
 
 @pytest.mark.parametrize("fname", ["body", "scene.xml"])
-def test_loads_and_simulates_one_second_without_warnings(body, fname):
+def test_loads_and_simulates_one_second_without_warnings(body, fname, simulate_one_second):
     model = _model(body, None if fname == "body" else fname)
     assert model.nu == model.ntendon > 0
-    assert np.all(model.actuator_dyntype == mujoco.mjtDyn.mjDYN_MUSCLE)
-    assert np.all(model.actuator_gaintype == mujoco.mjtGain.mjGAIN_MUSCLE)
-    assert np.all(model.actuator_ctrlrange == [0.0, 1.0])
-    assert np.all(model.actuator_lengthrange[:, 1] > model.actuator_lengthrange[:, 0])
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(0)
-    for step in range(int(round(1.0 / model.opt.timestep))):
-        if step % 20 == 0:
-            data.ctrl[:] = rng.uniform(0.0, 1.0, model.nu)
-        mujoco.mj_step(model, data)
-    warnings = {mujoco.mjtWarning(k).name: data.warning[k].number for k in range(len(data.warning))
-                if data.warning[k].number}
-    assert warnings == {}
-    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-    assert np.all(np.isfinite(data.act))
+    simulate_one_second(model)
 
 
 def test_keyframes(body):

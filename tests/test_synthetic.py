@@ -80,25 +80,12 @@ def test_groups_json_document(body):
     assert all(len(ms) >= spec.min_mono for ms in truth["groups"].values())
 
 
-def test_loads_and_simulates_one_second_without_warnings(body):
+def test_loads_and_simulates_one_second_without_warnings(body, simulate_one_second):
     spec, model, _ = body
     assert model.nu == model.ntendon == spec.n_muscles
-    assert np.all(model.actuator_dyntype == mujoco.mjtDyn.mjDYN_MUSCLE)
-    assert np.all(model.actuator_gaintype == mujoco.mjtGain.mjGAIN_MUSCLE)
-    assert np.all(model.actuator_ctrlrange == [0.0, 1.0])
-    assert np.all(model.actuator_lengthrange[:, 1] > model.actuator_lengthrange[:, 0])
     if spec.wrapping:
         assert np.any(model.wrap_type == mujoco.mjtWrap.mjWRAP_CYLINDER)
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(0)
-    for step in range(int(round(1.0 / model.opt.timestep))):
-        if step % 20 == 0:
-            data.ctrl[:] = rng.uniform(0.0, 1.0, model.nu)
-        mujoco.mj_step(model, data)
-    warnings = {mujoco.mjtWarning(k).name: data.warning[k].number for k in range(len(data.warning))
-                if data.warning[k].number}
-    assert warnings == {}
-    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)) and np.all(np.isfinite(data.act))
+    simulate_one_second(model)
 
 
 def test_lengthranges_cover_the_reachable_lengths(body):

@@ -40,7 +40,7 @@ import numpy as np
 
 from envs_assets import ASSETS_DIR
 from envs_assets.readme import readme_text
-from envs_assets.schema import Geom, Joint, Link, Muscle, MuscleRow, Skeleton, Wrap, read_muscle_table
+from envs_assets.schema import Muscle, MuscleRow, Skeleton, Wrap, read_muscle_table
 from envs_assets.skeletons import SKELETONS
 from musclegym.io import atomic_write_text
 from musclegym.kinematics import length_sweep, moment_arms, sample_postures

@@ -10,7 +10,6 @@ import argparse
 import json
 import logging
 import os
-import sys
 from pathlib import Path
 
 __all__ = ["add_env_commands", "add_model_fix_flags"]

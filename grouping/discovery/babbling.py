@@ -28,12 +28,10 @@ The result is a :class:`~grouping.discovery.babbling_data.BabblingData` (stored 
 """
 from __future__ import annotations
 
-import json
 import logging
 import os
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import mujoco

@@ -118,7 +118,6 @@ def main(args: Args) -> dict:
 
     episodes = [ep for env in venv.venv.envs for ep in _monitor_episodes(env)]
     episodes.sort(key=lambda e: e[0])
-    np.array([e[0] for e in episodes])
     returns = np.array([e[1] for e in episodes])
     k = max(1, len(returns) // 10)
     summary = {

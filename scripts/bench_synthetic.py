@@ -22,6 +22,7 @@ PNG (PC and mA1 against p, one line per method).
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import os
 import tempfile
@@ -63,6 +64,9 @@ class Args:
     """Also group the models in ../shared/models (when present)."""
     n_jobs: int = 2
     """Bodies in parallel (joblib)."""
+    resume: bool = True
+    """Reuse the bodies already scored in <out>.partial.jsonl (written as each body ends, so an
+    interrupted run loses at most the bodies in flight)."""
 
 
 REAL_MODELS = {  # ../shared/models/README.md: load options
@@ -134,7 +138,7 @@ def _synthetic_row(p: float, size: int, seed: int, samples: int, methods) -> dic
         model = mujoco.MjModel.from_xml_path(str(path))
     groups = truth["groups"]
     scores = _score(model, groups, samples, seed, methods)
-    return {"kind": "synthetic", "p": p, "size": size, "seed": seed, "scores": scores}
+    return {"kind": "synthetic", "p": p, "size": size, "seed": seed, "methods": list(methods), "scores": scores}
 
 
 def _real_row(rel: str, kwargs: dict, samples: int, methods) -> dict | None:
@@ -226,6 +230,23 @@ def _figure(table: dict, methods, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def _load_partial(path: Path, jobs: list[tuple], resume: bool) -> dict[tuple, dict]:
+    """Rows of an interrupted run, by (p, size, seed), when they scored the methods this run asks for."""
+    done: dict[tuple, dict] = {}
+    if not (resume and path.is_file()):
+        return done
+    wanted = {(p, size, seed): set(methods) for p, size, seed, methods in jobs}
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:  # a line cut short by the interruption
+            continue
+        key = (row["p"], row["size"], row["seed"])
+        if key in wanted and wanted[key] <= set(row["methods"]):
+            done[key] = row
+    return done
+
+
 def main(argv: list[str] | None = None) -> int:
     import tyro
     from joblib import Parallel, delayed
@@ -239,11 +260,21 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger(name).setLevel(logging.ERROR)
     jobs = _cells(args)
     start = time.perf_counter()
-    rows = []
-    with tqdm(total=len(jobs), desc="bodies", unit="body") as bar:
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_suffix(".partial.jsonl")
+    done = _load_partial(partial, jobs, args.resume)
+    if done:
+        logger.info("resuming: %d of %d bodies already scored in %s", len(done), len(jobs), partial)
+    rows = list(done.values())
+    todo = [job for job in jobs if tuple(job[:3]) not in done]
+    with tqdm(total=len(jobs), initial=len(done), desc="bodies", unit="body") as bar, \
+            open(partial, "a" if args.resume else "w") as log:
         for row in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(
-                delayed(_synthetic_row)(p, size, seed, args.samples, methods) for p, size, seed, methods in jobs):
+                delayed(_synthetic_row)(p, size, seed, args.samples, methods) for p, size, seed, methods in todo):
             rows.append(row)
+            log.write(json.dumps(row) + "\n")
+            log.flush()
             bar.update()
             logger.info("p=%.1f size=%d seed=%d: %s", row["p"], row["size"], row["seed"],
                         ", ".join(f"{m} PC={s['PC']:.3f} mA1={s['mA1']:.2f} N={s['N']}/{s['N_true']}"
@@ -254,13 +285,12 @@ def main(argv: list[str] | None = None) -> int:
             if row is not None:
                 rows.append(row)
     table = _aggregate(rows, args.methods)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     md = _markdown(table, rows, args.methods, args)
     atomic_write_json(out.with_suffix(".json"), {"args": dataclasses.asdict(args), "rows": rows,
                                                  "seconds": round(time.perf_counter() - start, 1)})
     atomic_write_text(out.with_suffix(".md"), md)
     _figure(table, args.methods, out.with_suffix(".png"))
+    partial.unlink()
     logger.info("wrote %s.{json,md,png} in %.0f s", out, time.perf_counter() - start)
     return 0
 

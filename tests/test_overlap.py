@@ -154,3 +154,27 @@ def test_bench_synthetic_smoke(tmp_path):
     assert all(0.0 <= s["PC"] <= 1.0 for s in rows[0]["scores"].values())
     assert "| new | 0.4 | 1 |" in out.with_suffix(".md").read_text()
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
+    """An interrupted benchmark keeps the bodies it finished: a row in <out>.partial.jsonl is
+    reused (not recomputed), a row for other methods is not, and the partial file goes at the end."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_synthetic.py"
+    out = tmp_path / "b"
+    finished = {"kind": "synthetic", "p": 0.4, "size": 16, "seed": 1000, "methods": ["dynsyn"],
+                "scores": {"dynsyn": {"PC": 0.123, "mA1": 0.5, "A1": 0.5, "ARI": 0.1, "N": 3, "N_true": 3,
+                                      "unmoved": 0, "seconds": 0.0}}}
+    other_methods = {**finished, "seed": 1001, "methods": ["new"]}
+    out.with_suffix(".partial.jsonl").write_text(json.dumps(finished) + "\n" + json.dumps(other_methods) + "\n{cut sh")
+    subprocess.run([sys.executable, str(script), "--sizes", "16", "--p", "0.4", "--seeds", "2", "--samples", "3000",
+                    "--methods", "dynsyn", "--no-real-models", "--n-jobs", "1", "--out", str(out)],
+                   check=True, capture_output=True, timeout=300)
+    rows = {r["seed"]: r for r in json.loads(out.with_suffix(".json").read_text())["rows"]}
+    assert set(rows) == {1000, 1001}
+    assert rows[1000]["scores"]["dynsyn"]["PC"] == 0.123  # reused
+    assert rows[1001]["methods"] == ["dynsyn"] and rows[1001]["scores"]["dynsyn"]["PC"] != 0.123  # recomputed
+    assert not out.with_suffix(".partial.jsonl").exists()

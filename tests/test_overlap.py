@@ -178,3 +178,23 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     assert rows[1000]["scores"]["dynsyn"]["PC"] == 0.123  # reused
     assert rows[1001]["methods"] == ["dynsyn"] and rows[1001]["scores"]["dynsyn"]["PC"] != 0.123  # recomputed
     assert not out.with_suffix(".partial.jsonl").exists()
+
+
+def test_dev_spatial_scale_smoke_and_refuses_report_seeds(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "dev_spatial_scale.py"
+    out = tmp_path / "dev.json"
+    proc = subprocess.run([sys.executable, str(script), "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples",
+                           "3000", "--humanoids", "--n-jobs", "1", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    (row,) = json.loads(out.read_text())["rows"]
+    assert set(row["out"]) == {"1.0", "2.0", "4.0", "None"}
+    assert all(0.0 <= c["PC"] <= 1.0 and c["gap"] >= -1e-9 for c in row["out"].values())
+    assert "eigengap picks" in proc.stdout
+    bad = subprocess.run([sys.executable, str(script), "--first-seed", "1000", "--humanoids", "--out", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "0–99" in bad.stderr

@@ -41,6 +41,7 @@ class Args:
 
 def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed: int, truth: dict, names: list[str]):
     from scipy.linalg import eigh
+    from scipy.sparse.csgraph import laplacian
 
     from grouping.discovery.metrics import all_rates
     from grouping.discovery.partition import baseline_partition, muscle_affinity
@@ -52,10 +53,9 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
     for scale in SCALES:
         A = muscle_affinity(F, d if scale else None, "both" if scale else "func", combine="gated",
                             spatial_floor=0.2, spatial_scale=scale or 1.0)
-        W = A + 1e-9
+        W = A + 1e-9  # what the spectral partition embeds
         np.fill_diagonal(W, 0.0)
-        r = 1.0 / np.sqrt(W.sum(axis=0))
-        ev = eigh(np.eye(len(W)) - W * r * r[:, None], eigvals_only=True, subset_by_index=[0, n_groups])
+        ev = eigh(laplacian(W, normed=True), eigvals_only=True, subset_by_index=[0, n_groups])
         labels = baseline_partition("spectral", A, n_groups, random_state=seed)
         groups = [[names[i] for i in np.flatnonzero(labels == g)] for g in np.unique(labels)]
         rates = all_rates(truth, groups, names)

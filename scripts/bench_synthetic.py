@@ -25,7 +25,6 @@ import dataclasses
 import json
 import logging
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -132,10 +131,7 @@ def _synthetic_row(p: float, size: int, seed: int, samples: int, methods) -> dic
     n_unmoved = max(1, size // 50)
     xml, truth = make_synthetic_body(SyntheticBodySpec(n_muscles=size, poly_fraction=p, n_unmoved=n_unmoved,
                                                        seed=seed))
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "body.xml"
-        path.write_text(xml)
-        model = mujoco.MjModel.from_xml_path(str(path))
+    model = mujoco.MjModel.from_xml_string(xml)  # the generated body references no files
     groups = truth["groups"]
     scores = _score(model, groups, samples, seed, methods)
     return {"kind": "synthetic", "p": p, "size": size, "seed": seed, "methods": list(methods), "scores": scores}

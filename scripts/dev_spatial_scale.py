@@ -16,7 +16,6 @@ import dataclasses
 import json
 import logging
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,10 +75,7 @@ def _synthetic(p: float, size: int, seed: int, samples: int) -> dict:
     logging.disable(logging.WARNING)
     xml, truth = make_synthetic_body(SyntheticBodySpec(n_muscles=size, poly_fraction=p, n_unmoved=max(1, size // 50),
                                                        seed=seed))
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "body.xml"
-        path.write_text(xml)
-        model = mujoco.MjModel.from_xml_path(str(path))
+    model = mujoco.MjModel.from_xml_string(xml)  # the generated body references no files
     names = muscle_names(model)
     X = babble(model, samples, seed=seed).lengths
     moved, _ = split_unmoved(X, names)

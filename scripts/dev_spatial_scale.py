@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-SCALES = (1.0, 2.0, 4.0, None)  # None: |corr| alone
+SCALES = (1.0, 2.0, 4.0, 8.0, None)  # None: |corr| alone
 
 
 @dataclass
@@ -43,11 +43,14 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
     from scipy.sparse.csgraph import laplacian
 
     from grouping.discovery.metrics import all_rates
+    from grouping.discovery.overlap import overlap_memberships, overlapping_groups, source_shares
     from grouping.discovery.partition import baseline_partition, muscle_affinity
     from grouping.discovery.spatial import add_distance_noise
 
     d = add_distance_noise(distances, 0.1, seed)  # as the estimator does by default
     F = np.abs(np.corrcoef(lengths.T))
+    # the default overlap on top of each partition (one ICA a body: the shares do not depend on σ)
+    share = source_shares(lengths, random_state=seed)
     out = {}
     for scale in SCALES:
         A = muscle_affinity(F, d if scale else None, "both" if scale else "func", combine="gated",
@@ -58,8 +61,11 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
         labels = baseline_partition("spectral", A, n_groups, random_state=seed)
         groups = [[names[i] for i in np.flatnonzero(labels == g)] for g in np.unique(labels)]
         rates = all_rates(truth, groups, names)
+        over = overlapping_groups(overlap_memberships(share, labels), labels, distances=distances)
+        rates_ov = all_rates(truth, [[names[i] for i in idx] for idx in over], names)
         out[str(scale)] = dict(PC=float(rates["PC"]), mA1=float(rates["mA1"]), A0=float(rates["A0"]),
-                               gap=float(ev[n_groups] - ev[n_groups - 1]))
+                               PC_overlap=float(rates_ov["PC"]), mA1_overlap=float(rates_ov["mA1"]),
+                               A0_overlap=float(rates_ov["A0"]), gap=float(ev[n_groups] - ev[n_groups - 1]))
     return out
 
 
@@ -121,11 +127,18 @@ def main(argv: list[str] | None = None) -> int:
         picked = [r["out"][pick(r)] for r in rs]
         print(f"p={p:.1f} ({len(rs)} bodies)  " + "  ".join(cells) +
               f"  eigengap: {np.mean([c['PC'] for c in picked]):.3f} / {np.mean([c['mA1'] for c in picked]):.2f}")
+    print("with the default overlap (ICA memberships) on top of each partition")
+    for p in args.p:
+        rs = [r for r in rows if r["kind"] == "synthetic" and r["p"] == p]
+        print(f"p={p:.1f} ({len(rs)} bodies)  " + "  ".join(
+            f"σ={k}: {np.mean([r['out'][k]['PC_overlap'] for r in rs]):.3f} / "
+            f"{np.mean([r['out'][k]['mA1_overlap'] for r in rs]):.2f}" for k in keys))
     synth = [r for r in rows if r["kind"] == "synthetic"]
     print(f"eigengap picks |corr| alone on {np.mean([pick(r) == 'None' for r in synth]):.0%} of the synthetic bodies")
     for r in rows:
         if r["kind"] == "humanoid":
-            print(f"{r['body']} seed {r['seed']}: A0 " + "  ".join(f"σ={k}: {r['out'][k]['A0']:.2f}" for k in keys) +
+            print(f"{r['body']} seed {r['seed']}: A0 (overlapping) " +
+                  "  ".join(f"σ={k}: {r['out'][k]['A0']:.2f} ({r['out'][k]['A0_overlap']:.2f})" for k in keys) +
                   f"  eigengap picks σ={pick(r)}")
     atomic_write_json(args.out, {"args": dataclasses.asdict(args), "rows": rows})
     return 0

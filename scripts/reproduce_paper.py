@@ -7,8 +7,8 @@ AutoEncoder and the partitioner with it):
    * ``paper``: AutoEncoder (N_z = 40 musashi, 50 kengoro) + Algorithm 1, literal settings
      (beta = mean|W| / mean d, one run);
    * ``paper+``: the same AutoEncoder, Algorithm 1 with beta x 0.3 and 10 restarts (best objective);
-   * ``ours``: |corr| functional, gated spatial affinity, spectral clustering (the default of
-     ``musclegym group``).
+   * ``ours``: |corr| functional, additive spatial affinity (gated for dynamic babbling),
+     spectral clustering (the default of ``musclegym group``).
    Func and Both share one trained AutoEncoder per trial.
 2. The N_z sweep {20, 30, 40, 50} for Func and Both (``paper``) on musashi.
 3. Dynamic babbling (3000 noisy samples at 2 Hz) on every body: ``paper`` (batch 50) and ``ours``.
@@ -163,7 +163,7 @@ def main() -> int:
            "trial t babbles anew with seed t and seeds the distance noise (std 100 mm), the "
            "AutoEncoder and the partitioner with it. `paper` = the paper's AutoEncoder + Algorithm 1 "
            "with literal settings; `paper+` = the same with β × 0.3 and 10 restarts; `ours` = "
-           "`musclegym group`'s default (|corr| + gated spatial affinity + spectral clustering with "
+           "`musclegym group`'s default (|corr| + additive spatial affinity (gated for dynamic babbling) + spectral clustering with "
            "normalized-cut restarts). The AutoEncoder uses the fast schedule of `grouping.discovery.functional` "
            "(about 16,000 Adam updates, early stopping), not the paper's 300 epochs.", ""]
 
@@ -230,6 +230,7 @@ def main() -> int:
         dyn_rows: dict[str, list] = {}
         ests = estimators(body, len(truth), args.quick)
         ests["paper"].set_params(batch_size=50)
+        ests["ours"].set_params(combine="gated")  # musclegym group's default for dynamic babbling
         ests = {"paper": ests["paper"], "ours": ests["ours"]}
         babble_seconds = []
         for seed in tqdm(range(args.trials), desc=f"{body} dynamic", unit="trial"):
@@ -265,8 +266,8 @@ def main() -> int:
                 _, row = run_trial(est, "both", seed, X, D, names, truth, W=W)
                 func_rows.setdefault(f"{body} {functional}", []).append(row)
     func_s = {k: summarize(v) for k, v in func_rows.items()}
-    bar_figure(figures / "grouping_functional_measures.png", "functional measures, gated spectral, Both", func_s)
-    md += ["### Functional measures side by side (posture, Both, gated spectral partitioner)", "",
+    bar_figure(figures / "grouping_functional_measures.png", "functional measures, additive spectral, Both", func_s)
+    md += ["### Functional measures side by side (posture, Both, additive spectral partitioner)", "",
            "The AutoEncoder rows reuse the AutoEncoder trained for `paper` in the same trial "
            "(affinity |W|ᵀ|W|).", ""]
     md += table(func_s)
@@ -278,7 +279,7 @@ def main() -> int:
     # 4. library baselines on our affinity (musashi, posture, Both)
     base_rows: dict[str, list] = {}
     for method in ("spectral", "agglomerative", "kmedoids", "kruskal", "stoer_wagner"):
-        for combine in ("gated", "mean"):
+        for combine in ("additive", "gated", "mean"):
             est = MuscleGrouper(n_groups=len(truth), method=method, combine=combine, overlap="none")
             for seed in range(args.trials):
                 X = data(body, model, "posture", seed)

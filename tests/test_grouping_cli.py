@@ -69,9 +69,20 @@ def test_group_other_methods(tmp_path, extra, key, measured):
     assert json.loads(out.read_text())["trials"][0]["metrics"][key] >= measured - 0.34
 
 
+
+@pytest.mark.parametrize("mode, combine, overlap", [("posture", "additive", "ica"), ("dynamic", "gated", "none")])
+def test_group_auto_settings_follow_the_babbling_mode(tmp_path, mode, combine, overlap):
+    # posture: joints move independently (ICA overlap; correlation needs no spatial gate);
+    # dynamic: joints couple through the dynamics (no overlap; far functional links gated)
+    out = tmp_path / "r.json"
+    assert main(["group", "arm", "--mode", mode, "--samples", "300" if mode == "dynamic" else "1500",
+                 "--out", str(out), "--no-plot", "--no-progress"]) == 0
+    config = json.loads(out.read_text())["config"]
+    assert (config["combine"], config["overlap"]) == (combine, overlap)
+
 @pytest.mark.slow
 def test_group_musashi_default_reaches_the_measured_scores(tmp_path):
-    # `musclegym group musashi` (the defaults: posture, 100,000 samples, |corr| + gated spatial
+    # `musclegym group musashi` (the defaults: posture, 100,000 samples, |corr| + additive spatial
     # affinity, spectral, 10 restarts), 1 trial, seed 0: measured A0 = A1 = A2 = 1.0 (14 of 14
     # groups exact). Asserted: at most one of the 14 groups off (A0 ≥ 13/14).
     out = tmp_path / "m.json"

@@ -174,8 +174,8 @@ def test_bench_scripts_smoke():
 
 def test_default_estimator_recovers_planted_groups_with_uncorrelated_axes():
     # Each group has two independent axes (like a 2-DOF joint): muscles of one axis are
-    # uncorrelated with those of the other, so function alone splits the group; the gated
-    # spatial floor must join them, and the far group must stay apart.
+    # uncorrelated with those of the other, so function alone splits the group; the spatial
+    # floor of the default (additive) affinity must join them, and the far group must stay apart.
     rng = np.random.default_rng(1)
     z = rng.uniform(-1, 1, size=(3000, 6))
     axis = np.repeat(np.arange(6), 3)  # 18 muscles, 3 per axis, 2 axes per group
@@ -185,8 +185,10 @@ def test_default_estimator_recovers_planted_groups_with_uncorrelated_axes():
     pos = np.repeat(np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0]]), 6, axis=0) + 0.1 * rng.normal(size=(18, 3))
     d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
     est = MuscleGrouper(n_groups=3, distance_noise_std=0.0, random_state=0).fit(X, distances=d)
-    assert est.method == "spectral" and est.combine == "gated"
+    assert est.method == "spectral" and est.combine == "auto"
     assert _same_partition(est.labels_, truth)
+    gated = MuscleGrouper(n_groups=3, combine="gated", distance_noise_std=0.0, random_state=0).fit(X, distances=d)
+    assert _same_partition(gated.labels_, truth)
     func_only = MuscleGrouper(n_groups=3, connections="func", random_state=0).fit(X, distances=d)
     assert not _same_partition(func_only.labels_, truth)  # function alone cannot tell
 
@@ -209,6 +211,17 @@ def test_gated_affinity_damps_far_functional_links():
     # same function, far apart: gating damps the far link more than the mean does
     assert A[0, 1] / A[0, 2] > 2 and A[0, 1] / A[0, 2] > 1.2 * M[0, 1] / M[0, 2]
     assert 0 < A[1, 2] < A[0, 2]  # space alone still joins (the floor), less than function
+
+
+def test_additive_affinity_keeps_far_functional_links():
+    # posture babbling: a correlation comes from a shared joint however far apart the paths are
+    F = np.array([[0, 1.0, 1.0], [1.0, 0, 0], [1.0, 0, 0]])
+    d = np.array([[0, 0.1, 5.0], [0.1, 0, 5.0], [5.0, 5.0, 0]])
+    A = muscle_affinity(F, d, "both", combine="additive", spatial_floor=0.2)
+    G = muscle_affinity(F, d, "both", combine="gated", spatial_floor=0.2)
+    assert A[0, 2] >= 1.0 > G[0, 2]  # the far link keeps its function; gating damps it
+    assert A[0, 1] == pytest.approx(1.2, rel=0.01) and A[0, 1] > A[0, 2]  # the near one gains the floor
+    assert 0 < A[1, 2] < 0.2  # uncorrelated and far: a part of the floor only
 
 
 # ----------------------------------------------------------------------------- scale (issue 8 item 7)
@@ -254,7 +267,8 @@ def test_muscle_affinity_in_place_equals_the_formula():
         f = F / F.max()
         sigma = np.median(d[~np.eye(m, dtype=bool)])
         K = np.exp(-((d / sigma) ** 2))
-        for combine, expect in (("gated", (f + 0.2) * K), ("mean", 0.5 * (f + (1 - d / d.max())))):
+        for combine, expect in (("additive", f + 0.2 * K), ("gated", (f + 0.2) * K),
+                                ("mean", 0.5 * (f + (1 - d / d.max())))):
             expect = (expect + expect.T) / 2
             np.fill_diagonal(expect, 0.0)
             np.testing.assert_array_equal(muscle_affinity(F, d, "both", combine), np.clip(expect, 0, None))

@@ -81,10 +81,14 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         method: partitioner: ``spectral`` (scikit-learn spectral clustering of the muscle
             affinity), ``paper`` (Algorithm 1) or another library baseline (``stoer_wagner``,
             ``kruskal``, ``agglomerative``, ``kmedoids``).
-        combine: how the partitioners other than ``paper`` join the two connections: ``gated``,
-            A = (F + spatial_floor)·exp(-(d/σ)²), or ``mean`` (their average).
-        spatial_floor: gated: the weight of space alone.
-        spatial_scale: gated: σ in units of the median muscle distance.
+        combine: how the partitioners other than ``paper`` join the two connections
+            (:func:`grouping.discovery.partition.muscle_affinity`): ``additive``,
+            A = F + spatial_floor·exp(-(d/σ)²); ``gated``, A = (F + spatial_floor)·exp(-(d/σ)²),
+            which also damps functional links between far-apart muscles (dynamic couplings);
+            ``mean`` (their average); ``auto`` (default): ``additive`` here, and in
+            ``musclegym group`` ``additive`` for posture and ``gated`` for dynamic babbling.
+        spatial_floor: additive/gated: the weight of space alone.
+        spatial_scale: additive/gated: σ in units of the median muscle distance.
         n_iter: Algorithm 1's N_iter.
         alpha: Algorithm 1's α (weight of the spatial term).
         min_x: N_x^min, the fewest muscles per group (every partitioner).
@@ -167,7 +171,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "functional": [StrOptions(set(FUNCTIONALS))],
         "n_latent": [Interval(Integral, 1, None, closed="left"), None],
         "method": [StrOptions(set(METHODS))],
-        "combine": [StrOptions(set(COMBINES))],
+        "combine": [StrOptions(set(COMBINES) | {"auto"})],
         "spatial_floor": [Interval(Real, 0, None, closed="left")],
         "spatial_scale": [Interval(Real, 0, None, closed="neither")],
         "n_iter": [Interval(Integral, 1, None, closed="left")],
@@ -195,7 +199,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
 
     def __init__(self, n_groups: int | Literal["auto"] | None = None, *, muscle_names: Sequence[str] | None = None,
                  connections: str = "both", functional: str = "correlation",
-                 n_latent: int | None = None, method: str = "spectral", combine: str = "gated",
+                 n_latent: int | None = None, method: str = "spectral", combine: str = "auto",
                  spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE,
                  n_iter: int = 30000, alpha: float = 10.0, min_x: int = 2, min_z: int = 1,
                  use_abs: bool = True, distance_noise_std: float = 0.1, beta_scale: float = 0.3,
@@ -379,7 +383,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         if self.method == "paper":
             labels = self._fit_paper(W, n_groups, seeds[3:-1])
         else:
-            A = muscle_affinity(W, self.distances_, self.connections, combine=self.combine,
+            combine = "additive" if self.combine == "auto" else self.combine
+            A = muscle_affinity(W, self.distances_, self.connections, combine=combine,
                                 spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale))
             self.affinity_ = A
             labels = self._fit_baseline(A, n_groups, seeds[2:-1])

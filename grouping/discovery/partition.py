@@ -369,7 +369,7 @@ def labels_to_groups(labels: np.ndarray, n_groups: int | None = None) -> list[li
 
 # ----------------------------------------------------------------------------- baselines
 
-COMBINES = ("gated", "mean")
+COMBINES = ("additive", "gated", "mean")
 
 #: Defaults of :func:`muscle_affinity`, shared with :class:`grouping.discovery.estimator.MuscleGrouper`
 #: (and through it the pipeline and the CLI), so they are written once.
@@ -444,18 +444,22 @@ def _symmetrize_(A: np.ndarray, block: int = 1024) -> np.ndarray:
 
 
 def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray | None,
-                    connections: str = "both", combine: str = "gated",
+                    connections: str = "both", combine: str = "additive",
                     spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE) -> np.ndarray:
     """A non-negative, symmetric ``M × M`` muscle affinity (zero diagonal) for the partitioners.
 
-    Functional part ``F``: :func:`functional_affinity`. Spatial part: with ``combine="gated"``
-    the kernel ``K = exp(-(d/σ)²)`` (σ = ``spatial_scale`` × median distance); with ``"mean"``
-    ``1 - d / max(d)``. Both connections:
+    Functional part ``F``: :func:`functional_affinity`. Spatial part: with ``"additive"`` and
+    ``"gated"`` the kernel ``K = exp(-(d/σ)²)`` (σ = ``spatial_scale`` × median distance);
+    with ``"mean"`` ``1 - d / max(d)``. Both connections:
 
-    * ``"gated"`` (default): ``A = (F + spatial_floor) · K``. Space *gates* function: a
-      functional link between far-apart muscles (a dynamic coupling through the whole body)
-      is damped, and ``spatial_floor`` lets space alone join muscles of one group whose
-      lengths happen to be uncorrelated (two axes of a ball joint sampled independently).
+    * ``"additive"`` (default): ``A = F + spatial_floor · K``. Space *adds* weak links between
+      close muscles, which joins muscles of one group whose lengths happen to be uncorrelated
+      (two axes of a ball joint sampled independently), and leaves functional links as they
+      are. For posture babbling, where a correlation can only come from a shared joint.
+    * ``"gated"``: ``A = (F + spatial_floor) · K``. Space also *gates* function: a functional
+      link between far-apart muscles (a dynamic coupling through the whole body) is damped.
+      For dynamic babbling; under posture babbling the gate cuts the real links of a muscle
+      spanning several joint groups to the far ones (docs/grouping.md §4).
     * ``"mean"``: the mean of the two parts, each scaled to [0, 1].
 
     Memory: the parts are combined in place (the gated kernel row block by row block), so
@@ -469,16 +473,23 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
         raise ValueError(f"connections={connections!r} needs functional weights")
     if connections in ("spac", "both") and distances is None:
         raise ValueError(f"connections={connections!r} needs distances")
-    if connections == "both" and combine == "gated":
-        # (F + floor) · K row block by row block: no M × M kernel beside F
+    if connections == "both" and combine in ("additive", "gated"):
+        # F + floor · K or (F + floor) · K row block by row block: no M × M kernel beside F
         d = np.asarray(distances, dtype=float)
         sigma = _kernel_sigma(d, spatial_scale)  # before F: its median copy is freed first
         A = functional_affinity(functional_weights)
         if A.shape != d.shape:
             raise ValueError(f"functional affinity {A.shape} and distances {d.shape} differ in size")
-        A += float(spatial_floor)
+        floor = float(spatial_floor)
+        if combine == "gated":
+            A += floor
         for a in range(0, len(d), 256):
-            A[a:a + 256] *= _kernel_rows(d[a:a + 256], sigma)
+            K = _kernel_rows(d[a:a + 256], sigma)
+            if combine == "gated":
+                A[a:a + 256] *= K
+            else:
+                K *= floor
+                A[a:a + 256] += K
         _symmetrize_(A)
         np.fill_diagonal(A, 0.0)
         return np.clip(A, 0.0, None, out=A)
@@ -486,7 +497,7 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
         F = functional_affinity(functional_weights)
     if connections in ("spac", "both"):
         d = np.asarray(distances, dtype=float)
-        if combine == "gated":
+        if combine in ("additive", "gated"):
             K = spatial_kernel(d, spatial_scale)
         else:
             K = np.divide(d, -max(float(d.max()), 1e-12))

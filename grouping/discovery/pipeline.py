@@ -155,15 +155,18 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
             n_groups = max(1, len(names) // 2)
             logger.warning("%s: %d muscles cannot fill %d ground-truth groups with ≥ 2 muscles "
                            "each; using %d groups", body, len(names), len(truth), n_groups)
-    if params.get("overlap") == "auto":  # ICA overlap assumes independent joints: posture babbling
-        params["overlap"] = "ica" if cfg.mode == "posture" and cfg.data is None else "none"
-        if cfg.data is not None:  # recorded data: posture if the file says so
-            params["overlap"] = "ica" if load_babbling(cfg.data, muscle_names=names).mode == "posture" else "none"
-    estimator = MuscleGrouper(**{**params, "n_groups": n_groups}, muscle_names=names, progress=cfg.progress)
-    estimator.check_feasible(len(names))  # fail before any babbling
+    # ICA overlap assumes independent joints, and a correlation without a shared joint happens only
+    # through the dynamics: overlap and the additive affinity for posture babbling, gated for dynamic
     data: BabblingData | None = None
     if cfg.data is not None:
         data = load_babbling(cfg.data, muscle_names=names)
+    posture = (cfg.mode if data is None else data.mode) == "posture"  # recorded data: what the file says
+    if params.get("overlap") == "auto":
+        params["overlap"] = "ica" if posture else "none"
+    if params.get("combine") == "auto":
+        params["combine"] = "additive" if posture else "gated"
+    estimator = MuscleGrouper(**{**params, "n_groups": n_groups}, muscle_names=names, progress=cfg.progress)
+    estimator.check_feasible(len(names))  # fail before any babbling
     if cfg.distances is not None:
         distances = load_distances(cfg.distances, len(names))
     else:

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from grouping.discovery.estimator import MuscleGrouper
-from grouping.discovery.overlap import choose_n_groups, near_groups, overlap_memberships, overlapping_groups
+from grouping.discovery.overlap import (choose_n_groups, dependence_r2, near_groups, overlap_memberships,
+                                        overlapping_groups)
 from test_unmoved import chain_spec
 
 
@@ -180,21 +181,48 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     assert not out.with_suffix(".partial.jsonl").exists()
 
 
-def test_dev_spatial_scale_smoke_and_refuses_report_seeds(tmp_path):
+def test_dev_affinity_smoke_and_refuses_report_seeds(tmp_path):
     import subprocess
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parents[1] / "scripts" / "dev_spatial_scale.py"
+    script = Path(__file__).resolve().parents[1] / "scripts" / "dev_affinity.py"
     out = tmp_path / "dev.json"
     proc = subprocess.run([sys.executable, str(script), "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples",
                            "3000", "--humanoids", "--n-jobs", "1", "--out", str(out)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     (row,) = json.loads(out.read_text())["rows"]
-    assert set(row["out"]) == {"1.0", "2.0", "4.0", "None"}
-    assert all(0.0 <= c["PC"] <= 1.0 and c["gap"] >= -1e-9 for c in row["out"].values())
+    assert {"gated 0.2 σ=1", "additive 0.2 σ=1", "|corr|"} <= set(row["out"])
+    assert all(0.0 <= c["PC"] <= 1.0 and 0.0 <= c["mA1_overlap"] <= 1.0 and c["gap"] >= -1e-9
+               for c in row["out"].values())
     assert "eigengap picks" in proc.stdout
+    assert set(row["out"]["additive 0.2 σ=1"]["min_r2"]) == {"0.0", "0.005", "0.01", "0.02", "0.05", "0.1"}
     bad = subprocess.run([sys.executable, str(script), "--first-seed", "1000", "--humanoids", "--out", str(out)],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "0–99" in bad.stderr
+
+
+def test_dependence_test_keeps_a_real_extra_membership_and_drops_a_mixed_source_one():
+    # joint angles a, b independent (posture babbling). Group 0: muscles 0-2 move with a; group 1:
+    # muscles 3-5 with b. Muscle 6 (primary group 0) spans both; muscle 7 (primary group 0) moves
+    # with a only, but ICA handed it 40 % from group 1's sources (a mixed source).
+    rng = np.random.default_rng(0)
+    a, b = rng.uniform(-1, 1, (2, 8000))
+    X = np.stack([np.sin(a + 0.3 * k) for k in range(3)] + [np.sin(b + 0.3 * k) for k in range(3)]
+                 + [np.sin(a) + np.sin(b), np.sin(a + 0.5)], axis=1)
+    X += 0.01 * rng.normal(size=X.shape)
+    labels = np.array([0, 0, 0, 1, 1, 1, 0, 0])
+    memb = np.array([[1, 0]] * 3 + [[0, 1]] * 3 + [[0.5, 0.5], [0.6, 0.4]], dtype=float)
+    r2 = dependence_r2(X, labels, memb, [(6, 1), (7, 1)], random_state=0)
+    assert r2[(6, 1)] > 0.3 and abs(r2[(7, 1)]) < 0.01
+    assert r2 == dependence_r2(X, labels, memb, [(6, 1), (7, 1)], random_state=0)  # seeded
+    assert overlapping_groups(memb, labels, 0.3) == [[0, 1, 2, 6, 7], [3, 4, 5, 6, 7]]  # without the test
+    assert overlapping_groups(memb, labels, 0.3, lengths=X, min_r2=0.02, random_state=0) == \
+        [[0, 1, 2, 6, 7], [3, 4, 5, 6]]
+    # a group whose every member spans the muscle's own group gives no evidence: kept
+    memb_shared = memb.copy()
+    memb_shared[3:6] = [0.2, 0.8]
+    assert dependence_r2(X, labels, memb_shared, [(7, 1)])[(7, 1)] == np.inf
+    with pytest.raises(ValueError, match="min_r2"):
+        overlapping_groups(memb, labels, 0.3, lengths=X, min_r2=1.5)

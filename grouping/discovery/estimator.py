@@ -25,6 +25,7 @@ from grouping.discovery.schemas import GROUPS_FORMAT
 from grouping.discovery.validate import split_unmoved
 from grouping.discovery.overlap import (
     OVERLAP_DISTANCE,
+    OVERLAP_MIN_R2,
     OVERLAP_THRESHOLD,
     SOURCE_PURITY,
     choose_n_groups,
@@ -121,6 +122,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             centre within this many typical within-group spacings of the group's nearest primary
             member
             (:func:`grouping.discovery.overlap.near_groups`); ``inf`` turns the test off.
+        overlap_min_r2: ... and the lengths of the group's members that do not span the
+            muscle's primary group to explain at least this part of its variance beyond chance
+            (:func:`grouping.discovery.overlap.dependence_r2`); 0 turns the test off.
         source_purity: an independent source counts for a group only when ≥ this part of its
             loading mass lies in the group's primary members.
         progress: tqdm bars while training.
@@ -192,6 +196,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "overlap": [StrOptions({"auto", "ica", "none"})],
         "overlap_threshold": [Interval(Real, 0, 1, closed="right")],
         "overlap_distance": [Interval(Real, 0, None, closed="neither")],
+        "overlap_min_r2": [Interval(Real, 0, 1, closed="both")],
         "source_purity": [Interval(Real, 0, 1, closed="both")],
         "progress": ["boolean"],
         "random_state": ["random_state", np.random.Generator],
@@ -207,7 +212,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
                  batch_size: int = 100, hidden: int = 300, overlap: str = "auto",
                  overlap_threshold: float = OVERLAP_THRESHOLD, overlap_distance: float = OVERLAP_DISTANCE,
-                 source_purity: float = SOURCE_PURITY,
+                 overlap_min_r2: float = OVERLAP_MIN_R2, source_purity: float = SOURCE_PURITY,
                  progress: bool = False, random_state: int | None = None):
         self.n_groups = n_groups
         self.muscle_names = muscle_names
@@ -236,6 +241,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.overlap = overlap
         self.overlap_threshold = overlap_threshold
         self.overlap_distance = overlap_distance
+        self.overlap_min_r2 = overlap_min_r2
         self.source_purity = source_purity
         self.progress = progress
         self.random_state = random_state
@@ -398,7 +404,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         if overlap:
             memb = overlap_memberships(self.source_shares_, labels, float(self.source_purity))
             over = overlapping_groups(memb, labels, float(self.overlap_threshold), distances=gate_d,
-                                      max_distance=float(self.overlap_distance))
+                                      max_distance=float(self.overlap_distance), lengths=X,
+                                      min_r2=float(self.overlap_min_r2), random_state=seeds[-1])
         else:
             memb = np.eye(G)[labels]
             over = labels_to_groups(labels)

@@ -25,13 +25,18 @@ From the shares (:func:`source_shares`):
   noise — are given to none). A muscle's membership in group ``g`` is the part of its
   explained variance from the sources of ``g`` (rows sum to 1).
 * **Groups** (:func:`overlapping_groups`): a muscle is in its primary group and in every group
-  where its membership is at least ``threshold`` and (when muscle distances are given) whose
+  where its membership is at least ``threshold``, (when muscle distances are given) whose
   nearest primary member is within ``max_distance`` typical within-group spacings of it
   (:func:`near_groups`): ICA leaves some sources mixed over distant groups (non-linear cross
-  terms, noise), and a muscle far from a group's joints cannot move with them.
+  terms, noise), and a muscle far from a group's joints cannot move with them — and (when the
+  lengths are given) whose own members explain at least ``min_r2`` of its variance
+  (:func:`dependence_r2`): a muscle that moves with a group's joints depends on the lengths of
+  the group's members that do not span its own group, one that does not is independent of
+  them, however ICA mixed the sources (nearly Gaussian sources, which ICA cannot separate).
 
-Constants (``purity`` 0.5, ``threshold`` 0.3, ``max_distance`` 3, 99.9 % of the variance kept,
-at most 20,000 samples) were chosen on development bodies only (see docs/grouping.md).
+Constants (``purity`` 0.5, ``threshold`` 0.3, ``max_distance`` 3, ``min_r2`` 0.02, 99.9 % of
+the variance kept, at most 20,000 samples) were chosen on development bodies only (see
+docs/grouping.md).
 """
 from __future__ import annotations
 
@@ -44,13 +49,23 @@ from threadpoolctl import threadpool_limits
 logger = logging.getLogger(__name__)
 
 __all__ = ["source_shares", "source_linkage", "choose_n_groups", "overlap_memberships",
-           "overlapping_groups", "near_groups", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
+           "overlapping_groups", "near_groups", "dependence_r2", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE",
+           "OVERLAP_MIN_R2", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
 
 OVERLAP_THRESHOLD = 0.3
 """A muscle joins a group besides its primary one when ≥ this part of its variance comes from it."""
 OVERLAP_DISTANCE = 3.0
 """... and when its path centre is within this many typical within-group spacings of the group's
 nearest primary member (:func:`near_groups`)."""
+OVERLAP_MIN_R2 = 0.02
+"""... and when the group's members that do not span its primary group explain at least this part
+of its variance beyond chance (:func:`dependence_r2`)."""
+DEPENDENCE_SAMPLES = 5000
+""":func:`dependence_r2` regresses on a random subset of at most this many samples."""
+DEPENDENCE_MEMBERS = 30
+"""... on at most this many members of the group (those with the largest membership in it)."""
+DEPENDENCE_SHARED = 0.1
+"""A member of the group "spans" the muscle's primary group when its membership there is ≥ this."""
 SOURCE_PURITY = 0.5
 """A source is given to a group only when ≥ this part of its loading mass lies in that group."""
 EXPLAINED_VARIANCE = 0.999
@@ -248,11 +263,72 @@ def near_groups(distances: np.ndarray, labels: np.ndarray) -> np.ndarray:
     return out / max(float(unit), 1e-12)
 
 
+def dependence_r2(X: np.ndarray, labels: np.ndarray, memberships: np.ndarray, candidates,
+                  max_samples: int = DEPENDENCE_SAMPLES, max_members: int = DEPENDENCE_MEMBERS,
+                  shared: float = DEPENDENCE_SHARED, random_state=None) -> dict[tuple[int, int], float]:
+    """How much of muscle ``i``'s length the members of group ``g`` explain, for each candidate (i, g).
+
+    The regressors are the lengths and squared lengths (z-scored) of ``g``'s primary members whose
+    membership in ``i``'s primary group is below ``shared`` — members that span ``i``'s own group
+    would carry its variance into the regression —, at most ``max_members`` of them (the largest
+    memberships in ``g``). The result is the least-squares R² minus its chance level ``k / n``
+    (``k`` regressors, ``n`` samples): about 0 when ``i`` does not move with ``g``'s joints
+    (posture babbling: then it is independent of those members), about its share of ``g``'s
+    variance when it does. ``inf`` where ``g`` has no such member (no evidence against).
+
+    Args:
+        X: babbling lengths (samples × muscles), the columns of ``labels``.
+        labels: the primary partition.
+        memberships: ``muscles × groups`` strengths (:func:`overlap_memberships`).
+        candidates: ``(muscle, group)`` index pairs, ``group`` not the muscle's primary one.
+        random_state: seed of the sample subset.
+    """
+    X = np.asarray(X)
+    labels = np.asarray(labels, dtype=np.int64)
+    memberships = np.asarray(memberships, dtype=np.float64)
+    if X.ndim != 2 or X.shape[1] != len(labels) or memberships.shape[0] != len(labels):
+        raise ValueError(f"X ({X.shape}), labels ({len(labels)}) and memberships ({memberships.shape}) "
+                         "must describe the same muscles")
+    candidates = [(int(i), int(g)) for i, g in candidates]
+    out: dict[tuple[int, int], float] = {}
+    if not candidates:
+        return out
+    rng = np.random.default_rng(random_state)
+    rows = np.sort(rng.choice(len(X), min(len(X), int(max_samples)), replace=False))
+    by_pair: dict[tuple[int, int], list[int]] = {}
+    for i, g in candidates:
+        by_pair.setdefault((g, int(labels[i])), []).append(i)
+
+    def zscore(cols):
+        Z = np.asarray(X[np.ix_(rows, cols)], dtype=np.float64)
+        Z -= Z.mean(axis=0)
+        Z /= np.maximum(Z.std(axis=0), 1e-300)
+        return Z
+
+    for (g, h), muscles in by_pair.items():
+        members = np.flatnonzero((labels == g) & (memberships[:, h] < shared))
+        if len(members) == 0:
+            out.update({(i, g): np.inf for i in muscles})
+            continue
+        members = members[np.argsort(-memberships[members, g], kind="stable")[: int(max_members)]]
+        Z = zscore(members)
+        Q2 = Z ** 2
+        Q2 -= Q2.mean(axis=0)
+        Q2 /= np.maximum(Q2.std(axis=0), 1e-12)
+        Q, _ = np.linalg.qr(np.hstack([Z, Q2]))  # an orthonormal basis of the regressors
+        Y = zscore(muscles)
+        explained = ((Q.T @ Y) ** 2).sum(axis=0) / len(rows)  # R² of each muscle (unit variance)
+        chance = Q.shape[1] / len(rows)
+        out.update({(i, g): float(r2 - chance) for i, r2 in zip(muscles, explained)})
+    return out
+
+
 def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
                        threshold: float = OVERLAP_THRESHOLD, distances: np.ndarray | None = None,
-                       max_distance: float = OVERLAP_DISTANCE) -> list[list[int]]:
+                       max_distance: float = OVERLAP_DISTANCE, lengths: np.ndarray | None = None,
+                       min_r2: float = OVERLAP_MIN_R2, random_state=None) -> list[list[int]]:
     """Muscle indices per group: its primary members plus every muscle with membership ≥ threshold
-    that lies near the group.
+    that lies near the group and depends on its members.
 
     Args:
         memberships: ``muscles × groups`` strengths (:func:`overlap_memberships`).
@@ -263,6 +339,9 @@ def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
             within-group spacings) of the group's nearest primary member — a muscle moves with
             a joint group only if its path passes that group's joints.
         max_distance: see ``distances``; ``inf`` turns the test off.
+        lengths: the babbling lengths (samples × muscles); when given, an extra membership also
+            needs :func:`dependence_r2` ≥ ``min_r2`` (0 turns the test off).
+        random_state: seed of :func:`dependence_r2`'s sample subset.
     """
     memberships = np.asarray(memberships, dtype=np.float64)
     labels = np.asarray(labels, dtype=np.int64)
@@ -270,7 +349,14 @@ def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
         raise ValueError(f"threshold must be in (0, 1], got {threshold}")
     if not max_distance > 0:
         raise ValueError(f"max_distance must be > 0, got {max_distance}")
+    if not 0 <= min_r2 <= 1:
+        raise ValueError(f"min_r2 must be in [0, 1], got {min_r2}")
     ok = memberships >= threshold
+    ok[np.arange(len(labels)), labels] = False  # the primary group is not an extra membership
     if distances is not None and np.isfinite(max_distance):
         ok &= near_groups(distances, labels) <= max_distance
+    if lengths is not None and min_r2 > 0:
+        r2 = dependence_r2(lengths, labels, memberships, zip(*np.nonzero(ok)), random_state=random_state)
+        for (i, g), value in r2.items():
+            ok[i, g] = value >= min_r2
     return [np.flatnonzero((labels == g) | ok[:, g]).tolist() for g in range(memberships.shape[1])]

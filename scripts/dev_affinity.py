@@ -1,0 +1,192 @@
+"""Development experiment: how should the functional and spatial connections be combined, at what
+spatial scale, and how strict is the overlap's dependence test? (issue 8; docs/grouping.md §4.)
+
+For each synthetic development body (seeds in 0–99 only) and, as a check that chooses nothing,
+each bundled humanoid trial (posture and dynamic babbling), the spectral partition of each
+candidate muscle affinity is scored (PC, mA1, A0), alone and with the default ICA overlap on
+top (what ``MuscleGrouper`` returns), together with the eigengap λ_{N+1} − λ_N of each
+affinity's normalized Laplacian (the textbook rule for a kernel scale: pick the largest gap).
+Candidates: ``gated`` ``(|corr| + floor)·exp(-(d/σ)²)`` and ``additive``
+``|corr| + floor·exp(-(d/σ)²)`` (σ in median distances), and |corr| alone. Prints a table per
+p, the eigengap rule's pick and the humanoids' A0; then, for the default affinity, the overlap
+with its dependence test at several ``min_r2`` (:func:`grouping.discovery.overlap.dependence_r2`;
+0 = no test). Writes every row to ``--out``.
+
+    python scripts/dev_affinity.py --first-seed 30 --seeds 10 --out out/dev_affinity.json
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: name → (combine, spatial floor, σ in median distances); None: |corr| alone
+CANDIDATES: dict[str, tuple[str, float, float] | None] = {
+    "gated 0.2 σ=1": ("gated", 0.2, 1.0), "gated 0.2 σ=2": ("gated", 0.2, 2.0),
+    "gated 0.2 σ=4": ("gated", 0.2, 4.0), "gated 0.2 σ=8": ("gated", 0.2, 8.0), "|corr|": None,
+    "additive 0.2 σ=1": ("additive", 0.2, 1.0), "additive 0.1 σ=1": ("additive", 0.1, 1.0),
+    "additive 0.05 σ=1": ("additive", 0.05, 1.0), "additive 0.1 σ=0.5": ("additive", 0.1, 0.5),
+    "additive 0.1 σ=2": ("additive", 0.1, 2.0),
+}
+DEFAULT = "additive 0.2 σ=1"
+MIN_R2 = (0.0, 0.005, 0.01, 0.02, 0.05, 0.1)
+
+
+@dataclass
+class Args:
+    first_seed: int = 30
+    """First synthetic body seed (keep within the development range 0–99)."""
+    seeds: int = 10
+    sizes: tuple[int, ...] = (50, 200)
+    p: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8)
+    samples: int = 20_000
+    humanoids: tuple[str, ...] = ("musashi", "kengoro")
+    """Bundled bodies to check (posture 100,000 and dynamic 3000 samples, seeds 0–2); () to skip."""
+    n_jobs: int = 2
+    out: str = "out/dev_affinity.json"
+
+
+def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed: int, truth: dict,
+                names: list[str], overlap: bool = True):
+    from scipy.linalg import eigh
+    from scipy.sparse.csgraph import laplacian
+
+    from grouping.discovery.metrics import all_rates
+    from grouping.discovery.overlap import (dependence_r2, near_groups, overlap_memberships, overlapping_groups,
+                                            source_shares)
+    from grouping.discovery.partition import baseline_partition, muscle_affinity
+    from grouping.discovery.spatial import add_distance_noise
+
+    d = add_distance_noise(distances, 0.1, seed)  # as the estimator does by default
+    F = np.abs(np.corrcoef(lengths.T))
+    # the default overlap on top of each partition (one ICA a body: the shares do not depend on the affinity)
+    share = source_shares(lengths, random_state=seed) if overlap else None
+    out = {}
+    for name, cand in CANDIDATES.items():
+        if cand is None:
+            A = muscle_affinity(F, None, "func")
+        else:
+            combine, floor, scale = cand
+            A = muscle_affinity(F, d, "both", combine=combine, spatial_floor=floor, spatial_scale=scale)
+        W = A + 1e-9  # what the spectral partition embeds
+        np.fill_diagonal(W, 0.0)
+        ev = eigh(laplacian(W, normed=True), eigvals_only=True, subset_by_index=[0, n_groups])
+        labels = baseline_partition("spectral", A, n_groups, random_state=seed)
+        rates = all_rates(truth, [[names[i] for i in np.flatnonzero(labels == g)] for g in np.unique(labels)], names)
+        row = dict(PC=float(rates["PC"]), mA1=float(rates["mA1"]), A0=float(rates["A0"]),
+                   gap=float(ev[n_groups] - ev[n_groups - 1]))
+        if overlap:
+            memb = overlap_memberships(share, labels)
+            over = overlapping_groups(memb, labels, distances=distances, lengths=lengths, random_state=seed)
+            rates = all_rates(truth, [[names[i] for i in idx] for idx in over], names)
+            row.update(PC_overlap=float(rates["PC"]), mA1_overlap=float(rates["mA1"]), A0_overlap=float(rates["A0"]))
+        if overlap and name == DEFAULT:  # the dependence test's threshold: R² once, then each cut
+            ok = (memb >= 0.3) & (near_groups(distances, labels) <= 3.0)
+            ok[np.arange(len(labels)), labels] = False
+            r2 = dependence_r2(lengths, labels, memb, zip(*np.nonzero(ok)), random_state=seed)
+            row["min_r2"] = {}
+            for tau in MIN_R2:
+                keep = ok.copy()
+                for (i, g), v in r2.items():
+                    keep[i, g] = v >= tau or tau == 0
+                rates = all_rates(truth, [[names[i] for i in np.flatnonzero((labels == g) | keep[:, g])]
+                                          for g in range(memb.shape[1])], names)
+                row["min_r2"][str(tau)] = {k: float(rates[k]) for k in ("PC", "mA1", "A0")}
+            row["candidates"] = len(r2)
+            row["rejected_at_default"] = sorted(names[i] + f" → group {g}" for (i, g), v in r2.items() if v < 0.02)
+        out[name] = row
+    return out
+
+
+def _synthetic(p: float, size: int, seed: int, samples: int) -> dict:
+    import mujoco
+
+    from envs_assets.synthetic import SyntheticBodySpec, make_synthetic_body
+    from grouping.discovery.babbling import babble
+    from grouping.discovery.spatial import muscle_distances
+    from grouping.discovery.validate import split_unmoved
+    from musclegym.model import muscle_names
+
+    logging.disable(logging.WARNING)
+    xml, truth = make_synthetic_body(SyntheticBodySpec(n_muscles=size, poly_fraction=p, n_unmoved=max(1, size // 50),
+                                                       seed=seed))
+    model = mujoco.MjModel.from_xml_string(xml)  # the generated body references no files
+    names = muscle_names(model)
+    X = babble(model, samples, seed=seed).lengths
+    moved, _ = split_unmoved(X, names)
+    d = muscle_distances(model)[np.ix_(moved, moved)]
+    out = _candidates(X[:, moved], d, len(truth["groups"]), seed, truth["groups"], [names[i] for i in moved])
+    return dict(kind="synthetic", p=p, size=size, seed=seed, out=out)
+
+
+def _humanoid(body: str, mode: str, seed: int) -> dict:
+    from grouping.discovery.babbling import babble
+    from grouping.discovery.spatial import muscle_distances
+    from musclegym.model import body_groups_path, load_model, muscle_names
+
+    logging.disable(logging.WARNING)
+    model = load_model(body)
+    truth = json.loads(Path(body_groups_path(body)).read_text())["groups"]
+    X = babble(model, None, mode=mode, seed=seed).lengths  # 100,000 postures or 3000 dynamic samples
+    # dynamic babbling groups without overlap (its joints move together through the dynamics)
+    out = _candidates(X, muscle_distances(model), len(truth), seed, truth, muscle_names(model), overlap=mode == "posture")
+    return dict(kind="humanoid", body=body, mode=mode, seed=seed, out=out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import tyro
+    from joblib import Parallel, delayed
+
+    from musclegym.io import atomic_write_json
+
+    args = tyro.cli(Args, args=argv)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if args.first_seed < 0 or args.first_seed + args.seeds > 100:
+        raise SystemExit("development seeds are 0–99: the report seeds (≥ 1000) must not choose anything")
+    jobs = [delayed(_synthetic)(p, size, args.first_seed + k, args.samples)
+            for size in args.sizes for p in args.p for k in range(args.seeds)]
+    jobs += [delayed(_humanoid)(body, mode, seed) for body in args.humanoids for mode in ("posture", "dynamic")
+             for seed in range(3)]
+    rows = Parallel(n_jobs=args.n_jobs)(jobs)
+    synth = [r for r in rows if r["kind"] == "synthetic"]
+    pick = lambda r: max(CANDIDATES, key=lambda k: r["out"][k]["gap"])
+    for suffix, title in (("", "the spectral partition alone"), ("_overlap", "with the default ICA overlap on top")):
+        print(f"mean PC / mA1 per p, {title}")
+        for name in list(CANDIDATES) + ["eigengap pick"]:
+            cells = []
+            for p in args.p:
+                cs = [r["out"][pick(r) if name == "eigengap pick" else name] for r in synth if r["p"] == p]
+                cells.append(f"{np.mean([c['PC' + suffix] for c in cs]):.3f} / {np.mean([c['mA1' + suffix] for c in cs]):.2f}"
+                             if cs else "–")
+            print(f"  {name:20s} " + "  ".join(f"p={p:.1f}: {c}" for p, c in zip(args.p, cells)))
+    if synth:
+        print("eigengap picks: " + ", ".join(f"{k} {np.mean([pick(r) == k for r in synth]):.0%}"
+                                             for k in CANDIDATES if any(pick(r) == k for r in synth)))
+    for r in rows:
+        if r["kind"] == "humanoid":
+            key = "A0_overlap" if r["mode"] == "posture" else "A0"
+            print(f"{r['body']} {r['mode']} seed {r['seed']}: A0 ({'with overlap' if r['mode'] == 'posture' else 'partition'}) " +
+                  "  ".join(f"{k}: {r['out'][k][key]:.2f}" for k in CANDIDATES) + f"  eigengap picks {pick(r)}")
+    print(f"the overlap's dependence test on {DEFAULT}: mean PC / mA1 per p (synthetic), A0 (humanoids, posture)")
+    for tau in map(str, MIN_R2):
+        cells = [f"{np.mean([r['out'][DEFAULT]['min_r2'][tau]['PC'] for r in synth if r['p'] == p]):.3f} / "
+                 f"{np.mean([r['out'][DEFAULT]['min_r2'][tau]['mA1'] for r in synth if r['p'] == p]):.3f}"
+                 for p in args.p if any(r["p"] == p for r in synth)]
+        hum = [f"{r['body']} {r['seed']}: {r['out'][DEFAULT]['min_r2'][tau]['A0']:.2f}" for r in rows
+               if r["kind"] == "humanoid" and r["mode"] == "posture"]
+        print(f"  min_r2 {tau:5s} " + "  ".join(cells) + ("  |  " + ", ".join(hum) if hum else ""))
+    rejected = [(r, n) for r in rows if "rejected_at_default" in r["out"][DEFAULT] for n in r["out"][DEFAULT]["rejected_at_default"]]
+    print(f"rejected at min_r2 = 0.02: {sum(1 for r, _ in rejected if r['kind'] == 'synthetic')} extra memberships on "
+          f"{len(synth)} synthetic bodies; humanoids: " +
+          "; ".join(f"{r['body']} {r['seed']}: {n}" for r, n in rejected if r["kind"] == "humanoid"))
+    atomic_write_json(args.out, {"args": dataclasses.asdict(args), "rows": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

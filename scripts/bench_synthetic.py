@@ -4,9 +4,11 @@ For every polyarticular fraction p × size × body seed, one synthetic body
 (:mod:`envs_assets.synthetic`) is generated, babbled once (posture), and grouped by each method
 with the true number of groups N (and, for the new default, with N chosen automatically):
 
-* ``new``: the default ``MuscleGrouper`` — spectral primary partition + ICA-source overlap;
+* ``new``: the default ``MuscleGrouper`` — spectral partition of the additive affinity + ICA-source
+  overlap;
 * ``new_auto``: the same with ``n_groups="auto"``;
-* ``partition``: the previous default (spectral, ``overlap="none"``);
+* ``partition``: the default before issue 8 (spectral partition of the gated affinity,
+  ``overlap="none"``);
 * ``dynsyn``: a DynSyn-style reference — |corr| of the lengths only, K-medoids (``kmedoids``
   package, FasterPAM) on ``1 - |corr|``;
 * ``paper_plus`` / ``paper``: AutoEncoder + Algorithm 1 (β × 0.3 and 10 restarts / the literal
@@ -83,7 +85,7 @@ def _grouper(method: str, n_groups, names):
     if method == "new_auto":
         return MuscleGrouper(n_groups="auto", muscle_names=names)
     if method == "partition":
-        return MuscleGrouper(n_groups=n_groups, muscle_names=names, overlap="none")
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, combine="gated", overlap="none")
     if method == "dynsyn":
         return MuscleGrouper(n_groups=n_groups, muscle_names=names, connections="func",
                              method="kmedoids", overlap="none")

@@ -56,6 +56,7 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
     from scipy.linalg import eigh
     from scipy.sparse.csgraph import laplacian
 
+    from grouping.discovery.functional import correlation_affinity
     from grouping.discovery.metrics import all_rates
     from grouping.discovery.overlap import (dependence_r2, near_groups, overlap_memberships, overlapping_groups,
                                             source_shares)
@@ -63,7 +64,9 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
     from grouping.discovery.spatial import add_distance_noise
 
     d = add_distance_noise(distances, 0.1, seed)  # as the estimator does by default
-    F = np.abs(np.corrcoef(lengths.T))
+    # the estimator's |corr| (zero diagonal: with ones there muscle_affinity would read it as
+    # AutoEncoder weights and use |W|ᵀ|W|, which dev_spatial_scale.py of session 7 did by mistake)
+    F = correlation_affinity(lengths)
     # the default overlap on top of each partition (one ICA a body: the shares do not depend on the affinity)
     share = source_shares(lengths, random_state=seed) if overlap else None
     out = {}

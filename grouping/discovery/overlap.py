@@ -295,12 +295,13 @@ def dependence_r2(X: np.ndarray, labels: np.ndarray, memberships: np.ndarray, ca
         return out
     rng = np.random.default_rng(random_state)
     rows = np.sort(rng.choice(len(X), min(len(X), int(max_samples)), replace=False))
+    X = X[rows]  # one copy of the subset (samples × muscles), then columns from it
     by_pair: dict[tuple[int, int], list[int]] = {}
     for i, g in candidates:
         by_pair.setdefault((g, int(labels[i])), []).append(i)
 
     def zscore(cols):
-        Z = np.asarray(X[np.ix_(rows, cols)], dtype=np.float64)
+        Z = np.asarray(X[:, cols], dtype=np.float64)
         Z -= Z.mean(axis=0)
         Z /= np.maximum(Z.std(axis=0), 1e-300)
         return Z

@@ -58,8 +58,8 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
 
     from grouping.discovery.functional import correlation_affinity
     from grouping.discovery.metrics import all_rates
-    from grouping.discovery.overlap import (dependence_r2, near_groups, overlap_memberships, overlapping_groups,
-                                            source_shares)
+    from grouping.discovery.overlap import (dependence_r2, extra_membership_candidates, overlap_memberships,
+                                            overlapping_groups, source_shares)
     from grouping.discovery.partition import baseline_partition, muscle_affinity
     from grouping.discovery.spatial import add_distance_noise
 
@@ -89,8 +89,7 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
             rates = all_rates(truth, [[names[i] for i in idx] for idx in over], names)
             row.update(PC_overlap=float(rates["PC"]), mA1_overlap=float(rates["mA1"]), A0_overlap=float(rates["A0"]))
         if overlap and name == DEFAULT:  # the dependence test's threshold: R² once, then each cut
-            ok = (memb >= 0.3) & (near_groups(distances, labels) <= 3.0)
-            ok[np.arange(len(labels)), labels] = False
+            ok = extra_membership_candidates(memb, labels, distances=distances)
             r2 = dependence_r2(lengths, labels, memb, zip(*np.nonzero(ok)), random_state=seed)
             row["min_r2"] = {}
             for tau in MIN_R2:

@@ -49,7 +49,7 @@ from threadpoolctl import threadpool_limits
 logger = logging.getLogger(__name__)
 
 __all__ = ["source_shares", "source_linkage", "choose_n_groups", "overlap_memberships",
-           "overlapping_groups", "near_groups", "dependence_r2", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE",
+           "overlapping_groups", "extra_membership_candidates", "near_groups", "dependence_r2", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE",
            "OVERLAP_MIN_R2", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
 
 OVERLAP_THRESHOLD = 0.3
@@ -324,6 +324,24 @@ def dependence_r2(X: np.ndarray, labels: np.ndarray, memberships: np.ndarray, ca
     return out
 
 
+def extra_membership_candidates(memberships: np.ndarray, labels: np.ndarray,
+                                threshold: float = OVERLAP_THRESHOLD, distances: np.ndarray | None = None,
+                                max_distance: float = OVERLAP_DISTANCE) -> np.ndarray:
+    """``muscles × groups`` mask of the extra memberships that pass the share and distance tests
+    of :func:`overlapping_groups` (never a muscle's primary group); the dependence test comes after."""
+    memberships = np.asarray(memberships, dtype=np.float64)
+    labels = np.asarray(labels, dtype=np.int64)
+    if not 0 < threshold <= 1:
+        raise ValueError(f"threshold must be in (0, 1], got {threshold}")
+    if not max_distance > 0:
+        raise ValueError(f"max_distance must be > 0, got {max_distance}")
+    ok = memberships >= threshold
+    ok[np.arange(len(labels)), labels] = False
+    if distances is not None and np.isfinite(max_distance):
+        ok &= near_groups(distances, labels) <= max_distance
+    return ok
+
+
 def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
                        threshold: float = OVERLAP_THRESHOLD, distances: np.ndarray | None = None,
                        max_distance: float = OVERLAP_DISTANCE, lengths: np.ndarray | None = None,
@@ -346,16 +364,9 @@ def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
     """
     memberships = np.asarray(memberships, dtype=np.float64)
     labels = np.asarray(labels, dtype=np.int64)
-    if not 0 < threshold <= 1:
-        raise ValueError(f"threshold must be in (0, 1], got {threshold}")
-    if not max_distance > 0:
-        raise ValueError(f"max_distance must be > 0, got {max_distance}")
     if not 0 <= min_r2 <= 1:
         raise ValueError(f"min_r2 must be in [0, 1], got {min_r2}")
-    ok = memberships >= threshold
-    ok[np.arange(len(labels)), labels] = False  # the primary group is not an extra membership
-    if distances is not None and np.isfinite(max_distance):
-        ok &= near_groups(distances, labels) <= max_distance
+    ok = extra_membership_candidates(memberships, labels, threshold, distances, max_distance)
     if lengths is not None and min_r2 > 0:
         r2 = dependence_r2(lengths, labels, memberships, zip(*np.nonzero(ok)), random_state=random_state)
         for (i, g), value in r2.items():

@@ -43,6 +43,7 @@ from tqdm.auto import tqdm
 from grouping.discovery.babbling import DynamicConfig, babble
 from grouping.discovery.estimator import MuscleGrouper
 from grouping.discovery.metrics import consistency_rates
+from grouping.discovery.pipeline import AUTO_BY_MODE
 from grouping.discovery.spatial import muscle_distances
 from grouping.discovery.truth import bundled_truth
 from musclegym.io import atomic_write_bytes, atomic_write_text
@@ -230,7 +231,7 @@ def main() -> int:
         dyn_rows: dict[str, list] = {}
         ests = estimators(body, len(truth), args.quick)
         ests["paper"].set_params(batch_size=50)
-        ests["ours"].set_params(combine="gated")  # musclegym group's default for dynamic babbling
+        ests["ours"].set_params(combine=AUTO_BY_MODE["dynamic"]["combine"])  # as musclegym group does
         ests = {"paper": ests["paper"], "ours": ests["ours"]}
         babble_seconds = []
         for seed in tqdm(range(args.trials), desc=f"{body} dynamic", unit="trial"):

@@ -126,6 +126,14 @@ def _truth_for(body: str, model) -> tuple[dict[str, list[str]], str]:
     return derive_truth(model), "derived"
 
 
+#: What the grouper's ``"auto"`` settings mean for each babbling mode. ICA overlap assumes joints
+#: that move independently (posture babbling), and without the dynamics a correlation can only
+#: come from a shared joint, so it needs no spatial gate; dynamic babbling couples far-apart
+#: muscles through the whole body (docs/grouping.md §2, §4).
+AUTO_BY_MODE = {"posture": {"overlap": "ica", "combine": "additive"},
+                "dynamic": {"overlap": "none", "combine": "gated"}}
+
+
 def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) -> dict[str, Any]:
     """Run all trials; return the result mapping of the ``musclegym group`` JSON contract."""
     cfg = config or GroupingConfig()
@@ -155,16 +163,11 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
             n_groups = max(1, len(names) // 2)
             logger.warning("%s: %d muscles cannot fill %d ground-truth groups with ≥ 2 muscles "
                            "each; using %d groups", body, len(names), len(truth), n_groups)
-    # ICA overlap assumes independent joints, and a correlation without a shared joint happens only
-    # through the dynamics: overlap and the additive affinity for posture babbling, gated for dynamic
     data: BabblingData | None = None
     if cfg.data is not None:
         data = load_babbling(cfg.data, muscle_names=names)
-    posture = (cfg.mode if data is None else data.mode) == "posture"  # recorded data: what the file says
-    if params.get("overlap") == "auto":
-        params["overlap"] = "ica" if posture else "none"
-    if params.get("combine") == "auto":
-        params["combine"] = "additive" if posture else "gated"
+    mode = cfg.mode if data is None else data.mode  # recorded data: what the file says
+    params.update({k: v for k, v in AUTO_BY_MODE[mode].items() if params.get(k) == "auto"})
     estimator = MuscleGrouper(**{**params, "n_groups": n_groups}, muscle_names=names, progress=cfg.progress)
     estimator.check_feasible(len(names))  # fail before any babbling
     if cfg.distances is not None:

@@ -30,15 +30,43 @@ def _planted(seed: int = 0):
 
 
 def test_check_estimator_passes_but_for_the_listed_checks():
+    """The configuration the README names: connections="func", every other parameter at its
+    default (check_estimator's random X has no muscle distances, which "both" needs)."""
     from sklearn.utils.estimator_checks import check_estimator
 
-    est = MuscleGrouper(n_groups=2, connections="func", n_restarts=1, min_x=1)
+    est = MuscleGrouper(connections="func")
+    assert {k: v for k, v in est.get_params().items() if k != "connections"} == \
+        {k: v for k, v in MuscleGrouper().get_params().items() if k != "connections"}
     results = check_estimator(est, expected_failed_checks=EXPECTED_FAILED_CHECKS, on_fail=None, on_skip=None)
     failed = sorted({r["check_name"] for r in results if r["status"] == "failed"})
     assert failed == [], failed
     xfailed = {r["check_name"] for r in results if r["status"] == "xfail"}
     assert xfailed == set(EXPECTED_FAILED_CHECKS)  # the listed ones really fail (a stale entry would not)
     assert sum(r["status"] == "passed" for r in results) > 30
+
+
+def test_default_connections_ask_for_the_distances_instead_of_grouping_by_function_alone():
+    X, d, truth = _planted()
+    with pytest.raises(ValueError, match=r"connections='both' needs the muscle distance matrix \(fit\(X, distances="):
+        MuscleGrouper(n_groups=3).fit(X)
+    with pytest.raises(ValueError, match="connections='spac' needs the muscle distance matrix"):
+        MuscleGrouper(n_groups=3, connections="spac").fit(X)
+
+
+def test_group_help_is_plain_text_and_says_what_no_groups_value_does(capsys, monkeypatch):
+    import re
+
+    from grouping.cli import main
+
+    monkeypatch.setenv("COLUMNS", "300")  # rich wraps less
+    with pytest.raises(SystemExit) as exit_:
+        main(["group", "--help"])
+    assert exit_.value.code == 0
+    text = " ".join(capsys.readouterr().out.replace("│", " ").split())
+    assert not re.search(r":(func|class|mod|meth|data|attr):|``", text), re.findall(r".{30}(?:``|:func:).{30}", text)
+    groups = text[text.index("--groups"):text.index("--connections")]
+    assert "Without a value (the default): the number of ground-truth groups" in groups
+    assert "auto: chosen from the data" in groups
 
 
 def test_fit_clone_is_fitted_and_groups_mapping():

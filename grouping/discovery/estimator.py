@@ -68,12 +68,15 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
     """Group muscles from babbling data with functional and spatial connections.
 
     Args:
-        n_groups: number of groups N_g; ``None`` or ``"auto"`` chooses it from the data: the
-            largest drop in the dendrogram of the independent sources of the lengths
-            (:func:`grouping.discovery.overlap.choose_n_groups`), at most M/min_x.
+        n_groups: number of groups N_g; ``None`` (the default) or ``"auto"`` chooses it from
+            the data: the largest drop in the dendrogram of the independent sources of the
+            lengths (:func:`grouping.discovery.overlap.choose_n_groups`), at most M/min_x.
+            ``musclegym group`` gives None another meaning: the number of ground-truth groups.
         muscle_names: the muscle (column) names, when ``X`` is not a DataFrame; they become
             ``feature_names_in_`` and the members of ``groups_``.
-        connections: ``both`` (the paper's Both), ``func`` or ``spac``.
+        connections: ``both`` (the paper's Both), ``func`` or ``spac``; ``both`` and ``spac``
+            need the muscle distances (``fit(X, distances=...)``; ``musclegym group`` passes
+            the model's, or ``--distances``).
         functional: ``correlation`` (|corr(l_i, l_j)|), ``mutual_info`` (muscle–muscle
             affinities, no latent vertices) or ``autoencoder`` (the paper's decoder weights,
             a bipartite x–z graph).
@@ -159,13 +162,15 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
     Every fit resets all of them.
 
     scikit-learn: ``clone``, ``get_params``/``set_params``, ``check_is_fitted`` and
-    ``sklearn.utils.estimator_checks.check_estimator`` work. ``check_estimator`` is run (in
-    ``tests/test_estimator.py``) on ``MuscleGrouper(n_groups=2, connections="func",
-    n_restarts=1, min_x=1)``: its random ``X`` carries no muscle distances, which Spac/Both
-    need, and the default ``n_groups=None`` is not implemented yet. Every check passes except
-    those in :data:`EXPECTED_FAILED_CHECKS`: ``check_clustering`` expects one label per
-    *sample*, while this estimator labels the features (muscles), like
-    ``FeatureAgglomeration``, which scikit-learn exempts from that check.
+    ``sklearn.utils.estimator_checks.check_estimator`` work. ``check_estimator`` passes (in
+    ``tests/test_estimator.py``) on ``MuscleGrouper(connections="func")``, every other
+    parameter at its default: its random ``X`` carries no muscle distances, so the default
+    ``connections="both"`` (and ``"spac"``) raise the ``ValueError`` that asks for them, on
+    purpose — grouping by function alone when the distances are missing would silently run
+    another method than the one asked for. Every check passes except those in
+    :data:`EXPECTED_FAILED_CHECKS`: ``check_clustering`` expects one label per *sample*,
+    while this estimator labels the features (muscles), like ``FeatureAgglomeration``,
+    which scikit-learn exempts from that check.
     """
 
     _parameter_constraints: dict = {

@@ -9,6 +9,7 @@ from __future__ import annotations
 import inspect
 import logging
 import os
+import re
 import time
 from dataclasses import asdict, dataclass, field, make_dataclass
 from pathlib import Path
@@ -60,6 +61,21 @@ _NOT_HYPERPARAMETERS = ("muscle_names", "random_state", "progress")
 _ALIASES = {"n_groups": ("--groups",), "n_latent": ("--latent",), "n_iter": ("--iterations",),
             "n_restarts": ("--restarts",), "distance_noise_std": ("--distance-noise",),
             "use_abs": ("--signed-weights",)}
+#: Flags whose meaning in ``musclegym group`` differs from the estimator's parameter.
+_CLI_HELP = {
+    "n_groups": "number of groups N_g. Without a value (the default): the number of ground-truth "
+                "groups (--truth, the body's groups.json, or the groups derived from the model's "
+                "joints), fewer when the muscles cannot fill that many groups of 2; chosen from the "
+                "data as with 'auto' when there is no ground truth. auto: chosen from the data, the "
+                "largest drop in the dendrogram of the independent sources of the lengths, at most "
+                "muscles/min_x (reported per trial as n_groups and n_groups_criterion).",
+}
+_SPHINX_ROLE = re.compile(r":(?:func|class|mod|meth|data|attr|obj):`~?([^`]+)`")
+
+
+def plain_text(doc: str) -> str:
+    """``doc`` without Sphinx markup (roles and double backquotes), for ``--help`` text."""
+    return _SPHINX_ROLE.sub(r"\1", doc).replace("``", "")
 
 
 def _grouper_params_class() -> type:
@@ -74,14 +90,14 @@ def _grouper_params_class() -> type:
         options = [c for c in constraints.get(name, ()) if isinstance(c, StrOptions)]
         if options and isinstance(param.default, str):  # choices on the command line (n_groups keeps int | "auto")
             annotation = Literal[tuple(sorted(options[0].options))]
-        if name in _ALIASES:
-            annotation = Annotated[annotation, tyro.conf.arg(aliases=_ALIASES[name])]
+        if name in _ALIASES or name in _CLI_HELP:
+            annotation = Annotated[annotation, tyro.conf.arg(aliases=_ALIASES.get(name), help=_CLI_HELP.get(name))]
         fields.append((name, annotation, field(default=param.default)))
     cls = make_dataclass("GrouperParams", fields)
     cls.__module__ = __name__
     doc = inspect.getdoc(MuscleGrouper) or ""
-    cls.__doc__ = ("The MuscleGrouper hyperparameters (generated from its signature)."
-                   + doc[doc.index("\n\nArgs:"):doc.index("\n\nAttributes:")])
+    cls.__doc__ = plain_text("The MuscleGrouper hyperparameters (generated from its signature)."
+                             + doc[doc.index("\n\nArgs:"):doc.index("\n\nAttributes:")])
     return cls
 
 
@@ -94,10 +110,10 @@ def _grouper_params() -> Any:
 
 @dataclass
 class GroupingConfig:
-    """Everything ``musclegym group`` can set; the grouper's part is :class:`GrouperParams`."""
+    """Everything musclegym group can set; the grouper's part is GrouperParams."""
 
     trials: int = 1
-    """Number of trials; trial t uses seed ``seed + t``."""
+    """Number of trials; trial t uses seed seed + t."""
     seed: int = 0
     """First seed S (trials use S, S+1, ...)."""
     mode: Literal["posture", "dynamic"] = "posture"
@@ -111,8 +127,8 @@ class GroupingConfig:
     truth: str | None = None
     """A ground-truth groups.json to score against (default: the bundled one, or derived)."""
     grouper: Annotated[GrouperParams, tyro.conf.OmitArgPrefixes] = field(default_factory=_grouper_params)
-    """The MuscleGrouper hyperparameters; n_groups None = the number of ground-truth groups,
-    ``auto`` = chosen from the data (reported per trial as n_groups and n_groups_criterion)."""
+    """The MuscleGrouper hyperparameters (their defaults are the estimator's; --groups differs:
+    without a value it is the number of ground-truth groups)."""
     model_kwargs: Annotated[dict, tyro.conf.Suppress] = field(default_factory=dict)
     """Model-loading fixes (see musclegym.model.load_model)."""
     progress: Annotated[bool, tyro.conf.Suppress] = True

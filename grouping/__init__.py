@@ -70,6 +70,8 @@ _LAZY = {
     "run_parallel": "grouping.learn.parallel",
     "split_sizes": "grouping.learn.autoencoders",
     "compare_split_autoencoders": "grouping.learn.autoencoders",
+    "GroupCommandAction": "grouping.learn.commands",
+    "ResidualRamp": "grouping.learn.commands",
 }
 
 __all__ = sorted(_LAZY)

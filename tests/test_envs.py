@@ -351,3 +351,108 @@ def test_reach_targets_are_reachable(body):
     np.testing.assert_allclose(env.data.site_xpos[env._hand_ids], env.target_pos, atol=1e-9)
     reward, info = env._reward(np.zeros(env.n_muscles))
     assert info["success"] and reward == pytest.approx(0.1)
+
+
+# A MyoSuite-style body: muscle length ranges written into the file (MuJoCo keeps them), one
+# muscle across a joint locked by an equality (its length never changes under kinematics and
+# lies above its written range), one with both ends on one body (a constant length just above
+# a written range much narrower than 5 % of it).
+MYO_STYLE_XML = """
+<mujoco model="myostyle">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002"/>
+  <default>
+    <default class="muscle"><muscle ctrllimited="true" ctrlrange="0 1"/></default>
+    <joint damping="0.5" armature="0.01"/>
+  </default>
+  <worldbody>
+    <body name="base" pos="0 0 1">
+      <geom type="capsule" size="0.03" fromto="0 0 0 0 0 -0.3" mass="1"/>
+      <site name="base_front" pos="0.05 0 -0.05"/>
+      <site name="base_back" pos="-0.05 0 -0.05"/>
+      <site name="base_a" pos="0.03 0 -0.1"/>
+      <site name="base_b" pos="0.03 0 -0.25"/>
+      <body name="upper" pos="0 0 -0.3">
+        <joint name="hinge" axis="0 1 0" range="-1.2 1.2"/>
+        <geom type="capsule" size="0.025" fromto="0 0 0 0 0 -0.3" mass="0.5"/>
+        <site name="upper_front" pos="0.04 0 -0.1"/>
+        <site name="upper_back" pos="-0.04 0 -0.1"/>
+        <site name="upper_low" pos="0.03 0 -0.25"/>
+        <body name="lower" pos="0 0 -0.3">
+          <joint name="locked" axis="0 1 0" range="-1 1"/>
+          <geom type="capsule" size="0.02" fromto="0 0 0 0 0 -0.2" mass="0.3"/>
+          <site name="lower_front" pos="0.03 0 -0.1"/>
+          <site name="tip" pos="0 0 -0.2"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <equality><joint name="lock" joint1="locked" polycoef="0.3 0 0 0 0"/></equality>
+  <tendon>
+    <spatial name="flexor_tendon"><site site="base_front"/><site site="upper_front"/></spatial>
+    <spatial name="extensor_tendon"><site site="base_back"/><site site="upper_back"/></spatial>
+    <spatial name="locked_tendon"><site site="upper_low"/><site site="lower_front"/></spatial>
+    <spatial name="rigid_tendon"><site site="base_a"/><site site="base_b"/></spatial>
+  </tendon>
+  <actuator>
+    <muscle name="flexor" class="muscle" tendon="flexor_tendon" force="50" lengthrange="0.2 0.5"/>
+    <muscle name="extensor" class="muscle" tendon="extensor_tendon" force="50" lengthrange="0.2 0.5"/>
+    <muscle name="locked" class="muscle" tendon="locked_tendon" force="20" lengthrange="0.05 0.1"/>
+    <muscle name="rigid" class="muscle" tendon="rigid_tendon" force="20" lengthrange="0.1498 0.1499"/>
+  </actuator>
+</mujoco>
+"""
+ALL_BLOCKS = {"observe_velocity": True, "observe_force": True, "observe_activation": True}
+
+
+def _stays_inside(env: gym.Env, n_steps: int, seed: int = 0) -> None:
+    """check_env (warnings are errors), then every observation of a seeded random rollout."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+    space = env.observation_space
+    names = [f"{block}[{i}]" for block, size in env.unwrapped.observation_structure.items() for i in range(size)]
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for t in range(n_steps + 1):
+        outside = np.flatnonzero(~((obs >= space.low) & (obs <= space.high)))
+        assert outside.size == 0, (t, [(names[i], obs[i], space.low[i], space.high[i]) for i in outside[:3]])
+        obs, *_ = env.step(rng.uniform(0, 1, env.action_space.shape).astype(np.float32))
+
+
+@pytest.mark.parametrize("task", ["Babble", "Pose"])
+def test_locked_and_out_of_range_muscles_stay_inside_the_space(tmp_path, task):
+    path = tmp_path / "myostyle.xml"
+    path.write_text(MYO_STYLE_XML)
+    env = gym.make(f"musclegym/{task}-v0", body=str(path), **ALL_BLOCKS)
+    u = env.unwrapped
+    assert u.muscle_names == ["flexor", "extensor", "locked", "rigid"]
+    # the case: the locked and rigid muscles sit above their written length ranges, and their
+    # length never changes over postures
+    lr = u.model.actuator_lengthrange[u._muscle_ids]
+    env.reset(seed=0)
+    assert np.all(u.muscle_length[2:] > lr[2:, 1] + 1e-4)
+    from musclegym.kinematics import length_sweep
+
+    lo, hi = length_sweep(u.model, u._muscle_ids, 50)
+    np.testing.assert_allclose(lo[2:], hi[2:], atol=1e-12)
+    _stays_inside(env, 200)
+    if task == "Pose":
+        env = gym.make("musclegym/Pose-v0", body=str(path), observe_error=True)
+        _stays_inside(env, 50)
+
+
+@pytest.mark.thirdparty
+@needs_models
+@pytest.mark.parametrize("rel, kwargs", [
+    ("mujoco_arm26/arm26.xml", {"fix_lengthrange": True}),
+    ("myo_finger/myofinger_v0.xml", {}),
+    ("myoconverter_leg6dof9musc/leg6dof9musc_cvt3.xml", {"strip_unknown_attributes": True}),
+])
+@pytest.mark.parametrize("task", ["Babble", "Pose"])
+def test_third_party_models_stay_inside_the_space(rel, kwargs, task):
+    # leg6dof9musc: random activations drive its knee 0.5 rad past its range (vastus
+    # intermedius 1.3 spans shorter than any posture in the ranges): the lower length bound of a
+    # spatial tendon is 0. (Episodes later its simulation diverges, and then no bound holds.)
+    env = gym.make(f"musclegym/{task}-v0", body=str(SHARED_MODELS / rel), **kwargs, **ALL_BLOCKS)
+    _stays_inside(env, 100)

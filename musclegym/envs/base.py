@@ -24,7 +24,7 @@ import numpy as np
 from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import DEFAULT_SIZE, MujocoEnv
 
-from musclegym.kinematics import apply_joint_equalities, scalar_joints
+from musclegym.kinematics import apply_joint_equalities, length_sweep, scalar_joints
 from musclegym.model import (
     ASSETS_DIR,
     available_bodies,
@@ -40,6 +40,12 @@ logger = logging.getLogger(__name__)
 __all__ = ["MuscleEnv", "DEFAULT_FRAME_SKIP"]
 
 DEFAULT_FRAME_SKIP = 10
+#: Random postures swept (besides ``qpos0`` and the keyframes) for the muscle-length bounds.
+LENGTH_BOUND_POSTURES = 256
+#: Least margin of a length bound, as a part of the muscle's length: a muscle whose length the
+#: sweep never sees change (a locked joint, both ends on one body) still moves a little under
+#: physics (equality constraints are soft).
+LENGTH_BOUND_MIN_MARGIN = 0.05
 #: Per-muscle observation blocks, in the order they appear in the observation.
 MUSCLE_BLOCKS = ("muscle_length", "muscle_velocity", "muscle_force", "muscle_activation")
 
@@ -182,6 +188,7 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
         self._action = np.zeros(self.n_muscles)  # clipped activation command of the last step
 
         self._init_joint_tables()
+        self._reach_lo, self._reach_hi = self._reachable_lengths()
         self._key_id = -1
         if keyframe is not None:
             self._key_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, keyframe)
@@ -224,21 +231,53 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
         """Hook: ({block name: (low, high)} of the task's observation blocks, per-muscle names)."""
         return OrderedDict(), ()
 
+    def _reachable_lengths(self) -> tuple[np.ndarray, np.ndarray]:
+        """(min, max) length per muscle the model can reach: a kinematic sweep of random postures
+        in the joint ranges (equality couplings and locks enforced), ``qpos0`` and the keyframes,
+        joined with the model's lengthrange where it has one (lo < hi). A written lengthrange
+        may miss the real lengths (third-party models), so it never narrows the sweep."""
+        m, ids = self.model, self._muscle_ids
+        extra = m.qpos0[None]
+        if m.nkey:
+            extra = np.concatenate([extra, m.key_qpos.reshape(m.nkey, m.nq)])
+        lo, hi = length_sweep(m, ids, LENGTH_BOUND_POSTURES, seed=0, extra_qpos=extra)
+        lr = m.actuator_lengthrange[ids]
+        valid = lr[:, 1] > lr[:, 0]
+        return np.where(valid, np.minimum(lo, lr[:, 0]), lo), np.where(valid, np.maximum(hi, lr[:, 1]), hi)
+
     def _length_bounds(self, noise: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Lengthrange widened by one span each way (joint limits are soft) and 10 noise std."""
-        lr = self.model.actuator_lengthrange[self._muscle_ids]
-        return lr[:, 0] - self._length_range - 10 * noise, lr[:, 1] + self._length_range + 10 * noise
+        """The reachable lengths (:meth:`_reachable_lengths`) widened each way by their span
+        (joint limits are soft), at least :data:`LENGTH_BOUND_MIN_MARGIN` of the length (and
+        1e-3 model extents), and by 10 noise std. A spatial tendon's length (a sum of path
+        segments) is never negative, so its lower bound reaches down to 0 (× the gear's sign):
+        a body driven past its joint limits (myoconverter's leg6dof9musc under random
+        activations: a knee 0.5 rad beyond its range) shortens muscles further than any span."""
+        lo, hi = self._reach_lo, self._reach_hi
+        floor = np.maximum(LENGTH_BOUND_MIN_MARGIN * np.maximum(np.abs(lo), np.abs(hi)),
+                           1e-3 * float(self.model.stat.extent))
+        margin = np.maximum(hi - lo, floor)
+        low, high = lo - margin, hi + margin
+        m, ids = self.model, self._muscle_ids
+        spatial = m.actuator_trntype[ids] == int(mujoco.mjtTrn.mjTRN_TENDON)
+        if m.ntendon:  # a fixed tendon (joint elements) may have any sign
+            first = m.tendon_adr[np.where(spatial, m.actuator_trnid[ids, 0], 0)]
+            spatial &= m.wrap_type[first] != int(mujoco.mjtWrap.mjWRAP_JOINT)
+        gear = m.actuator_gear[ids, 0]
+        low = np.where(spatial & (gear > 0), np.minimum(low, 0.0), low)
+        high = np.where(spatial & (gear < 0), np.maximum(high, 0.0), high)
+        return low - 10 * noise, high + 10 * noise
 
     def _muscle_bounds(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Finite observation bounds that no physical reading reaches (documented in docs/envs.md).
 
-        Velocity: the whole length range within one physics step. Tension: 20 × the peak
+        Velocity: the whole width of the length bounds within one physics step. Tension: 20 × the peak
         isometric force of a MuJoCo muscle (its force-length, force-velocity and passive curves
         stay below ~2.5 × it), the force range of a force-limited actuator, 1e9 N otherwise.
         Activation: [0, 1] (the control range for actuators without activation dynamics).
         """
         m, ids = self.model, self._muscle_ids
-        v = self._length_range / m.opt.timestep + 10 * self._velocity_noise_std
+        lo, hi = self._length_bounds()
+        v = (hi - lo) / m.opt.timestep + 10 * self._velocity_noise_std
         force = np.full(self.n_muscles, 1e9)
         for k, i in enumerate(ids):
             if m.actuator_forcelimited[i]:

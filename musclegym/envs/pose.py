@@ -117,8 +117,10 @@ class PoseEnv(MuscleEnv):
     def _task_blocks(self):
         blocks = OrderedDict(target_length=self._length_bounds())
         if self._observe_error:
-            # observed length within lengthrange ± one span ± 10 noise std, target within lengthrange
-            bound = 2.0 + 10.0 * self._length_noise_std / self._length_range
+            # the observed length and the target each lie within their length bounds
+            obs_lo, obs_hi = self._length_bounds(self._length_noise_std)
+            tgt_lo, tgt_hi = blocks["target_length"]
+            bound = np.maximum(obs_hi - tgt_lo, tgt_hi - obs_lo) / self._length_range
             blocks["length_error"] = (-bound, bound)
         return blocks, tuple(blocks)
 

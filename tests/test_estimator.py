@@ -156,32 +156,77 @@ def test_save_and_load_groups(tmp_path):
         MuscleGrouper(n_groups=3).save(tmp_path / "x.json")
 
 
-def test_cli_defaults_are_the_estimators():
-    """One configuration source: every grouper flag of ``musclegym group`` defaults to the
-    estimator's own default, and every estimator hyperparameter is a flag."""
-    from grouping.cli import parse_tyro_command
-    from grouping.discovery.pipeline import GrouperParams, GroupingConfig
-
-    signature = inspect.signature(MuscleGrouper.__init__).parameters
-    fields = {f.name: f.default for f in dataclasses.fields(GrouperParams)}
-    assert set(fields) == set(signature) - {"self", "muscle_names", "random_state", "progress"}
-    for name, default in fields.items():
-        assert default == signature[name].default, name
-    parsed = parse_tyro_command("group", ["arm"]).config
-    assert dataclasses.asdict(parsed) == dataclasses.asdict(GroupingConfig())
-    assert dataclasses.asdict(parsed.grouper) == fields
-    # the flags users know still work
-    args = parse_tyro_command("group", ["arm", "--groups", "4", "--restarts", "2", "--iterations", "9",
-                                        "--latent", "5", "--signed-weights", "--spatial-floor", "0.3"])
-    g = args.config.grouper
-    assert (g.n_groups, g.n_restarts, g.n_iter, g.n_latent, g.use_abs, g.spatial_floor) == (4, 2, 9, 5, False, 0.3)
+class _Captured(Exception):
+    """Raised by the patched fit: the estimator ``musclegym group`` built, caught before work."""
 
 
-def test_partition_default_floor_is_the_estimators():
-    from grouping.discovery.partition import muscle_affinity
+def _estimator_of_the_cli(monkeypatch, *flags: str) -> dict:
+    """The parameters of the estimator that ``musclegym group arm FLAGS`` fits (babbling 50 samples)."""
+    from grouping.cli import main
 
-    floor = inspect.signature(muscle_affinity).parameters["spatial_floor"].default
-    assert floor == inspect.signature(MuscleGrouper).parameters["spatial_floor"].default == 0.2
+    captured: dict = {}
+
+    def fit(self, X, y=None, **kwargs):
+        captured.update(self.get_params(deep=False))
+        raise _Captured
+
+    monkeypatch.setattr(MuscleGrouper, "fit", fit)
+    with pytest.raises(_Captured):
+        main(["group", "arm", "--samples", "50", "--no-plot", "--no-progress", *flags])
+    return captured
+
+
+def test_group_cli_fits_the_estimators_own_defaults(monkeypatch):
+    """What ``musclegym group`` fits is MuscleGrouper() but for what a run documents it sets:
+    N = the ground truth's (arm: 3), the body's muscle names, the trial's seed, no progress bars
+    and the babbling mode's meaning of the "auto" settings."""
+    from grouping.discovery.pipeline import AUTO_BY_MODE
+    from musclegym.model import load_model, muscle_names
+
+    expected = MuscleGrouper().get_params(deep=False)
+    expected.update(n_groups=3, muscle_names=muscle_names(load_model("arm")), random_state=0, progress=False,
+                    **AUTO_BY_MODE["posture"])
+    assert _estimator_of_the_cli(monkeypatch) == expected
+
+
+def test_group_cli_flags_reach_the_estimator(monkeypatch):
+    got = _estimator_of_the_cli(monkeypatch, "--groups", "4", "--restarts", "2", "--iterations", "9",
+                                "--latent", "5", "--signed-weights", "--spatial-floor", "0.3",
+                                "--combine", "gated", "--overlap-distance", "inf", "--patience", "None",
+                                "--distance-noise", "0")
+    assert {k: got[k] for k in ("n_groups", "n_restarts", "n_iter", "n_latent", "use_abs", "spatial_floor",
+                                "combine", "overlap_distance", "patience", "distance_noise_std")} == \
+        {"n_groups": 4, "n_restarts": 2, "n_iter": 9, "n_latent": 5, "use_abs": False, "spatial_floor": 0.3,
+         "combine": "gated", "overlap_distance": float("inf"), "patience": None, "distance_noise_std": 0.0}
+    assert _estimator_of_the_cli(monkeypatch, "--groups", "auto")["n_groups"] == "auto"
+
+
+def test_every_hyperparameter_is_a_group_flag(capsys, monkeypatch):
+    from grouping.cli import main
+
+    monkeypatch.setenv("COLUMNS", "300")
+    with pytest.raises(SystemExit):
+        main(["group", "--help"])
+    text = capsys.readouterr().out
+    hyper = set(inspect.signature(MuscleGrouper).parameters) - {"muscle_names", "random_state", "progress"}
+    flag = {name: f"--{name.replace('_', '-')}" for name in hyper}
+    flag["use_abs"] = "--no-use-abs"  # a boolean defaulting to True: the flag turns it off
+    missing = [name for name in sorted(hyper) if flag[name] not in text]
+    assert not missing, missing
+
+
+def test_default_affinity_is_the_documented_formula():
+    """README: A = F + 0.2 · exp(-(d/σ)²), F = |corr| (scaled to a maximum of 1, zero diagonal),
+    σ = the median muscle distance; computed here with numpy alone."""
+    X, d, _ = _planted()
+    est = MuscleGrouper(n_groups=3, distance_noise_std=0.0, random_state=0).fit(X, distances=d)
+    F = np.abs(np.corrcoef(X, rowvar=False))
+    np.fill_diagonal(F, 0.0)
+    F /= F.max()
+    sigma = np.median(d[~np.eye(len(d), dtype=bool)])
+    expected = F + 0.2 * np.exp(-(d / sigma) ** 2)
+    np.fill_diagonal(expected, 0.0)
+    np.testing.assert_allclose(est.affinity_, expected, rtol=0, atol=1e-12)
 
 
 def test_group_cli_writes_files_readable_by_others(tmp_path):

@@ -8,6 +8,7 @@ import torch
 from grouping.discovery.babbling import babble
 from grouping.discovery.validate import BabblingError
 from grouping.discovery.functional import AutoEncoderConnection, correlation_affinity, mutual_info_affinity, standardize
+from grouping.discovery.overlap import choose_n_groups
 from grouping.discovery.spatial import (
     DistanceError,
     add_distance_noise,
@@ -148,3 +149,95 @@ def test_validate_user_distances(tmp_path):
     (tmp_path / "x.csv").write_text("a,b\n1,2\n")
     with pytest.raises(DistanceError, match="cannot read"):
         load_distances(tmp_path / "x.csv", 2)
+
+
+def _mixed_scales(n=700, m=9, seed=1):
+    """Lengths of very different offsets and scales, some columns correlated, some not."""
+    rng = np.random.default_rng(seed)
+    z = rng.normal(size=(n, 3))
+    X = z @ rng.normal(size=(3, m)) + 0.5 * rng.normal(size=(n, m))
+    return X * rng.uniform(1e-3, 10, m) + rng.uniform(-5, 5, m)
+
+
+def test_correlation_affinity_is_numpys_abs_corrcoef():
+    X = _mixed_scales()
+    expected = np.abs(np.corrcoef(X, rowvar=False))
+    np.fill_diagonal(expected, 0.0)
+    np.testing.assert_allclose(correlation_affinity(X), expected, rtol=0, atol=1e-12)
+
+
+def test_mutual_info_affinity_is_sklearns_normalized_mutual_information():
+    """On equally populated quantile bins (ranks by scipy), I(i;j)/sqrt(H(i)H(j)) is sklearn's
+    normalized_mutual_info_score with the geometric mean."""
+    from scipy.stats import rankdata
+    from sklearn.metrics import normalized_mutual_info_score
+
+    X = _mixed_scales(n=640)
+    n, m = X.shape
+    n_bins = 8
+    bins = [np.minimum((rankdata(X[:, j], method="ordinal").astype(int) - 1) * n_bins // n, n_bins - 1)
+            for j in range(m)]
+    assert all(np.bincount(b).tolist() == [n // n_bins] * n_bins for b in bins)  # equally populated
+    expected = np.array([[0.0 if i == j else normalized_mutual_info_score(bins[i], bins[j], average_method="geometric")
+                          for j in range(m)] for i in range(m)])
+    got = mutual_info_affinity(X, n_bins=n_bins, max_samples=n)  # all samples: no subset
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-10)
+
+
+def test_large_body_float32_correlation_path(monkeypatch):
+    """Above FLOAT32_MIN_MUSCLES (2000) the |corr| is computed in float32 column blocks: lowered
+    to 4 here, it must match float64 to float32 precision and still name a bad muscle."""
+    import grouping.discovery.functional as functional
+
+    X = _mixed_scales(m=12)
+    exact = correlation_affinity(X)
+    monkeypatch.setattr(functional, "FLOAT32_MIN_MUSCLES", 4)
+    fast = correlation_affinity(X)
+    assert fast.dtype == np.float32
+    np.testing.assert_allclose(fast, exact, rtol=0, atol=2e-6)
+    assert np.all(np.diag(fast) == 0) and fast.min() >= 0 and fast.max() <= 1
+    names = [f"m{i}" for i in range(12)]
+    X[5, 9] = np.nan
+    with pytest.raises(BabblingError, match="'m9'.*NaN"):
+        correlation_affinity(X, names)
+
+
+def test_large_body_randomized_svd_sources_and_float32_pipeline(monkeypatch):
+    """The > 2000-muscle paths with their thresholds lowered to a few muscles: ICA on randomized-SVD
+    components (overlap.DENSE_MAX_MUSCLES), float32 babbling (pipeline.FLOAT32_MIN_MUSCLES) and
+    the float32 |corr| find the same groups as the dense float64 paths on a 3-group arm."""
+    import grouping.discovery.functional as functional
+    import grouping.discovery.overlap as overlap
+    import grouping.discovery.pipeline as pipeline
+    from grouping.discovery.pipeline import GroupingConfig, run_grouping
+
+    def run():
+        cfg = GroupingConfig(samples=3000, progress=False)
+        return run_grouping("arm", cfg)["trials"][0]
+
+    dense = run()
+    dtypes = []
+    real_fit = pipeline.MuscleGrouper.fit
+
+    def fit(self, X, *args, **kwargs):
+        dtypes.append(np.asarray(X).dtype)
+        return real_fit(self, X, *args, **kwargs)
+
+    monkeypatch.setattr(pipeline.MuscleGrouper, "fit", fit)
+    for module, name in ((overlap, "DENSE_MAX_MUSCLES"), (pipeline, "FLOAT32_MIN_MUSCLES"),
+                         (functional, "FLOAT32_MIN_MUSCLES")):
+        monkeypatch.setattr(module, name, 4)
+    large = run()
+    assert dtypes == [np.float32]
+    assert sorted(map(sorted, large["primary"])) == sorted(map(sorted, dense["primary"]))
+    assert large["metrics"]["A0"] == dense["metrics"]["A0"] == 1.0
+    # the shares themselves: per muscle, the randomized-SVD ICA puts its variance in the same
+    # group's sources as the dense one
+    X = babble(load_model("arm"), 3000, seed=0).lengths
+    monkeypatch.setattr(overlap, "DENSE_MAX_MUSCLES", 2000)
+    s_dense = overlap.source_shares(X, random_state=0)
+    monkeypatch.setattr(overlap, "DENSE_MAX_MUSCLES", 4)
+    s_large = overlap.source_shares(X, random_state=0)
+    assert s_large.shape[0] == s_dense.shape[0] == X.shape[1]
+    np.testing.assert_allclose(s_large.sum(axis=1), 1.0)
+    assert choose_n_groups(s_large, max_groups=8)[0] == choose_n_groups(s_dense, max_groups=8)[0]

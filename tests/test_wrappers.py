@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -128,9 +129,27 @@ def test_validation_names_muscle_and_group():
 
 @pytest.mark.parametrize("env_id", ["musclegym/ArmPose-v0", "musclegym/ArmReach-v0"])
 def test_check_env_on_wrapped(env_id):
-    env = GroupedAction(GroupedObservation(gym.make(env_id), ARM_TRUTH, overlap="duplicate"), ARM_TRUTH)
-    check_env(env.unwrapped, skip_render_check=True)
-    check_env(env, skip_render_check=True)
+    """check_env on the wrapped env itself (its Dict spaces; warnings are errors but the one that
+    says a wrapper is applied), then a seeded rollout: every Dict observation lies in the
+    wrapper's space and is the plain env's observation, regrouped."""
+    grouped_obs = GroupedObservation(gym.make(env_id), ARM_TRUTH, overlap="duplicate")
+    env = GroupedAction(grouped_obs, ARM_TRUTH)
+    assert isinstance(env.observation_space, gym.spaces.Dict) and isinstance(env.action_space, gym.spaces.Dict)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=".*is different from the unwrapped version")
+        check_env(env, skip_render_check=True)
+    plain = gym.make(env_id)
+    obs, _ = env.reset(seed=4)
+    flat, _ = plain.reset(seed=4)
+    env.action_space.seed(4)
+    for _ in range(5):
+        assert env.observation_space.contains(obs)
+        np.testing.assert_array_equal(grouped_obs.ungroup_observation(obs), flat)
+        action = env.action_space.sample()
+        obs, reward, *_ = env.step(action)
+        flat, reward_plain, *_ = plain.step(env.ungroup_action(action))
+        assert reward == reward_plain
 
 
 def test_layout_policy_kwargs_cover_everything():

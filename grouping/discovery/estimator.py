@@ -200,7 +200,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "hidden": [Interval(Integral, 1, None, closed="left")],
         "overlap": [StrOptions({"auto", "ica", "none"})],
         "overlap_threshold": [Interval(Real, 0, 1, closed="right")],
-        "overlap_distance": [Interval(Real, 0, None, closed="neither")],
+        "overlap_distance": [Interval(Real, 0, None, closed="right")],  # inf turns the test off
         "overlap_min_r2": [Interval(Real, 0, 1, closed="both")],
         "source_purity": [Interval(Real, 0, 1, closed="both")],
         "progress": ["boolean"],

@@ -32,12 +32,13 @@ import tyro  # noqa: E402
 
 from envs_assets.synthetic import SynthArgs  # noqa: E402
 from grouping.discovery.pipeline import GroupingConfig  # noqa: E402
+from musclegym.io import check_output_path  # noqa: E402
 
 logger = logging.getLogger(__name__)
 
 __all__ = ["BabbleCommand", "GroupCommand", "ModelFixes", "run_group", "run_babble", "main"]
 
-_USER_ERRORS = (ValueError, FileNotFoundError, KeyError, IsADirectoryError, PermissionError)
+_USER_ERRORS = (ValueError, FileNotFoundError, KeyError, IsADirectoryError, NotADirectoryError, PermissionError)
 
 
 @dataclass
@@ -47,7 +48,7 @@ class ModelFixes:
     fix_lengthrange: bool = False
     """compute muscle length ranges from joint ranges (fix for 'Lengthrange computation did not converge')"""
     strip_unknown_attributes: bool = False
-    """drop MJCF attributes this MuJoCo no longer knows (fix for 'unrecognized attribute')"""
+    """drop MJCF attributes this MuJoCo does not know (fix for 'unrecognized attribute')"""
 
     def kwargs(self) -> dict:
         return {k: True for k, v in dataclasses.asdict(self).items() if v}
@@ -116,9 +117,9 @@ def run_babble(args: BabbleCommand) -> int:
             noise = args.noise
         if args.samples is not None and args.samples < 1:
             raise ValueError(f"--samples must be ≥ 1, got {args.samples}")
+        out = check_output_path(args.out or f"{Path(str(args.body)).stem}_{args.mode}.npz")
         data = babble(args.body, args.samples, mode=args.mode, seed=args.seed, model_kwargs=args.fixes.kwargs(),
                       dynamic=dyn, noise_std=noise, progress=not args.no_progress)
-        out = Path(args.out or f"{Path(str(args.body)).stem}_{args.mode}.npz")
         save_babbling(out, data)
     except _USER_ERRORS as err:
         return _error("babble", err)
@@ -150,11 +151,13 @@ def run_group(args: GroupCommand) -> int:
             value = getattr(cfg, name)
             if value is not None and value < 1:
                 raise ValueError(f"--{name} must be ≥ 1, got {value}")
+        out = check_output_path(args.out or f"{Path(str(args.body)).stem}_groups.json")
+        if not args.no_plot:
+            check_output_path(out.with_suffix(".png"), flag="--out (its PNG)")
         apply_presets(args)
         cfg.model_kwargs = args.fixes.kwargs()
         cfg.progress = not args.no_progress
         result = run_grouping(args.body, cfg)
-        out = Path(args.out or f"{Path(str(args.body)).stem}_groups.json")
         model = load_model(args.body, **cfg.model_kwargs) if not args.no_plot else None
         path, png = write_result(result, out, model=model, plot=not args.no_plot)
     except _USER_ERRORS as err:
@@ -219,6 +222,15 @@ def main(argv: list[str] | None = None) -> int:
     while argv and argv[0] in ("-v", "--verbose"):
         verbose = True
         argv.pop(0)
+    try:
+        return _main(argv, verbose)
+    except KeyboardInterrupt:  # Ctrl-C: one line, the shell's status for SIGINT, no traceback
+        command = argv[0] if argv and not argv[0].startswith("-") else ""
+        print(f"musclegym{' ' + command if command else ''}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str], verbose: bool) -> int:
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("OpenGL").setLevel(logging.WARNING)
     if argv and argv[0] in _TYRO_COMMANDS:

@@ -62,8 +62,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import musclegym  # noqa: F401  (registers the environments)
-    from musclegym.io import atomic_write_bytes
+    from musclegym.io import atomic_write_bytes, check_output_path
     from musclegym.model import load_spec
+
+    out = check_output_path(args.out or f"{Path(str(args.body)).stem}.png", folder_must_exist=True)
 
     keys = [k.name for k in load_spec(args.body, strip_unknown_attributes=args.strip_unknown_attributes).keys]
     if args.keyframe is None:
@@ -90,7 +92,6 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     buffer = io.BytesIO()
     imsave(buffer, image, format="png")
-    out = Path(args.out or f"{Path(str(args.body)).stem}.png")
     atomic_write_bytes(out, buffer.getvalue())
     print(f"wrote {out}")
     return 0
@@ -100,7 +101,7 @@ def add_model_fix_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fix-lengthrange", action="store_true",
                         help="compute muscle length ranges from joint ranges (fix for 'Lengthrange computation did not converge')")
     parser.add_argument("--strip-unknown-attributes", action="store_true",
-                        help="drop MJCF attributes this MuJoCo no longer knows (fix for 'unrecognized attribute')")
+                        help="drop MJCF attributes this MuJoCo does not know (fix for 'unrecognized attribute')")
 
 
 def add_env_commands(sub) -> None:
@@ -115,7 +116,7 @@ def add_env_commands(sub) -> None:
 
     p = sub.add_parser("render", help="render a body to a PNG")
     p.add_argument("body", help="bundled body name or MJCF path")
-    p.add_argument("--out", help="PNG path (default: BODY.png)")
+    p.add_argument("--out", help="PNG path, in an existing folder (default: BODY.png)")
     p.add_argument("--keyframe", default=None, help="keyframe to show (default: spread if the model has it, else home/qpos0)")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=640)

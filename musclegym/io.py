@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_savez"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_savez", "check_output_path",
+           "parse_key_values"]
 
 
 def _umask() -> int:
@@ -24,9 +25,28 @@ def _umask() -> int:
     return mask
 
 
+def check_output_path(path: str | os.PathLike, *, flag: str = "--out", folder_must_exist: bool = False) -> Path:
+    """Check, before any work, that ``path`` can be written as a file; one-line errors name it.
+
+    ``IsADirectoryError`` if ``path`` is a folder, ``NotADirectoryError`` if a part of its
+    folder is a file, and with ``folder_must_exist`` ``FileNotFoundError`` if its folder does
+    not exist (else the write creates it)."""
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{flag} {path}: is a folder; give the path of the file to write")
+    for folder in (path.parent, *path.parent.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                raise NotADirectoryError(f"{flag} {path}: {folder} is a file, not a folder")
+            break
+    if folder_must_exist and not path.parent.is_dir():
+        raise FileNotFoundError(f"{flag} {path}: folder {path.parent} does not exist")
+    return path
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; creates the parent folder."""
-    path = Path(path)
+    path = check_output_path(path, flag="cannot write")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -71,3 +91,18 @@ def atomic_savez(path: str | os.PathLike, **arrays: Any) -> Path:
     return atomic_write_bytes(path, buffer.getvalue())
 
 
+
+
+def parse_key_values(items: list[str] | tuple[str, ...], flag: str = "--env-kwarg") -> dict[str, Any]:
+    """``["KEY=VALUE", ...]`` (a command line's keyword flags) → a dict; VALUE is read as JSON
+    when it parses (``true``, ``3``, ``[0.1, 0.2]``), else kept as a string."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.isidentifier():
+            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE with KEY a keyword name")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out

@@ -179,8 +179,9 @@ def load_spec(
         body_or_path: a bundled body name (see :func:`available_bodies`) or an MJCF path.
         fix_lengthrange: replace MuJoCo's simulated muscle length ranges by kinematic ones
             (the fix for "Lengthrange computation did not converge").
-        strip_unknown_attributes: drop attributes that the installed MuJoCo's schema no longer
-            knows (the fix for "Schema violation: unrecognized attribute"), with a warning.
+        strip_unknown_attributes: drop attributes that the installed MuJoCo does not know
+            (the fix for "Schema violation: unrecognized attribute", e.g. in MJCF written for
+            an older MuJoCo), with a warning naming each.
         free_base: give the root body of a fixed-base model a free joint.
     """
     path = resolve_model_path(body_or_path)
@@ -197,11 +198,12 @@ def load_spec(
             spec.modelfiledir = str(path.parent)  # assets resolve from the original folder
             logger.warning("%s: removed attributes unknown to MuJoCo %s: %s", path,
                            mujoco.__version__, "; ".join(removed))
-        elif _UNKNOWN_ATTR.search(message):
+        elif match := _UNKNOWN_ATTR.search(message):
+            attr, element = match.group(1), match.group(2)
             raise ModelLoadError(
-                f"{_parse_error(path, message)}. "
-                "The attribute was removed from MuJoCo's schema; load with "
-                "strip_unknown_attributes=True (CLI: --strip-unknown-attributes) to drop it."
+                f"{_parse_error(path, message)}. {attr!r} is an unknown attribute of <{element}> for "
+                f"MuJoCo {mujoco.__version__} (a typo, or one another MuJoCo version knows); to load "
+                "the model without it: strip_unknown_attributes=True (CLI: --strip-unknown-attributes)."
             ) from None
         else:
             raise ModelLoadError(_parse_error(path, message)) from None

@@ -148,3 +148,65 @@ def test_load_groups_sources_and_errors(tmp_path):
     bad.write_text('{"groups": ')
     with pytest.raises(GroupingFileError, match="not valid JSON"):
         load_truth_json(bad)
+
+
+def test_render_out_in_a_missing_folder_is_an_error(tmp_path, capsys):
+    out = tmp_path / "nonexistent" / "x.png"
+    assert main(["render", "arm", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"musclegym render: error: --out {out}: folder {out.parent} does not exist"
+    assert not out.parent.exists()  # not created
+    (tmp_path / "file").write_text("")
+    assert main(["render", "arm", "--out", str(tmp_path / "file" / "x.png")]) == 2
+    assert f"{tmp_path / 'file'} is a file, not a folder" in capsys.readouterr().err
+
+
+def test_atomic_write_to_a_folder_names_it(tmp_path):
+    with pytest.raises(IsADirectoryError, match=f"{tmp_path}: is a folder"):
+        atomic_write_json(tmp_path, {})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unknown_attribute_is_called_unknown_and_names_the_fix(tmp_path):
+    bogus = tmp_path / "bogus.xml"
+    bogus.write_text('<mujoco>\n<worldbody>\n<body>\n<joint bogus="1"/>\n<geom size="0.1"/>\n</body>\n'
+                     '</worldbody>\n</mujoco>\n')
+    with pytest.raises(ModelLoadError) as err:
+        load_model(bogus)
+    message = str(err.value)
+    assert message.startswith(f"{bogus}:4: ") and "\n" not in message
+    assert "'bogus' is an unknown attribute of <joint>" in message
+    assert "--strip-unknown-attributes" in message and "removed" not in message
+
+
+def test_ctrl_c_is_one_line_and_status_130(capsys, monkeypatch):
+    import musclegym.commands as commands
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(commands, "_cmd_bodies", interrupted)
+    assert main(["bodies"]) == 130
+    assert capsys.readouterr().err == "musclegym bodies: interrupted\n"
+
+
+def test_ctrl_c_during_babbling_prints_no_traceback(tmp_path):
+    """The real thing: SIGINT to a running ``musclegym babble`` (once its progress bar shows)."""
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen([sys.executable, "-m", "grouping.cli", "babble", "arm", "--mode", "dynamic",
+                             "--samples", "100000", "--out", str(tmp_path / "never.npz")],
+                            cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        first = proc.stderr.read(1)  # it logs and draws its bar on stderr: babbling has begun
+        proc.send_signal(signal.SIGINT)
+        err = (first + proc.stderr.read()).decode()
+        assert proc.wait(timeout=60) == 130, err
+    finally:
+        proc.kill()
+    assert "Traceback" not in err and err.rstrip().endswith("musclegym babble: interrupted"), err[-500:]
+    assert list(tmp_path.iterdir()) == []  # nothing written, no temporary file left

@@ -221,3 +221,35 @@ def test_readme_grouped_learning_snippet_runs_as_written(tmp_path, monkeypatch):
     assert list(grouped.observation_space.spaces) == list(groups)  # Dict keys in grouping order
     assert namespace["model"].num_timesteps >= 256
     assert set(namespace["agents"].possible_agents) == set(groups)
+
+
+def test_out_naming_a_folder_fails_before_any_work(tmp_path, capsys, monkeypatch):
+    import grouping.discovery.pipeline as pipeline
+
+    def never(*args, **kwargs):
+        raise AssertionError("grouped although --out cannot be written")
+
+    monkeypatch.setattr(pipeline, "run_grouping", never)
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    assert main(["group", "arm", "--out", str(folder), *FAST]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"musclegym group: error: --out {folder}: is a folder; give the path of the file to write"
+    assert list(folder.iterdir()) == [] and sorted(p.name for p in tmp_path.iterdir()) == ["adir"]
+    (tmp_path / "x.png").mkdir()  # the PNG beside the JSON
+    assert main(["group", "arm", "--out", str(tmp_path / "x.json"), *FAST]) == 2
+    assert f"--out (its PNG) {tmp_path / 'x.png'}: is a folder" in capsys.readouterr().err
+    assert main(["babble", "arm", "--out", str(folder), "--samples", "10", "--no-progress"]) == 2
+    assert f"--out {folder}: is a folder" in capsys.readouterr().err
+
+
+def test_data_of_another_body_says_which(tmp_path, capsys):
+    from grouping.discovery.babbling import babble
+    from grouping.discovery.babbling_data import save_babbling
+
+    save_babbling(tmp_path / "arm.npz", babble("arm", 100, seed=0))
+    out = tmp_path / "r.json"
+    _fails(capsys, ["group", "musashi", "--data", str(tmp_path / "arm.npz"), "--out", str(out), *FAST],
+           f"{tmp_path / 'arm.npz'}: this data was recorded on arm (16 muscles), not musashi (74 muscles)", out)
+    assert main(["group", "musashi", "--data", str(tmp_path / "arm.npz"), "--out", str(out), *FAST]) == 2
+    assert "did you mean" not in capsys.readouterr().err

@@ -104,12 +104,18 @@ def test_action_round_trip_and_scatter():
     assert r1 == r2
 
 
-def test_validation_names_muscle_and_group():
+def test_validation_names_muscle_and_group(tmp_path):
     names = list(_arm().unwrapped.muscle_names)
     groups = _partition(names)
     bad = {**groups, "g0": groups["g0"] + ["not_a_muscle"]}
     with pytest.raises(ValueError, match="'g0'.*'not_a_muscle'"):
         GroupedObservation(_arm(), bad)
+    typo = {g: [("bicepz" if m == "biceps" else m) for m in ms] for g, ms in groups.items()}
+    with pytest.raises(ValueError, match="names muscle 'bicepz', which the env does not have; did you mean 'biceps'"):
+        GroupedAction(_arm(), typo)
+    (tmp_path / "typo.json").write_text(json.dumps({"groups": typo}))
+    with pytest.raises(ValueError, match=f"{tmp_path / 'typo.json'}: group .* did you mean 'biceps'"):
+        GroupedObservation(_arm(), tmp_path / "typo.json")
     missing = {**groups, "g1": groups["g1"][1:]}
     with pytest.raises(ValueError, match=groups["g1"][0]):
         GroupedAction(_arm(), missing)

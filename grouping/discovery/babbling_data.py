@@ -53,8 +53,12 @@ def save_babbling(path: str | os.PathLike, data: BabblingData) -> Path:
     )
 
 
-def load_babbling(path: str | os.PathLike, muscle_names: list[str] | None = None) -> BabblingData:
+def load_babbling(path: str | os.PathLike, muscle_names: list[str] | None = None,
+                  model: str | None = None) -> BabblingData:
     """Read a babbling ``.npz``; with ``muscle_names`` check they match the file's, in order.
+
+    ``model`` (the body or MJCF path the names are of) words the mismatch: data recorded on
+    another model says so rather than suggest a muscle of it.
 
     Raises:
         BabblingError: not a babbling file, missing keys, bad lengths, or mismatched names.
@@ -69,7 +73,7 @@ def load_babbling(path: str | os.PathLike, muscle_names: list[str] | None = None
                 raise BabblingError(f"{path}: not a babbling file (missing {', '.join(missing)})")
             lengths = np.array(z["lengths"], dtype=float)
             names = [str(n) for n in z["muscle_names"]]
-            model, mode = str(z["model"]), str(z["mode"])
+            recorded_on, mode = str(z["model"]), str(z["mode"])
             seed = int(z["seed"])
             config = json.loads(str(z["config"]))
     except BabblingError:
@@ -78,10 +82,14 @@ def load_babbling(path: str | os.PathLike, muscle_names: list[str] | None = None
         raise BabblingError(f"{path}: not a readable babbling .npz ({type(err).__name__}: {err})") from None
     check_lengths(lengths, names, where=str(path))
     if muscle_names is not None and list(muscle_names) != names:
+        if model is not None and str(model) != recorded_on:
+            raise BabblingError(f"{path}: this data was recorded on {recorded_on} ({len(names)} muscles), "
+                                f"not {model} ({len(muscle_names)} muscles); record {model}'s with "
+                                f"musclegym babble {model}")
         extra = sorted(set(names) - set(muscle_names))
         absent = sorted(set(muscle_names) - set(names))
         detail = (f"file has {extra[:5]} the model lacks; model has {absent[:5]} the file lacks"
                   + (did_you_mean(extra[0], absent) if extra and absent else "")
                   if extra or absent else "same muscles in a different order")
         raise BabblingError(f"{path}: muscle names do not match the model ({detail})")
-    return BabblingData(lengths, names, model, mode, None if seed < 0 else seed, config)
+    return BabblingData(lengths, names, recorded_on, mode, None if seed < 0 else seed, config)

@@ -181,7 +181,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
                            "each; using %d groups", body, len(names), len(truth), n_groups)
     data: BabblingData | None = None
     if cfg.data is not None:
-        data = load_babbling(cfg.data, muscle_names=names)
+        data = load_babbling(cfg.data, muscle_names=names, model=body)
     mode = cfg.mode if data is None else data.mode  # recorded data: what the file says
     params.update({k: v for k, v in AUTO_BY_MODE[mode].items() if params.get(k) == "auto"})
     estimator = MuscleGrouper(**{**params, "n_groups": n_groups}, muscle_names=names, progress=cfg.progress)

@@ -63,6 +63,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from musclegym.model import did_you_mean
+
 logger = logging.getLogger(__name__)
 
 __all__ = [
@@ -274,7 +276,9 @@ def resolve_groups(
             raise ValueError(f"group {group!r} must be a list of muscle names, not a string")
         for m in muscles:
             if m not in index:
-                raise ValueError(f"group {group!r} names muscle {m!r}, which the env does not have")
+                where = "" if grouping.source == "mapping" else f"{grouping.source}: "
+                raise ValueError(f"{where}group {group!r} names muscle {m!r}, which the env does not have"
+                                 + did_you_mean(m, muscle_names))
             if group in owners.get(m, []):
                 raise ValueError(f"group {group!r} lists muscle {m!r} twice")
             owners.setdefault(m, []).append(group)

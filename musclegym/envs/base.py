@@ -73,7 +73,7 @@ class MuscleEnv(MujocoEnv, utils.EzPickle):
     | `frame_skip` | int | `10` | physics steps per `step` (`dt = frame_skip * timestep`) |
     | `free_base` | bool | `False` | give the root body a free joint (humanoids are mounted at `pelvis` by default) |
     | `fix_lengthrange` | bool | `False` | compute muscle length ranges from joint ranges (for models whose compile-time length-range simulation fails) |
-    | `strip_unknown_attributes` | bool | `False` | drop MJCF attributes the installed MuJoCo no longer knows |
+    | `strip_unknown_attributes` | bool | `False` | drop MJCF attributes the installed MuJoCo does not know (e.g. from an older MuJoCo) |
     | `scene` | bool | `True` | for a bundled body, load its `scene.xml` (floor, lights); a path is loaded as is |
     | `keyframe` | str or None | `"home"` | keyframe to reset to, when the model has it (else `qpos0`) |
     | `observe_velocity` | bool | `False` | add `muscle_velocity` (m/s) |

@@ -272,3 +272,36 @@ def test_grouper_save_format(tmp_path):
     assert primary[1][0] in layout.groups_by_name()["group1"]  # the partition, not the overlapping groups
     over = GroupLayout.from_env(env, read_grouping(path, partition="groups"), overlap="duplicate")
     assert names.index(primary[1][0]) in over.group_indices["group0"]
+
+
+def test_one_grouping_reader_and_unmoved_muscles_the_same_way(tmp_path):
+    """load_groups (grouping.discovery) is a thin call to read_grouping, the one reader the
+    wrappers use: a result trial with unmoved muscles gives the same mapping (their own group)
+    either way, and that mapping goes straight into the wrappers (train.py --trial K)."""
+    import grouping.discovery.schemas as schemas
+    from grouping.discovery.estimator import MuscleGrouper
+
+    assert read_grouping is schemas.read_grouping and UNMOVED_GROUP == schemas.UNMOVED_GROUP
+    env = gym.make("musclegym/ArmPose-v0")
+    names = list(env.unwrapped.muscle_names)
+    unmoved, primary, overlapping = _with_unmoved(names)
+    path = tmp_path / "result.json"
+    path.write_text(json.dumps({"body": "arm", "muscles": names, "trials": [
+        {"seed": 0, "groups": [names[:8], names[8:]], "metrics": {"A0": 0.5}},
+        {"seed": 1, "groups": overlapping, "primary": primary, "unmoved": unmoved, "metrics": {"A0": 1.0}}]}))
+    for trial in (0, 1, None):
+        mapping = schemas.load_groups(path, trial=trial, muscle_names=names)
+        assert mapping == read_grouping(path, trial=trial).with_unmoved()
+        assert GroupLayout.from_env(env, mapping).groups_by_name() == \
+            GroupLayout.from_env(env, path, trial=trial).groups_by_name()
+    assert schemas.load_groups(path, trial=1)[UNMOVED_GROUP] == unmoved
+    assert UNMOVED_GROUP not in schemas.load_groups(path, trial=0)
+    # a saved grouper whose babbling left a muscle unmoved: the same group, both readers
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(400, len(names)))
+    X[:, 3] = 0.25
+    est = MuscleGrouper(n_groups=2, connections="func", muscle_names=names, random_state=0).fit(X)
+    est.save(tmp_path / "saved.json")
+    mapping = schemas.load_groups(tmp_path / "saved.json", muscle_names=names)
+    assert mapping[UNMOVED_GROUP] == [names[3]] and mapping == read_grouping(tmp_path / "saved.json").with_unmoved()
+    GroupedAction(GroupedObservation(gym.make("musclegym/ArmPose-v0"), mapping), mapping)  # covers every muscle

@@ -512,7 +512,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
 
         ``groups`` is ``primary_`` (a partition of the moved muscles); ``overlapping_groups``,
         ``memberships`` (rows in ``muscles`` order), ``unmoved`` and the chosen ``n_groups``
-        sit beside it. Read it back with :func:`grouping.load_groups` (the partition).
+        sit beside it. Read it back with :func:`grouping.load_groups` (the partition, the
+        unmoved muscles as the last group) or :func:`grouping.discovery.schemas.read_grouping`.
         """
         from musclegym.io import atomic_write_json
 

@@ -50,19 +50,19 @@ not depend on the order in which a grouping file lists them.
 """
 from __future__ import annotations
 
-import json
 import logging
 import os
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+# the one grouping reader (its unmoved muscles, trials and formats) lives with the file schemas
+from grouping.discovery.schemas import UNMOVED_GROUP, Grouping, read_grouping
 from musclegym.model import did_you_mean
 
 logger = logging.getLogger(__name__)
@@ -81,158 +81,7 @@ __all__ = [
 
 OverlapRule = Literal["auto", "first", "duplicate", "error"]
 SHARED_KEY = "shared"
-UNMOVED_GROUP = "unmoved"
 _OVERLAP_RULES = ("auto", "first", "duplicate", "error")
-_PARTITIONS = ("auto", "primary", "groups")
-
-
-@dataclass(frozen=True)
-class Grouping:
-    """A grouping as read from a mapping or a file.
-
-    Attributes:
-        groups: group name → muscle names, in the grouping's order (without the unmoved group).
-        unmoved: muscles set aside as unmoved; they become the :data:`UNMOVED_GROUP` group.
-        overlapping: the source documents overlapping groups (a ground truth, a result's
-            ``groups``), so ``overlap="auto"`` resolves them with ``"first"``.
-        source: where it came from (a path, or ``"mapping"``), for messages.
-    """
-
-    groups: dict[str, list[str]]
-    unmoved: tuple[str, ...] = ()
-    overlapping: bool = False
-    source: str = "mapping"
-
-    def with_unmoved(self) -> dict[str, list[str]]:
-        """``groups`` plus the unmoved group (last) when there are unmoved muscles."""
-        out = {g: list(m) for g, m in self.groups.items()}
-        if self.unmoved:
-            if UNMOVED_GROUP in out:
-                raise ValueError(
-                    f"{self.source}: a group is named {UNMOVED_GROUP!r} and the grouping also lists unmoved muscles; "
-                    "rename the group"
-                )
-            in_groups = {m: g for g, ms in out.items() for m in ms}
-            for m in self.unmoved:
-                if m in in_groups:
-                    raise ValueError(f"{self.source}: muscle {m!r} is listed as unmoved and in group {in_groups[m]!r}")
-            if len(set(self.unmoved)) != len(self.unmoved):
-                dup = sorted({m for m in self.unmoved if self.unmoved.count(m) > 1})
-                raise ValueError(f"{self.source}: 'unmoved' lists {', '.join(dup)} more than once")
-            out[UNMOVED_GROUP] = list(self.unmoved)
-        return out
-
-
-def _name_lists(value: Any, where: str, key: str) -> dict[str, list[str]]:
-    """A result's ``groups``/``primary``: a list of muscle lists (named group0, group1, ...) or a mapping."""
-    if isinstance(value, Mapping):
-        return {str(k): list(v) for k, v in value.items()}
-    if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
-        if not all(isinstance(g, Sequence) and not isinstance(g, (str, bytes)) for g in value):
-            raise ValueError(f"{where}: {key!r} must be a list of muscle-name lists or a mapping")
-        return {f"group{i}": list(g) for i, g in enumerate(value)}
-    raise ValueError(f"{where}: {key!r} must be a list of muscle-name lists or a mapping, not {type(value).__name__}")
-
-
-def _unmoved_list(value: Any, where: str) -> tuple[str, ...]:
-    if value is None:
-        return ()
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or not all(isinstance(m, str) for m in value):
-        raise ValueError(f"{where}: 'unmoved' must be a list of muscle names")
-    return tuple(value)
-
-
-def _from_structured(data: Mapping[str, Any], where: str, partition: str, *, truth: bool,
-                     outer: Mapping[str, Any] | None = None) -> Grouping:
-    """A result trial (or a result-shaped mapping) or a ground truth: groups / primary / unmoved."""
-    unmoved = _unmoved_list(data.get("unmoved", (outer or {}).get("unmoved")), where)
-    if data.get("overlapping_groups") is not None:  # MuscleGrouper.save: "groups" is the partition
-        data = {"primary": data.get("groups"), "groups": data["overlapping_groups"]}
-        if data["primary"] is None:
-            raise ValueError(f"{where}: 'overlapping_groups' without 'groups' (the partition)")
-    has_primary = data.get("primary") is not None
-    if partition == "primary" and not has_primary:
-        raise ValueError(f"{where}: partition='primary' requested but there is no 'primary' partition")
-    if partition != "groups" and has_primary:
-        groups, overlapping = _name_lists(data["primary"], where, "primary"), False
-    else:
-        if data.get("groups") is None:
-            raise ValueError(f"{where}: no 'groups'")
-        groups = _name_lists(data["groups"], where, "groups")
-        # a truth documents overlap; so does a result that says so by carrying a primary partition
-        overlapping = truth or has_primary or bool(data.get("overlapping", False))
-    return Grouping(groups=groups, unmoved=unmoved, overlapping=overlapping, source=where)
-
-
-def _read_json(path: str | os.PathLike) -> Any:
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such grouping file")
-    try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path}: not a valid JSON grouping file ({err})") from None
-
-
-def read_grouping(
-    source: Mapping[str, Any] | str | os.PathLike | Grouping,
-    *,
-    trial: int | None = None,
-    partition: Literal["auto", "primary", "groups"] = "auto",
-) -> Grouping:
-    """Read a grouping from a mapping, a result JSON, a ``groups.json`` or a :class:`Grouping`.
-
-    Args:
-        source: a plain mapping group → muscles; a result-shaped mapping (with ``"trials"``, or
-            with ``"groups"`` / ``"primary"`` / ``"unmoved"`` holding lists); a file path.
-        trial: trial of a result (default: the best one, :func:`grouping.discovery.schemas.best_trial_index`).
-        partition: ``"auto"`` — the ``primary`` partition when present, else ``groups``;
-            ``"primary"`` — require it; ``"groups"`` — the (possibly overlapping) groups.
-
-    Raises:
-        ValueError: malformed content, naming the file (or ``mapping``) and the field.
-    """
-    if partition not in _PARTITIONS:
-        raise ValueError(f"partition must be one of {', '.join(_PARTITIONS)}, not {partition!r}")
-    if isinstance(source, Grouping):
-        return source
-    if isinstance(source, (str, os.PathLike)):
-        from grouping.discovery.schemas import best_trial_index, load_result_json
-
-        where = str(source)
-        data = _read_json(source)
-        if isinstance(data, Mapping) and "trials" in data:
-            data = load_result_json(source)  # checks the result's shape, naming file and field
-        elif not (isinstance(data, Mapping) and "groups" in data):
-            raise ValueError(f"{where}: neither a musclegym grouping result (with 'trials') nor a groups.json (with 'groups')")
-        truth = "trials" not in data and "overlapping_groups" not in data and "unmoved" not in data
-    elif isinstance(source, Mapping):
-        from grouping.discovery.schemas import best_trial_index
-
-        where, data, truth = "mapping", source, False
-        structured = "trials" in data or any(
-            k in data and not (isinstance(data[k], Sequence) and all(isinstance(m, str) for m in data[k]))
-            for k in ("groups", "primary")
-        )
-        if not structured:
-            return Grouping(groups={str(k): list(v) if not isinstance(v, (str, bytes)) else v for k, v in data.items()})
-    else:
-        raise TypeError(
-            f"groups must be a mapping of group name to muscle names, a grouping file or a Grouping, not {type(source).__name__}"
-        )
-    if "trials" in data:
-        trials = data["trials"]
-        if not isinstance(trials, Sequence) or not trials:
-            raise ValueError(f"{where}: 'trials' must be a non-empty list")
-        n = len(trials)
-        if trial is None:
-            trial = best_trial_index(data)
-        if not -n <= trial < n:
-            raise ValueError(f"{where}: trial {trial} requested, file has {n} trial(s)")
-        return _from_structured(trials[trial], f"{where} trial {trial}", partition, truth=False, outer=data)
-    if trial is not None:
-        raise ValueError(f"{where}: trial {trial} requested, but this is not a result with trials")
-    return _from_structured(data, where, partition, truth=truth)
 
 
 def resolve_groups(

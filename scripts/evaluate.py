@@ -115,9 +115,20 @@ def _run_info(args: Args) -> dict[str, Any]:
     grouped_ppo = algo == "ppo" and str(summary.get("variant", "")).startswith("grouped")
     return {
         "env": env_id, "algo": algo, "env_kwargs": kwargs, "grouped_ppo": grouped_ppo,
+        "commands": summary.get("commands"),
         "seed": args.seed if args.seed is not None else int(saved.get("eval_seed", 10_000)),
         "episodes": args.episodes if args.episodes is not None else int(saved.get("eval_episodes") or 5),
     }
+
+
+def make_env(env_id: str, env_kwargs: dict, command_kwargs: dict | None = None, **extra) -> gym.Env:
+    """The run's env, under its :class:`~grouping.learn.commands.GroupCommandAction` when it had one."""
+    env = gym.make(env_id, **env_kwargs, **extra)
+    if command_kwargs is not None:
+        from grouping.learn.commands import GroupCommandAction
+
+        env = GroupCommandAction(env, **command_kwargs)
+    return env
 
 
 def load_run(model_dir: Path, env_id: str, algo: str, env_kwargs: dict | None = None, grouped_ppo: bool = False):
@@ -238,10 +249,17 @@ def main(argv: list[str] | None = None) -> dict:
     if args.video != "none" and not 0 <= args.video_episode < n_episodes:
         raise SystemExit(f"--video-episode {args.video_episode} is not one of the {n_episodes} episode(s)")
     model, normalizer = load_run(args.model_dir, env_id, algo, make_kwargs, run["grouped_ppo"])
+    command_kwargs = None
+    if run["commands"]:  # the run acted through group commands: the same wrapper, the same weights
+        from grouping.learn.commands import command_wrapper_kwargs
+
+        probe = gym.make(env_id, **make_kwargs)
+        command_kwargs = command_wrapper_kwargs(probe.unwrapped.model, run["commands"])
+        probe.close()
     out = args.out or args.model_dir / "eval"
     out.mkdir(parents=True, exist_ok=True)
 
-    env = gym.make(env_id, **make_kwargs)
+    env = make_env(env_id, make_kwargs, command_kwargs)
     episodes = []
     for k in tqdm(range(n_episodes), desc="episodes", disable=not args.progress):
         episodes.append(run_episode(env, model, normalizer, seed + k, args.deterministic))
@@ -250,7 +268,8 @@ def main(argv: list[str] | None = None) -> dict:
     video_path = None
     if args.video != "none":
         os.environ.setdefault("MUJOCO_GL", "egl")
-        renv = gym.make(env_id, render_mode="rgb_array", width=args.width, height=args.height, **make_kwargs)
+        renv = make_env(env_id, make_kwargs, command_kwargs, render_mode="rgb_array", width=args.width,
+                        height=args.height)
         frames: list[np.ndarray] = []
         recorded = run_episode(renv, model, normalizer, seed + args.video_episode, args.deterministic, frames,
                                args.frame_every)

@@ -20,15 +20,25 @@ policy trained by :class:`~grouping.learn.ppo.GroupedPPO` with ``--advantage per
 group's own reward, value head and GAE advantage) or ``shared`` (the total reward's advantage
 for every group), or by SB3's plain PPO with ``--advantage joint`` (one joint ratio).
 
+Action spaces (``--action-space``): ``muscles`` (one activation per muscle) or ``commands``
+(:class:`~grouping.learn.commands.GroupCommandAction`: a few signed synergy commands and one
+co-contraction command per group, with an optional per-muscle residual that ``--residual-ramp``
+ramps in). ``--grouping-control random|singletons`` replaces the groups by random groups of the
+same sizes or by one muscle per group (:mod:`grouping.learn.controls`), the controls that show
+whether the groups matter. Any body: ``--env musclegym/Reach-v1 --body model.xml --hand-sites
+tip`` (``--env-kwarg KEY=VALUE`` passes any other env keyword, VALUE read as JSON when it parses).
+
 Examples::
 
     python scripts/train.py --env musclegym/ArmPose-v0 --algo ppo --obs grouped --steps 50000
     python scripts/train.py --env musclegym/MusashiPose-v0 --obs full --seed 1
     python scripts/train.py --env musclegym/MusashiPose-v0 --grouping result.json --algo sac
+    python scripts/train.py --env musclegym/MusashiReach-v1 --action-space commands --advantage shared
 """
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import os
 import sys
@@ -46,7 +56,10 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
+import gymnasium as gym
 import musclegym  # noqa: F401  (registers the env ids)
+from grouping.learn.commands import GroupCommandAction, ResidualRamp, command_wrapper_kwargs
+from grouping.learn.controls import control_groups
 from grouping.learn.policies import (
     ActivationActorCriticPolicy,
     GroupedActorCriticPolicy,
@@ -55,7 +68,7 @@ from grouping.learn.policies import (
 )
 from grouping.learn.ppo import GroupedPPO
 from grouping.learn.wrappers import GroupLayout
-from musclegym.io import atomic_write_json
+from musclegym.io import atomic_write_json, parse_key_values
 from musclegym.model import body_groups_path
 
 
@@ -63,6 +76,12 @@ from musclegym.model import body_groups_path
 class Args:
     env: str = "musclegym/MusashiPose-v0"
     """Gymnasium id of the musclegym environment."""
+    body: str | None = None
+    """Body of a generic id (musclegym/Pose-v0, Reach-v1, ...): a bundled name or an MJCF path."""
+    hand_sites: list[str] | None = None
+    """Reach tasks: the sites to bring to targets (default: the env's)."""
+    env_kwarg: list[str] = dataclasses.field(default_factory=list)
+    """More env keywords, each KEY=VALUE (VALUE parsed as JSON when it parses, e.g. fix_lengthrange=true)."""
     algo: Literal["ppo", "sac"] = "ppo"
     """Learning algorithm."""
     obs: Literal["full", "grouped"] = "grouped"
@@ -75,6 +94,20 @@ class Args:
     """Trial of a result JSON to use (default: the best one)."""
     overlap: Literal["first", "duplicate"] = "first"
     """Rule for muscles listed in two groups (duplicate: observations only)."""
+    grouping_control: Literal["none", "random", "singletons"] = "none"
+    """Replace the groups by a control: random groups of the same sizes (seeded by --control-seed) or one muscle per group."""
+    control_seed: int = 0
+    """Seed of the random control grouping."""
+    action_space: Literal["muscles", "commands"] = "muscles"
+    """muscles: one activation per muscle; commands: per-group synergy + co-contraction commands (GroupCommandAction)."""
+    synergies: Literal["pca", "equal"] = "pca"
+    """Command weights: signed PCA of each group's babbled lengths, or one equal command per group."""
+    residual: float = 0.0
+    """Per-muscle residual scale of the command action space (0: pure group commands)."""
+    residual_ramp: tuple[int, int] | None = None
+    """Ramp the residual scale from 0 to --residual linearly between these two env steps (DynSyn's scheme)."""
+    use_sde: bool = False
+    """State-dependent exploration (gSDE) for the full policy (SB3's use_sde; gaussian actions for PPO)."""
     net_arch: list[int] | None = None
     """Hidden widths: per group for grouped policies (default 24 for PPO, 64 64 for SAC), whole network for full ones (SB3's 64 64)."""
     critic: Literal["grouped", "full"] = "grouped"
@@ -115,7 +148,7 @@ class Args:
     """Normalise observations with running statistics (VecNormalize; saved as vecnormalize.pkl)."""
     norm_reward: bool = False
     """Also scale rewards by VecNormalize's running return std (GroupedPPO scales group rewards alike)."""
-    eval_episodes: int = 4
+    eval_episodes: int = 20
     """Deterministic evaluation episodes (reset seeds eval_seed, eval_seed+1, ...; 0: skip)."""
     eval_seed: int = 100
     """First evaluation reset seed (the same episodes for every run and checkpoint)."""
@@ -140,26 +173,39 @@ class SeededEvalCallback(EvalCallback):
 
     Before each evaluation the eval VecEnv is seeded with ``seed`` (env ``i`` resets with
     ``seed + i``; with as many eval envs as episodes each runs one episode); every evaluation is
-    appended to ``csv_path`` (``step,return_mean,return_std``).
+    appended to ``csv_path`` (``step,return_mean,return_std,success``). ``success`` is the share
+    of episodes whose last step has ``info["success"]`` (Reach: every hand within the success
+    threshold at the episode's end; Pose: the RMS length error below it).
     """
 
     def __init__(self, eval_env, seed: int, csv_path: Path, **kwargs):
         super().__init__(eval_env, **kwargs)
         self.seed, self.csv_path = int(seed), Path(csv_path)
         self.seconds = 0.0  # wall time spent evaluating
-        self.csv_path.write_text("step,return_mean,return_std\n")
+        self.successes: list[float] = []
+        self.csv_path.write_text("step,return_mean,return_std,success\n")
+
+    def _log_success_callback(self, locals_, globals_) -> None:
+        # SB3 reads info["is_success"]; the musclegym tasks report "success"
+        if locals_["done"]:
+            self._is_success_buffer.append(bool(locals_["info"].get("success", False)))
 
     def _on_step(self) -> bool:
-        due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+        # the last rollout's evaluation waits for _on_training_end: the algorithm still updates
+        # the policy after its last step, and the saved model is the updated one
+        final = self.n_calls > 0 and self.num_timesteps >= self.model._total_timesteps
+        due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0 and not final
         if due:
             self.eval_env.seed(self.seed)
             start = time.perf_counter()
-        keep_going = super()._on_step()
+        keep_going = super()._on_step() if due else True  # EvalCallback evaluates exactly when due
         if due:
             self.seconds += time.perf_counter() - start
             returns = self.evaluations_results[-1]
+            success = float(np.mean(self._is_success_buffer)) if self._is_success_buffer else 0.0
+            self.successes.append(success)
             with open(self.csv_path, "a") as f:
-                f.write(f"{self.num_timesteps},{np.mean(returns):.6f},{np.std(returns):.6f}\n")
+                f.write(f"{self.num_timesteps},{np.mean(returns):.6f},{np.std(returns):.6f},{success:.4f}\n")
         return keep_going
 
     def _on_training_start(self) -> None:
@@ -176,17 +222,67 @@ class SeededEvalCallback(EvalCallback):
 def env_kwargs(args: Args) -> dict:
     """``gym.make`` keywords of the run's env (training and evaluation alike)."""
     kwargs: dict = {"observe_error": True} if args.observe_error and "Pose" in args.env else {}
+    if args.body is not None:
+        kwargs["body"] = args.body
+    if args.hand_sites:
+        kwargs["hand_sites"] = list(args.hand_sites)
     if args.frame_skip is not None:
         kwargs["frame_skip"] = args.frame_skip
     if args.episode_steps is not None:
         kwargs["max_episode_steps"] = args.episode_steps
+    try:
+        kwargs.update(parse_key_values(args.env_kwarg))
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
     return kwargs
 
 
-def make_envs(args: Args, n_envs: int, seed: int, monitor_dir: str | None):
+def make_envs(args: Args, n_envs: int, seed: int, monitor_dir: str | None, wrapper_kwargs: dict | None = None):
     vec_cls = SubprocVecEnv if args.vec == "subproc" and n_envs > 1 else DummyVecEnv
+    wrapper = None
+    if wrapper_kwargs is not None:  # the command action space, the same weights in every env
+        wrapper, wrapper_kwargs = GroupCommandAction, dict(wrapper_kwargs)
     return make_vec_env(args.env, n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, monitor_dir=monitor_dir,
-                        env_kwargs=env_kwargs(args))
+                        env_kwargs=env_kwargs(args), wrapper_class=wrapper, wrapper_kwargs=wrapper_kwargs)
+
+
+def resolve_layout(args: Args, env: gym.Env) -> tuple[GroupLayout, str]:
+    """The run's groups as a layout of ``env``'s flat observation: the grouping file (default:
+    the body's groups.json), or the control grouping built from it; and where they came from."""
+    source = args.grouping
+    if source is None:
+        path = body_groups_path(env.unwrapped.body)
+        if path is None:
+            raise SystemExit(f"{env.unwrapped.body} is not a bundled body: pass --grouping result.json "
+                             "(from `musclegym group BODY --out result.json`)")
+        source = str(path)
+    try:
+        layout = GroupLayout.from_env(env, source, overlap=args.overlap, trial=args.trial, check_action=False,
+                                      check_observation=False)
+    except (ValueError, KeyError, OSError) as err:
+        raise SystemExit(f"--grouping {source}: {err}") from None
+    if args.grouping_control != "none":
+        groups = control_groups(args.grouping_control, layout.groups_by_name(), layout.muscle_names,
+                                args.control_seed)
+        layout = GroupLayout.from_env(env, groups, overlap="error", check_action=False, check_observation=False)
+        source = f"{source} ({args.grouping_control} control, seed {args.control_seed})"
+    return layout, source
+
+
+def variant_name(args: Args) -> str:
+    """What distinguishes this run's learner, for run names and tables."""
+    parts = [args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"]
+    if args.action_space == "commands":
+        parts.append(f"commands-{args.synergies}" + (f"-res{args.residual:g}" if args.residual else ""))
+    if args.use_sde:
+        parts.append("sde")
+    if args.grouping_control != "none":
+        parts.append(f"{args.grouping_control}{args.control_seed if args.grouping_control == 'random' else ''}")
+    return "-".join(parts)
+
+
+def layout_muscles(vec_env) -> int:
+    return len(vec_env.get_attr("muscle_names", indices=[0])[0])
 
 
 def actor_parameters(policy) -> int:
@@ -200,61 +296,74 @@ def actor_parameters(policy) -> int:
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    variant = args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"
-    run_name = args.run_name or f"{args.env.split('/')[-1]}__{args.algo}_{args.obs}__{args.seed}"
+    if args.use_sde and args.obs == "grouped":
+        raise SystemExit("--use-sde: the grouped policies do not support gSDE (use it with --obs full)")
+    if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):
+        raise SystemExit("--residual-ramp needs --action-space commands and --residual > 0")
+    variant = variant_name(args)
+    run_name = args.run_name or f"{args.env.split('/')[-1]}__{args.algo}_{variant}__{args.seed}"
     run_dir = Path(args.out) / run_name
-    run_dir.mkdir(parents=True, exist_ok=True)
 
     # seeding: one block (envs: make_vec_env seeds env i with seed + i)
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     np.random.seed(args.seed)
 
-    vec_env = make_envs(args, args.n_envs, args.seed, str(run_dir))  # Monitor: raw returns, before normalising
-    body = vec_env.get_attr("body", indices=[0])[0]
-    eval_env = make_envs(args, args.eval_episodes, args.eval_seed, None) if args.eval_episodes > 0 else None
+    # the groups, and the command action space, are resolved once on a probe env of the run's
+    # configuration (an unknown body, site or muscle fails here, before any run file is written)
+    try:
+        probe = gym.make(args.env, **env_kwargs(args))
+    except Exception as err:  # gym.make re-raises the env's own errors: name them, no traceback
+        raise SystemExit(f"--env {args.env} {env_kwargs(args)}: {type(err).__name__}: {err}") from None
+    body = probe.unwrapped.body
+    layout = grouping_source = None
+    if args.obs == "grouped" or args.action_space == "commands":
+        layout, grouping_source = resolve_layout(args, probe)
+    wrapper_kwargs = commands = command_config = None
+    if args.action_space == "commands":
+        # JSON-able, stored in summary.json: scripts/evaluate.py rebuilds the same wrapper from it
+        command_config = dict(groups=layout.groups_by_name(), synergies=args.synergies, residual=args.residual,
+                              overlap="error", babbling_samples=20_000, random_state=args.seed)
+        wrapper_kwargs = command_wrapper_kwargs(probe.unwrapped.model, command_config)
+        commands = GroupCommandAction(probe, **wrapper_kwargs)
+    probe.close()
+    run_dir.mkdir(parents=True, exist_ok=True)  # after every input check: a failed start leaves nothing
+
+    vec_env = make_envs(args, args.n_envs, args.seed, str(run_dir), wrapper_kwargs)  # Monitor: raw returns
+    eval_env = (make_envs(args, args.eval_episodes, args.eval_seed, None, wrapper_kwargs)
+                if args.eval_episodes > 0 else None)
     if args.normalize:
         vec_env = VecNormalize(vec_env, norm_obs=True, norm_reward=args.norm_reward, gamma=args.gamma)
         if eval_env is not None:
             eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
 
     policy_kwargs: dict = {}
-    grouping_source = args.grouping
-    if args.obs == "grouped":
-        if grouping_source is None:
-            path = body_groups_path(body)
-            if path is None:
-                raise SystemExit(f"{body} is not a bundled body: pass --grouping result.json")
-            grouping_source = str(path)
-        groups = grouping_source
-        muscles = vec_env.get_attr("muscle_names", indices=[0])[0]
-        if args.trial is not None:
-            from grouping.discovery.schemas import load_groups
-
-            groups = load_groups(grouping_source, trial=args.trial, muscle_names=muscles)
-        structure = vec_env.get_attr("observation_structure", indices=[0])[0]
-        per_muscle = vec_env.get_attr("per_muscle_observations", indices=[0])[0]
-        layout = GroupLayout.from_structure(groups, muscles, structure, per_muscle, overlap=args.overlap)
-        policy_kwargs = {**layout.policy_kwargs(), "critic": args.critic}
-        if args.net_arch:
-            policy_kwargs["net_arch"] = list(args.net_arch)
-        atomic_write_json(run_dir / "grouping.json", {
+    if layout is not None:
+        record = {
             "env": args.env, "body": body, "source": grouping_source, "trial": args.trial, "overlap": args.overlap,
-            "muscles": list(layout.muscle_names), "groups": layout.groups_by_name(),
+            "control": args.grouping_control, "muscles": list(layout.muscle_names), "groups": layout.groups_by_name(),
             "observed": {g: [layout.muscle_names[i] for i in layout.group_indices[g]] for g in layout.group_names},
-        })
-    elif args.net_arch:
+        }
+        if commands is not None:
+            record["commands_per_group"] = dict(commands.commands_per_group)
+            record["n_commands"] = int(commands.n_commands)
+        atomic_write_json(run_dir / "grouping.json", record)
+    if args.obs == "grouped":
+        base = commands.policy_kwargs(layout) if commands is not None else layout.policy_kwargs()
+        policy_kwargs = {**base, "critic": args.critic}
+    if args.net_arch:
         policy_kwargs["net_arch"] = list(args.net_arch)
 
     if args.algo == "ppo":
-        policy_kwargs.update(action_dist=args.action_dist)
-        if args.action_dist != "beta":
+        action_dist = "gaussian" if args.use_sde else args.action_dist
+        policy_kwargs.update(action_dist=action_dist)
+        if action_dist != "beta":
             policy_kwargs["log_std_init"] = args.log_std_init
         common = dict(learning_rate=args.learning_rate, n_steps=args.n_steps, batch_size=args.batch_size,
                       gamma=args.gamma, gae_lambda=args.gae_lambda, n_epochs=args.n_epochs,
                       policy_kwargs=policy_kwargs, seed=args.seed, device="cpu", verbose=0)
         if args.obs == "full":
-            model = PPO(ActivationActorCriticPolicy, vec_env, **common)
+            model = PPO(ActivationActorCriticPolicy, vec_env, use_sde=args.use_sde, **common)
         elif args.advantage == "joint":
             model = PPO(GroupedActorCriticPolicy, vec_env, **common)
         else:
@@ -263,30 +372,38 @@ def main(argv: list[str] | None = None) -> dict:
         policy = GroupedSACPolicy if args.obs == "grouped" else "MlpPolicy"
         model = SAC(policy, vec_env, learning_rate=args.learning_rate, batch_size=args.batch_size, gamma=args.gamma,
                     learning_starts=args.learning_starts, policy_kwargs=policy_kwargs, seed=args.seed, device="cpu",
-                    verbose=0)
+                    use_sde=args.use_sde, verbose=0)
     model.set_logger(configure(str(run_dir), ["csv", "tensorboard"]))
     n_params = count_parameters(model.policy)
     n_actor = actor_parameters(model.policy)
     logging.info("%s: %s %s policy, %d parameters (%d in the actor)", run_name, args.algo, variant, n_params, n_actor)
 
     callback = None
+    callbacks = []
     if eval_env is not None:
         every = args.eval_every if args.eval_every > 0 else args.steps  # calls = env steps / n_envs
         callback = SeededEvalCallback(eval_env, args.eval_seed, run_dir / "eval.csv", n_eval_episodes=args.eval_episodes,
                                       eval_freq=max(1, every // args.n_envs), log_path=str(run_dir), deterministic=True,
                                       verbose=0)
+        callbacks.append(callback)
+    if args.residual_ramp is not None:
+        callbacks.append(ResidualRamp(*args.residual_ramp, final_scale=args.residual, initial_scale=0.0))
     start = time.perf_counter()
-    model.learn(total_timesteps=args.steps, callback=callback, progress_bar=args.progress)
+    try:
+        model.learn(total_timesteps=args.steps, callback=callbacks, progress_bar=args.progress)
+    except KeyboardInterrupt:
+        raise SystemExit(f"{run_name}: interrupted at {model.num_timesteps} steps; nothing saved") from None
     seconds = time.perf_counter() - start
     model.save(run_dir / "model.zip")
     if args.normalize:
         vec_env.save(str(run_dir / "vecnormalize.pkl"))
 
-    eval_mean = eval_std = None
+    eval_mean = eval_std = eval_success = None
     eval_seconds = 0.0
     if callback is not None:
         last = callback.evaluations_results[-1]
         eval_mean, eval_std = float(np.mean(last)), float(np.std(last))
+        eval_success = callback.successes[-1]
         eval_seconds = callback.seconds
     summary = {
         "args": dataclasses.asdict(args), "run_name": run_name, "variant": variant, "body": body,
@@ -294,7 +411,9 @@ def main(argv: list[str] | None = None) -> dict:
         "steps": int(model.num_timesteps), "eval_seconds": eval_seconds,
         "steps_per_second": model.num_timesteps / max(seconds - eval_seconds, 1e-9),
         "advantage_used": getattr(model, "advantage_used", None),
-        "eval_return_mean": eval_mean, "eval_return_std": eval_std, "load_average": list(os.getloadavg()),
+        "eval_return_mean": eval_mean, "eval_return_std": eval_std, "eval_success": eval_success,
+        "n_actions": int(np.prod(vec_env.action_space.shape)), "n_muscles": int(layout_muscles(vec_env)),
+        "env_kwargs": env_kwargs(args), "commands": command_config, "load_average": list(os.getloadavg()),
         "command": " ".join([os.path.basename(sys.executable), "scripts/train.py",
                              *(argv if argv is not None else sys.argv[1:])]),
     }
@@ -302,8 +421,8 @@ def main(argv: list[str] | None = None) -> dict:
     vec_env.close()
     if eval_env is not None:
         eval_env.close()
-    logging.info("%s: %.0f s (%.0f training steps/s, evaluations excluded), eval return %s", run_name, seconds,
-                 summary["steps_per_second"], eval_mean)
+    logging.info("%s: %.0f s (%.0f training steps/s, evaluations excluded), eval return %s, success %s", run_name,
+                 seconds, summary["steps_per_second"], eval_mean, eval_success)
     return summary
 
 

@@ -27,7 +27,8 @@ def test_train(tmp_path, algo, obs, advantage):
     _run("train.py", "--env", "musclegym/ArmPose-v0", "--algo", algo, "--obs", obs, "--advantage", advantage,
          "--steps", "256", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--learning-starts", "64",
          "--eval-episodes", "2", "--eval-every", "128", "--out", "runs", "--no-progress", cwd=tmp_path)
-    run = tmp_path / "runs" / f"ArmPose-v0__{algo}_{obs}__0"
+    variant = obs if obs == "full" or algo == "sac" else f"{obs}-{advantage}"
+    run = tmp_path / "runs" / f"ArmPose-v0__{algo}_{variant}__0"  # per_group and shared runs do not collide
     summary = json.loads((run / "summary.json").read_text())
     assert summary["parameters"] > 0 and summary["eval_return_mean"] is not None
     for name in ("model.zip", "0.monitor.csv", "1.monitor.csv", "progress.csv", "eval.csv", "evaluations.npz",
@@ -35,6 +36,7 @@ def test_train(tmp_path, algo, obs, advantage):
         assert (run / name).is_file(), name
     rows = (run / "eval.csv").read_text().splitlines()
     assert [r.split(",")[0] for r in rows] == ["step", "0", "128", "256"]
+    assert rows[0] == "step,return_mean,return_std,success"
     assert any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
     if algo == "ppo" and obs == "grouped":
         assert summary["advantage_used"] == advantage
@@ -50,6 +52,56 @@ def test_train_rejects_an_unknown_choice(tmp_path):
     proc = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), "--algo", "dqn"], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode != 0 and "dqn" in proc.stderr
+
+
+def test_train_commands_then_evaluate(tmp_path):
+    """Group commands on Reach-v1, a random control grouping; evaluate.py rebuilds the same wrapper."""
+    _run("train.py", "--env", "musclegym/ArmReach-v1", "--obs", "grouped", "--advantage", "shared",
+         "--action-space", "commands", "--grouping-control", "random", "--residual", "0.5", "--residual-ramp", "64", "128",
+         "--steps", "256", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--eval-episodes", "3",
+         "--out", "runs", "--no-progress", cwd=tmp_path)
+    run = tmp_path / "runs" / "ArmReach-v1__ppo_grouped-shared-commands-pca-res0.5-random0__0"
+    summary = json.loads((run / "summary.json").read_text())
+    grouping = json.loads((run / "grouping.json").read_text())
+    assert summary["n_muscles"] == 16 and summary["n_actions"] == grouping["n_commands"] > 16  # residual on
+    assert summary["commands"]["groups"] == grouping["groups"] and grouping["control"] == "random"
+    assert summary["eval_success"] is not None
+    _run("evaluate.py", str(run), "--video", "none", "--no-progress", cwd=tmp_path)
+    result = json.loads((run / "eval" / "eval.json").read_text())
+    assert result["return_mean"] == pytest.approx(summary["eval_return_mean"], rel=1e-6)
+    assert result["success_mean"] == pytest.approx(summary["eval_success"])
+
+
+@pytest.mark.thirdparty
+def test_bring_your_own_body(tmp_path):
+    """The README's path for a body the user brings: group it, train on its discovered groups, evaluate."""
+    leg = ROOT.parent / "shared" / "models" / "myoconverter_leg6dof9musc" / "leg6dof9musc_cvt3.xml"
+    if not leg.is_file():
+        pytest.skip("../shared/models is absent")
+    subprocess.run([sys.executable, "-m", "grouping.cli", "group", str(leg), "--strip-unknown-attributes",
+                    "--samples", "5000", "--no-plot", "--no-progress", "--out", "leg.json"], cwd=tmp_path,
+                   check=True, capture_output=True, timeout=300)
+    _run("train.py", "--env", "musclegym/Reach-v1", "--body", str(leg), "--hand-sites", "R.Toe.Tip_marker",
+         "--env-kwarg", "strip_unknown_attributes=true", "--grouping", "leg.json", "--obs", "grouped",
+         "--advantage", "shared", "--action-space", "commands", "--steps", "128", "--n-envs", "2", "--n-steps", "64",
+         "--batch-size", "64", "--eval-episodes", "2", "--out", "runs", "--run-name", "leg", "--no-progress",
+         cwd=tmp_path)
+    summary = json.loads((tmp_path / "runs" / "leg" / "summary.json").read_text())
+    assert summary["env_kwargs"]["body"] == str(leg) and summary["n_muscles"] == 9
+    _run("evaluate.py", str(tmp_path / "runs" / "leg"), "--video", "none", "--no-progress", cwd=tmp_path)
+
+
+def test_train_names_a_bad_body_without_a_traceback(tmp_path):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), "--env", "musclegym/Reach-v1", "--body", "nobody",
+                           "--out", "runs"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0 and "nobody" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "runs").exists()  # nothing half-written
+    proc = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), "--env", "musclegym/ArmPose-v0", "--grouping",
+                           str(ROOT / "envs_assets" / "musashi" / "groups.json"), "--out", "runs"], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0 and "--grouping" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "runs").exists()
 
 
 @pytest.mark.slow
@@ -69,8 +121,25 @@ def test_compare_one_seed(tmp_path):
     result = json.loads((tmp_path / "cmp" / "results.json").read_text())
     assert result["grouped-per_group"]["actor_parameters"] < result["full"]["actor_parameters"]
     assert result["grid"] == [0.0, 64.0, 128.0]  # evaluation checkpoints
-    assert set(result["references"]) == {"zero", "random", "proportional"}
+    assert set(result["references"]) == {"zero", "random", "proportional", "oracle"}
     assert result["references"]["proportional"]["mean"] > result["references"]["zero"]["mean"]
+
+
+@pytest.mark.slow
+def test_compare_reach_variants(tmp_path):
+    """Built-in and NAME=FLAGS variants, success columns, the oracle as the top reference."""
+    _run("compare.py", "--env", "musclegym/ArmReach-v1", "--seeds", "1", "--steps", "128", "--eval-every", "64",
+         "--eval-episodes", "2", "--out", "cmp", "--variants", "commands", "full-lr=--obs full --learning-rate 3e-4",
+         "--references", "zero", "oracle", "--n-envs", "2", "--n-steps", "32", "--batch-size", "64", cwd=tmp_path)
+    table = (tmp_path / "cmp" / "results.md").read_text()
+    assert "| commands |" in table and "| full-lr |" in table and "share of zero → oracle" in table
+    assert "*oracle controller* (no learning)" in table and "100 %" in table
+    result = json.loads((tmp_path / "cmp" / "results.json").read_text())
+    assert result["full-lr"]["flags"] == ["--obs", "full", "--learning-rate", "3e-4"]
+    assert result["commands"]["actions_per_muscle"] < 1.0 and result["full-lr"]["actions_per_muscle"] == 1.0
+    assert (tmp_path / "cmp" / "curves.csv").read_text().splitlines()[0] == "variant,seed,step,return,success"
+    summary = json.loads((tmp_path / "cmp" / "runs" / "ArmReach-v1__full-lr__0" / "summary.json").read_text())
+    assert summary["args"]["learning_rate"] == 3e-4
 
 
 def test_ppo_smoke(tmp_path):

@@ -1,17 +1,23 @@
 """Reference controllers: how far a learned policy got, on the same evaluation episodes.
 
-Three controllers, none of them learned, evaluated on fixed reset seeds (default 100–103, the
-seeds every comparison in ``docs/results.md`` evaluates on):
+None of them is learned; all are evaluated on fixed reset seeds (default 100–119, the seeds
+``scripts/train.py`` evaluates on):
 
 * ``zero`` — every activation 0;
 * ``random`` — activations uniform in ``[0, 1]`` (a seeded generator);
 * ``proportional`` — the per-muscle rule ``a_i = clip(bias + gain · (l_i − l*_i) / span_i, 0, 1)``
-  (Pose tasks only: it needs target lengths): a muscle longer than its target pulls, one
-  shorter relaxes. Each muscle's rule reads only that muscle, so any per-group policy can
-  represent it exactly. It is a reference point, not an upper bound.
+  toward the target lengths (:func:`musclegym.controllers.length_tracking_action`; Pose: the
+  task's own target lengths, Reach: the lengths at the posture the targets were drawn from).
+  Each muscle's rule reads only that muscle, so any per-group policy can represent it exactly.
+  It is a reference point, not an upper bound.
+* ``oracle`` — the model-based target-posture controller
+  (:class:`musclegym.controllers.ComputedMuscleControl`: joint PD toward ``target_qpos`` plus
+  bias compensation, static optimisation over the muscles). Privileged: it knows the posture
+  and the dynamics. It shows what the task's targets allow.
 
 :func:`reference_returns` returns, per controller, the mean and std of the return over the
-episodes and the mean final ``length_error`` (Pose) / ``distance`` (Reach).
+episodes, the mean final ``length_error`` (Pose) / ``distance`` (Reach) and the success rate
+(``info["success"]`` at each episode's last step).
 """
 from __future__ import annotations
 
@@ -21,63 +27,67 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["EVAL_SEEDS", "proportional_action", "reference_returns", "REFERENCE_CONTROLLERS"]
+from musclegym.controllers import ComputedMuscleControl, length_tracking_action
 
-EVAL_SEEDS = (100, 101, 102, 103)
-REFERENCE_CONTROLLERS = ("zero", "random", "proportional")
+__all__ = ["EVAL_SEEDS", "reference_returns", "REFERENCE_CONTROLLERS", "run_controller"]
 
-
-def proportional_action(env: gym.Env, gain: float = 2.0, bias: float = 0.05) -> np.ndarray:
-    """The proportional controller's action for a Pose env's current state (true lengths)."""
-    u = env.unwrapped
-    if not hasattr(u, "target_length"):
-        raise TypeError(f"{type(u).__name__} has no target_length: the proportional controller needs a Pose task")
-    e = (u.muscle_length - u.target_length) / u._length_range
-    return np.clip(bias + gain * e, 0.0, 1.0).astype(np.float32)
+EVAL_SEEDS = tuple(range(100, 120))
+REFERENCE_CONTROLLERS = ("zero", "random", "proportional", "oracle")
 
 
-def _run(env: gym.Env, controller: str, seeds: Sequence[int], rng: np.random.Generator, gain: float,
-         bias: float) -> tuple[list[float], list[float]]:
+def _policy(env: gym.Env, controller: str, rng: np.random.Generator, gain: float, bias: float):
     n = env.action_space.shape[0]
-    returns, finals = [], []
-    for seed in seeds:
-        env.reset(seed=int(seed))
+    if controller == "zero":
+        return lambda: np.zeros(n, dtype=np.float32)
+    if controller == "random":
+        return lambda: rng.uniform(0.0, 1.0, n).astype(np.float32)
+    if controller == "proportional":
+        return lambda: length_tracking_action(env, gain=gain, bias=bias)
+    if controller == "oracle":
+        cmc = ComputedMuscleControl(env)
+        return lambda: cmc(env.unwrapped.target_qpos)
+    raise ValueError(f"unknown controller {controller!r}: choose from {', '.join(REFERENCE_CONTROLLERS)}")
+
+
+def run_controller(env: gym.Env, controller: str, seeds: Sequence[int], *, seed: int = 0, gain: float = 2.0,
+                   bias: float = 0.05) -> dict[str, Any]:
+    """One reference controller on the episodes reset with ``seeds``: returns, final errors, successes."""
+    rng = np.random.default_rng(seed)
+    act = _policy(env, controller, rng, gain, bias)
+    returns, finals, successes = [], [], []
+    for s in seeds:
+        env.reset(seed=int(s))
         total, done, info = 0.0, False, {}
         while not done:
-            if controller == "zero":
-                action = np.zeros(n, dtype=np.float32)
-            elif controller == "random":
-                action = rng.uniform(0.0, 1.0, n).astype(np.float32)
-            else:
-                action = proportional_action(env, gain, bias)
-            _, reward, terminated, truncated, info = env.step(action)
+            _, reward, terminated, truncated, info = env.step(act())
             total += float(reward)
             done = terminated or truncated
         returns.append(total)
         finals.append(float(info.get("length_error", info.get("distance", np.nan))))
-    return returns, finals
+        successes.append(bool(info.get("success", False)))
+    return dict(mean=float(np.mean(returns)), std=float(np.std(returns)), returns=returns,
+                final_error=float(np.mean(finals)), success=float(np.mean(successes)))
 
 
 def reference_returns(env_id: str, seeds: Sequence[int] = EVAL_SEEDS, *, env_kwargs: dict[str, Any] | None = None,
-                      seed: int = 0, gain: float = 2.0, bias: float = 0.05) -> dict[str, dict[str, Any]]:
-    """``{controller: {"mean", "std", "returns", "final_error"}}`` on the episodes reset with ``seeds``.
+                      seed: int = 0, gain: float = 2.0, bias: float = 0.05,
+                      controllers: Sequence[str] = REFERENCE_CONTROLLERS) -> dict[str, dict[str, Any]]:
+    """``{controller: {"mean", "std", "returns", "final_error", "success"}}`` on the episodes reset with ``seeds``.
 
-    ``env_kwargs`` go to ``gym.make`` (e.g. ``frame_skip``, ``max_episode_steps``: evaluate the
-    references in the configuration the policies ran in). The proportional controller is left
-    out (not an error) for tasks without target lengths. ``seed`` seeds the random controller.
+    ``env_kwargs`` go to ``gym.make`` (e.g. ``frame_skip``, ``max_episode_steps``, ``body``:
+    evaluate the references in the configuration the policies ran in). The proportional and
+    oracle controllers are left out (not an error) for tasks without a target posture
+    (``target_qpos``). ``seed`` seeds the random controller.
     """
     import musclegym  # noqa: F401  (registers the ids)
 
     env = gym.make(env_id, **(env_kwargs or {}))
-    rng = np.random.default_rng(seed)
     out: dict[str, dict[str, Any]] = {}
     try:
-        for controller in REFERENCE_CONTROLLERS:
-            if controller == "proportional" and not hasattr(env.unwrapped, "target_length"):
+        for controller in controllers:
+            if controller in ("proportional", "oracle") and not hasattr(env.unwrapped, "target_qpos"):
                 continue
-            returns, finals = _run(env, controller, seeds, rng, gain, bias)
-            out[controller] = dict(mean=float(np.mean(returns)), std=float(np.std(returns)), returns=returns,
-                                   final_error=float(np.mean(finals)))
+            out[controller] = run_controller(env, controller, seeds, seed=seed, gain=gain, bias=bias)
     finally:
         env.close()
     return out

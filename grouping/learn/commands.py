@@ -68,6 +68,7 @@ attribute on the outermost wrapper, e.g. SB3's ``Monitor``, and change nothing).
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -79,7 +80,7 @@ from grouping.learn.wrappers import GroupLayout, OverlapRule
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["GroupCommandAction", "ResidualRamp", "pca_synergies"]
+__all__ = ["GroupCommandAction", "ResidualRamp", "pca_synergies", "command_wrapper_kwargs"]
 
 _SYNERGIES = ("pca", "equal")
 
@@ -411,3 +412,20 @@ class ResidualRamp(BaseCallback):
                                                                      (self.final_scale, self.initial_scale)):
             self._set(value)
         return True
+
+
+def command_wrapper_kwargs(model, config: Mapping[str, Any]) -> dict[str, Any]:
+    """:class:`GroupCommandAction` keywords from a JSON-able ``config`` (what a run folder stores).
+
+    ``config`` holds the wrapper's keywords except ``lengths``, plus ``babbling_samples`` and
+    ``random_state``; for ``"pca"`` synergies the lengths are babbled here once, on ``model``
+    (the same seed gives the same lengths, hence the same weights), so that a VecEnv's many
+    copies of the wrapper share them instead of each babbling its own.
+    """
+    kwargs = dict(config)
+    if kwargs.get("synergies", "pca") == "pca" and kwargs.get("lengths") is None:
+        from grouping.discovery.babbling import babble
+
+        kwargs["lengths"] = babble(model, int(kwargs.get("babbling_samples", 20000)),
+                                   seed=kwargs.get("random_state", 0)).lengths
+    return kwargs

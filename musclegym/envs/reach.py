@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import utils
 
 from musclegym.envs.base import MuscleEnv
-from musclegym.kinematics import sample_postures
+from musclegym.kinematics import apply_joint_equalities, sample_postures
 from musclegym.model import ModelLoadError, did_you_mean
 
 __all__ = ["ReachEnv", "DEFAULT_HAND_SITES"]
@@ -84,17 +84,32 @@ class ReachEnv(MuscleEnv):
         ctrl_cost_weight: float = 0.01,
         success_bonus: float = 0.1,
         success_threshold: float = 0.05,
+        target_range: float = 1.0,
+        observe_error: bool = False,
+        far_threshold: float | None = None,
         **kwargs: Any,
     ):
         utils.EzPickle.__init__(
             self, body=body, hand_sites=hand_sites, distance_weight=distance_weight,
             ctrl_cost_weight=ctrl_cost_weight, success_bonus=success_bonus,
-            success_threshold=success_threshold, **kwargs,
+            success_threshold=success_threshold, target_range=target_range, observe_error=observe_error,
+            far_threshold=far_threshold, **kwargs,
         )
         for name, value in (("distance_weight", distance_weight), ("ctrl_cost_weight", ctrl_cost_weight),
                             ("success_bonus", success_bonus), ("success_threshold", success_threshold)):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not (math.isfinite(target_range) and 0 < target_range <= 1):
+            raise ValueError(f"target_range must be in (0, 1], got {target_range!r}")
+        if far_threshold is not None and not (math.isfinite(far_threshold) and far_threshold > 0):
+            raise ValueError(f"far_threshold must be None or a finite number > 0, got {far_threshold!r}")
+        if not isinstance(observe_error, (bool, np.bool_)):
+            raise TypeError(f"observe_error must be a bool, got {observe_error!r}")
+        if observe_error and not kwargs.get("observe_task", True):
+            raise ValueError("observe_error=True needs observe_task=True (the error is a task block)")
+        self._target_range = float(target_range)
+        self._observe_error = bool(observe_error)
+        self._far_threshold = None if far_threshold is None else float(far_threshold)
         if isinstance(hand_sites, str):
             hand_sites = (hand_sites,)
         self._requested_hands = None if hand_sites is None else tuple(hand_sites)
@@ -108,6 +123,9 @@ class ReachEnv(MuscleEnv):
         self._target_mocap = np.array([m.body_mocapid[m.body(f"target_{name}").id] for name in self.hand_sites],
                                       dtype=int)
         self._scratch = mujoco.MjData(m)
+        if self._key_id >= 0:
+            mujoco.mj_resetDataKeyframe(m, self._scratch, self._key_id)
+        self._target_centre = self._scratch.qpos.copy()  # targets are drawn around the reset posture
         self.target_qpos = self._scratch.qpos.copy()  # the posture the targets come from
         mujoco.mj_kinematics(m, self._scratch)
         self.target_pos = self._scratch.site_xpos[self._hand_ids].copy()
@@ -153,14 +171,24 @@ class ReachEnv(MuscleEnv):
 
     def _task_blocks(self):
         bounds = self._position_bounds(3 * len(self.hand_sites))
-        return OrderedDict(target_pos=bounds, hand_pos=bounds), ()
+        blocks = OrderedDict(target_pos=bounds, hand_pos=bounds)
+        if self._observe_error:
+            r = np.full(3 * len(self.hand_sites), 4.0 * self.model.stat.extent)
+            blocks["hand_error"] = (-r, r) if not self._free_base else (np.full_like(r, -2e3), np.full_like(r, 2e3))
+        return blocks, ()
 
     def _set_targets(self, targets: np.ndarray) -> None:
         self.target_pos = np.array(targets, dtype=float).reshape(len(self.hand_sites), 3)
         self.data.mocap_pos[self._target_mocap] = self.target_pos
 
     def _reset_task(self) -> None:
-        self.target_qpos = sample_postures(self.model, 1, self.np_random)[0]
+        q = sample_postures(self.model, 1, self.np_random)[0]
+        if self._target_range < 1.0:
+            # shrink toward the reset posture, joint by joint (MyoSuite's reach range); the
+            # couplings are linear, so re-applying them keeps the posture consistent
+            q = self._target_centre + self._target_range * (q - self._target_centre)
+            apply_joint_equalities(self.model, q)
+        self.target_qpos = q
         self._scratch.qpos[:] = self.target_qpos
         mujoco.mj_kinematics(self.model, self._scratch)
         self._set_targets(self._scratch.site_xpos[self._hand_ids])
@@ -168,6 +196,8 @@ class ReachEnv(MuscleEnv):
     def _write_task_obs(self, views):
         views["target_pos"][:] = self.target_pos.ravel()
         views["hand_pos"][:] = self.data.site_xpos[self._hand_ids].ravel()
+        if self._observe_error:
+            np.subtract(views["hand_pos"], views["target_pos"], out=views["hand_error"])
 
     def _reward(self, action):
         diff = self.data.site_xpos[self._hand_ids] - self.target_pos
@@ -185,6 +215,12 @@ class ReachEnv(MuscleEnv):
             "success": success,
         }
         return reward_distance + reward_ctrl + reward_success, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        if self._far_threshold is not None and info["distance"] > self._far_threshold:
+            terminated = True
+        return obs, reward, terminated, truncated, info
 
     def _get_task_state(self):
         return {"target_pos": self.target_pos.copy(), "target_qpos": self.target_qpos.copy()}

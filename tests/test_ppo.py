@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -15,7 +17,7 @@ from grouping import GroupedObservation
 from grouping.learn.baselines import reference_returns
 from grouping.learn.distributions import BetaDistribution, SigmoidGaussianDistribution
 from grouping.learn.policies import ActivationActorCriticPolicy, GroupedActorCriticPolicy, grouped_policy_kwargs
-from grouping.learn.ppo import GroupedPPO, GroupedRolloutSamples, grouped_gae
+from grouping.learn.ppo import GroupedPPO, GroupedRolloutBuffer, GroupedRolloutSamples, grouped_gae
 from musclegym.model import body_groups_path
 
 th.set_num_threads(1)
@@ -92,6 +94,8 @@ def _grad_from_rewards(model: GroupedPPO, per_group: bool) -> np.ndarray:
     batch = GroupedRolloutSamples(
         observations=th.as_tensor(buf.swap_and_flatten(buf.observations)),
         actions=th.as_tensor(buf.swap_and_flatten(buf.actions)),
+        old_values=th.as_tensor(buf.swap_and_flatten(buf.values)).flatten(),
+        old_group_values=th.as_tensor(buf.swap_and_flatten(buf.group_values)),
         old_group_log_prob=th.as_tensor(buf.swap_and_flatten(buf.group_log_probs)),
         advantages=flat(shared_adv), returns=flat(shared_ret),
         group_advantages=flat(adv), group_returns=flat(ret),
@@ -165,6 +169,136 @@ def test_per_group_needs_a_grouped_critic_and_a_grouped_policy():
                    device="cpu")
     with pytest.raises(TypeError, match="GroupedActorCriticPolicy"):
         GroupedPPO("MlpPolicy", venv, device="cpu")
+    with pytest.raises(ValueError, match="grouped_policy_kwargs"):
+        GroupedPPO(GroupedActorCriticPolicy, venv, device="cpu")
+    with pytest.raises(TypeError, match="must subclass GroupedRolloutBuffer"):
+        GroupedPPO(GroupedActorCriticPolicy, venv, policy_kwargs=grouped_policy_kwargs(venv, ARM),
+                   rollout_buffer_class=RolloutBuffer, device="cpu")
+
+
+class _SizedBuffer(GroupedRolloutBuffer):
+    pass
+
+
+def test_rollout_buffer_comes_from_sb3s_hook_and_survives_save_load(tmp_path):
+    venv = _venv()
+    pk = grouped_policy_kwargs(venv, ARM)
+    model = GroupedPPO(GroupedActorCriticPolicy, venv, policy_kwargs=pk, rollout_buffer_class=_SizedBuffer,
+                       n_steps=16, batch_size=32, device="cpu")
+    # SB3's _setup_model built it (one buffer, of the class asked for), sized by the policy's groups
+    assert type(model.rollout_buffer) is _SizedBuffer
+    assert model.rollout_buffer.n_groups == model.policy.n_groups == 3
+    assert model.rollout_buffer_kwargs == {"n_groups": 3}
+    assert type(_model("shared").rollout_buffer) is GroupedRolloutBuffer
+    model.learn(32)
+    model.save(tmp_path / "m")
+    loaded = GroupedPPO.load(tmp_path / "m", env=_venv(), device="cpu")
+    assert type(loaded.rollout_buffer) is _SizedBuffer and loaded.rollout_buffer.group_rewards.shape == (16, 2, 3)
+    loaded.learn(32)
+
+
+# ------------------------------------------------------------------ one group = SB3's PPO
+def _params(model) -> dict[str, np.ndarray]:
+    return {k: v.detach().cpu().numpy().copy() for k, v in model.policy.state_dict().items()}
+
+
+def _one_group_models(advantage: str, clip_range_vf: float | None, dist: str) -> tuple[dict, dict]:
+    """GroupedPPO and SB3's PPO, one group of every muscle, same seed, after one update each."""
+    out = []
+    for algo in (GroupedPPO, PPO):
+        # 10-step episodes: each 16-step rollout holds a time-limit truncation per env
+        venv = _venv(n_envs=2, max_episode_steps=10)
+        muscles = venv.get_attr("muscle_names", indices=[0])[0]
+        pk = grouped_policy_kwargs(venv, {"all": list(muscles)}, action_dist=dist)
+        extra = dict(advantage=advantage) if algo is GroupedPPO else {}
+        model = algo(GroupedActorCriticPolicy, venv, policy_kwargs=pk, n_steps=16, batch_size=8, n_epochs=3,
+                     clip_range_vf=clip_range_vf, seed=0, device="cpu", **extra)
+        model.learn(32)
+        assert model._n_updates == 3
+        out.append(_params(model))
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize("advantage,dist", [("shared", "gaussian"), ("per_group", "gaussian"), ("shared", "beta")])
+def test_one_group_is_sb3_ppo(advantage, dist):
+    """One group over every muscle: GroupedPPO is SB3's PPO with the same policy (same rollout,
+    truncation bootstraps, minibatches, losses — value clipping included —, gradients); only float
+    rounding differs (the group log-probability is an index_add over the muscles, SB3's a sum)."""
+    results = {}
+    for clip_range_vf in (None, 0.01):
+        grouped, sb3 = _one_group_models(advantage, clip_range_vf, dist)
+        assert grouped.keys() == sb3.keys()
+        for name in sb3:
+            np.testing.assert_allclose(grouped[name], sb3[name], rtol=1e-4, atol=1e-6, err_msg=name)
+        results[clip_range_vf] = grouped
+    # the clip is not a no-op here, so the equality above checks that it is applied as SB3 applies it
+    value_head = [k for k in results[None] if k.startswith("value_net")]
+    assert value_head and any(not np.allclose(results[None][k], results[0.01][k], atol=1e-6) for k in value_head)
+
+
+# ------------------------------------------------------------------ truncation bootstrap
+class _Clock(gym.Env):
+    """Two 'muscles' and a clock: observation ``(t/4, 1, 0.5)``, never terminates. Under
+    ``TimeLimit(4)`` the terminal observation (t = 4) is one no reset or step ever returns."""
+
+    observation_space = spaces.Box(-10.0, 10.0, (3,), np.float32)
+    action_space = spaces.Box(0.0, 1.0, (2,), np.float32)
+    MUSCLE_REWARD = np.array([1.0, 0.25])
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self._obs(), {}
+
+    def _obs(self):
+        return np.array([self.t / 4, 1.0, 0.5], np.float32)
+
+    def step(self, action):
+        self.t += 1
+        return self._obs(), float(self.MUSCLE_REWARD.sum()), False, False, {"muscle_reward": self.MUSCLE_REWARD}
+
+
+CLOCK_KW = dict(obs_indices=[[0, 1], [0, 2]], action_indices=[[0], [1]], group_names=["a", "b"])
+
+
+def _clock_rollout(algo, **kw):
+    venv = make_vec_env(lambda: TimeLimit(_Clock(), max_episode_steps=4), n_envs=1, seed=0)
+    model = algo(GroupedActorCriticPolicy, venv, policy_kwargs=CLOCK_KW, n_steps=10, batch_size=10, n_epochs=1,
+                 gamma=0.9, gae_lambda=0.8, seed=0, device="cpu", **kw)
+    _, callback = model._setup_learn(10)
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, 10)
+    return model, model.rollout_buffer
+
+
+@pytest.mark.parametrize("advantage", ["per_group", "shared"])
+def test_truncated_step_bootstraps_with_the_terminal_observations_value(advantage):
+    model, buf = _clock_rollout(GroupedPPO, advantage=advantage)
+    np.testing.assert_array_equal(buf.episode_starts[:, 0], [1, 0, 0, 0, 1, 0, 0, 0, 1, 0])
+    terminal = th.tensor([[1.0, 1.0, 0.5]])  # t = 4: the observation TimeLimit cut off
+    reset = th.tensor([[0.0, 1.0, 0.5]])
+    with th.no_grad():
+        gv_term = model.policy.predict_group_values(terminal)[0].numpy()
+        gv_reset = model.policy.predict_group_values(reset)[0].numpy()
+    assert not np.allclose(gv_term, gv_reset, atol=1e-3)  # a bootstrap from the reset obs would show
+    g, r = 0.9, _Clock.MUSCLE_REWARD
+    for t in (3, 7):  # the truncated steps: the next step starts a new episode, GAE stops there
+        if advantage == "per_group":  # (shared spreads the total reward evenly; only its sum is used)
+            np.testing.assert_allclose(buf.group_rewards[t, 0], r + g * gv_term, rtol=1e-5)
+        np.testing.assert_allclose(buf.rewards[t, 0], r.sum() + g * gv_term.sum(), rtol=1e-5)
+        np.testing.assert_allclose(buf.advantages[t, 0], r.sum() + g * gv_term.sum() - buf.values[t, 0],
+                                   rtol=1e-5, atol=1e-6)
+        if advantage == "per_group":
+            np.testing.assert_allclose(buf.group_advantages[t, 0], r + g * gv_term - buf.group_values[t, 0],
+                                       rtol=1e-5, atol=1e-6)
+    if advantage == "per_group":  # a step before it: one GAE step on, into the truncated step's advantage
+        delta = r + g * buf.group_values[3, 0] - buf.group_values[2, 0]
+        np.testing.assert_allclose(buf.group_advantages[2, 0], delta + g * 0.8 * buf.group_advantages[3, 0],
+                                   rtol=1e-5, atol=1e-6)
+    # the shared advantage is SB3's, step for step (same seed, same policy)
+    _, ref = _clock_rollout(PPO)
+    np.testing.assert_allclose(buf.rewards, ref.rewards, rtol=1e-6)
+    np.testing.assert_allclose(buf.advantages, ref.advantages, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(buf.returns, ref.returns, rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.parametrize("wrap", [lambda v: v, lambda v: VecNormalize(v)])

@@ -15,6 +15,13 @@ with ``advantage="per_group"``:
   own muscles) and ``A_g``: ``L = Σ_g E[min(ρ_g A_g, clip(ρ_g) A_g)]``. No advantage, value or
   ratio of group ``h`` enters group ``g``'s term.
 
+``clip_range_vf`` clips each group's value prediction around its value at collection time, as
+SB3's PPO clips its one value (``"shared"``: the total value ``Σ_g V_g``, the one trained there).
+The rollout buffer is SB3's ``rollout_buffer_class`` hook (:class:`GroupedRolloutBuffer`, sized by
+the policy's groups); time-limit truncations bootstrap with ``γ V(terminal obs)`` (per group with
+``γ V_g``), as SB3 does. With one group of every muscle, :class:`GroupedPPO` *is* SB3's PPO with
+the same policy (same seed, same parameters after an update, up to float rounding).
+
 ``advantage="shared"`` keeps the same per-group surrogate but gives every group the advantage of
 the total reward (computed from the summed value ``Σ_g V_g``): the only difference between the
 two modes is the credit assignment. (SB3's plain ``PPO`` with the grouped policy is the third
@@ -99,11 +106,20 @@ def _normalize_columns(x: th.Tensor) -> th.Tensor:
 class GroupedRolloutSamples(NamedTuple):
     observations: th.Tensor
     actions: th.Tensor
+    old_values: th.Tensor  # (B,) total value at collection (for clip_range_vf)
+    old_group_values: th.Tensor  # (B, G)
     old_group_log_prob: th.Tensor  # (B, G)
     advantages: th.Tensor  # (B,) shared
     returns: th.Tensor  # (B,) shared
     group_advantages: th.Tensor  # (B, G)
     group_returns: th.Tensor  # (B, G)
+
+
+def clip_values(values: th.Tensor, old_values: th.Tensor, clip_range_vf: float | None) -> th.Tensor:
+    """SB3's value clipping, elementwise: ``old + clamp(values − old, −c, c)`` (``None``: no clipping)."""
+    if clip_range_vf is None:
+        return values
+    return old_values + th.clamp(values - old_values, -clip_range_vf, clip_range_vf)
 
 
 class GroupedRolloutBuffer(RolloutBuffer):
@@ -140,8 +156,8 @@ class GroupedRolloutBuffer(RolloutBuffer):
         n = self.buffer_size * self.n_envs
         flat = {
             name: self.swap_and_flatten(getattr(self, name))
-            for name in ("observations", "actions", "advantages", "returns", "group_log_probs",
-                         "group_advantages", "group_returns")
+            for name in ("observations", "actions", "values", "group_values", "advantages", "returns",
+                         "group_log_probs", "group_advantages", "group_returns")
         }
         indices = np.random.permutation(n)
         batch_size = n if batch_size is None else batch_size
@@ -150,6 +166,8 @@ class GroupedRolloutBuffer(RolloutBuffer):
             yield GroupedRolloutSamples(
                 observations=self.to_torch(flat["observations"][ix]),
                 actions=self.to_torch(flat["actions"][ix]),
+                old_values=self.to_torch(flat["values"][ix].flatten()),
+                old_group_values=self.to_torch(flat["group_values"][ix]),
                 old_group_log_prob=self.to_torch(flat["group_log_probs"][ix]),
                 advantages=self.to_torch(flat["advantages"][ix].flatten()),
                 returns=self.to_torch(flat["returns"][ix].flatten()),
@@ -164,32 +182,55 @@ class GroupedPPO(PPO):
     Args:
         advantage: ``"per_group"`` (each group's own reward, value head and GAE advantage) or
             ``"shared"`` (every group gets the total reward's advantage).
+        clip_range_vf: as in SB3's PPO, the value prediction is clipped to within
+            ``clip_range_vf`` of its value at collection time before the value loss. With
+            ``"per_group"`` each group's value ``V_g`` is clipped around its own old value (each
+            head is trained on its own return); with ``"shared"`` the total ``Σ_g V_g`` (the
+            value trained on the total return), as SB3 clips its one value. ``None`` (default):
+            no clipping.
+        rollout_buffer_class: SB3's hook; default (and required: a subclass of)
+            :class:`GroupedRolloutBuffer`. ``rollout_buffer_kwargs`` gets ``n_groups`` from the
+            policy's ``action_indices``.
         Other arguments as :class:`stable_baselines3.PPO`. The policy must be a
-        :class:`GroupedActorCriticPolicy`; per-group advantages need ``critic="grouped"``.
+        :class:`GroupedActorCriticPolicy` with the grouping in ``policy_kwargs``
+        (:func:`~grouping.learn.policies.grouped_policy_kwargs`); per-group advantages need
+        ``critic="grouped"``.
+
+    With one group covering every muscle and ``advantage="shared"`` (or ``"per_group"``, whose
+    one group reward is then the total reward), a model is SB3's ``PPO`` with the same policy:
+    the same seed gives the same parameters up to float rounding (``tests/test_ppo.py``).
     """
 
-    def __init__(self, policy: Any, env: Any, *args: Any, advantage: Advantage = "per_group", **kwargs: Any):
+    def __init__(self, policy: Any, env: Any, *args: Any, advantage: Advantage = "per_group",
+                 rollout_buffer_class: type[RolloutBuffer] | None = None, **kwargs: Any):
         if advantage not in ADVANTAGE_MODES:
             raise ValueError(f"advantage must be one of {ADVANTAGE_MODES}, not {advantage!r}")
         self.advantage = advantage
         self.advantage_used: str = advantage
         self._warned_fallback = False
-        super().__init__(policy, env, *args, **kwargs)
+        super().__init__(policy, env, *args, rollout_buffer_class=rollout_buffer_class or GroupedRolloutBuffer,
+                         **kwargs)
 
     def _setup_model(self) -> None:
-        super()._setup_model()
-        if not isinstance(self.policy, GroupedActorCriticPolicy):
-            raise TypeError(f"GroupedPPO needs a GroupedActorCriticPolicy, got {type(self.policy).__name__}")
+        # checked before SB3 builds the buffer (it does so before the policy) and the policy
+        if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, GroupedActorCriticPolicy)):
+            name = getattr(self.policy_class, "__name__", repr(self.policy_class))
+            raise TypeError(f"GroupedPPO needs a GroupedActorCriticPolicy, got {name}")
+        if not (isinstance(self.rollout_buffer_class, type) and issubclass(self.rollout_buffer_class, GroupedRolloutBuffer)):
+            raise TypeError(f"GroupedPPO's rollout_buffer_class must subclass GroupedRolloutBuffer, "
+                            f"got {getattr(self.rollout_buffer_class, '__name__', self.rollout_buffer_class)}")
+        action_indices = self.policy_kwargs.get("action_indices")
+        if action_indices is None:
+            raise ValueError("GroupedPPO needs the grouping in policy_kwargs (obs_indices, action_indices): "
+                             "use policy_kwargs=grouped_policy_kwargs(env, groups)")
+        n_groups = len(action_indices)
+        given = self.rollout_buffer_kwargs.get("n_groups", n_groups)
+        if given != n_groups:
+            raise ValueError(f"rollout_buffer_kwargs n_groups={given} but the policy has {n_groups} groups")
+        self.rollout_buffer_kwargs = {**self.rollout_buffer_kwargs, "n_groups": n_groups}
+        super()._setup_model()  # SB3: schedules, seeding, rollout_buffer_class(...), the policy
         if self.advantage == "per_group" and self.policy.critic_kind != "grouped":
             raise ValueError("advantage='per_group' needs critic='grouped' (one value head per group)")
-        self.rollout_buffer = GroupedRolloutBuffer(
-            self.n_steps, self.observation_space, self.action_space, device=self.device, gamma=self.gamma,
-            gae_lambda=self.gae_lambda, n_envs=self.n_envs, n_groups=self.policy.n_groups,
-        )
-        action_indices = self.policy.action_indices
-        self._muscle_group = np.empty(sum(len(ix) for ix in action_indices), dtype=np.int64)
-        for g, ix in enumerate(action_indices):
-            self._muscle_group[list(ix)] = g
 
     # ------------------------------------------------------------------ rollouts
     def _forward_grouped(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
@@ -199,16 +240,30 @@ class GroupedPPO(PPO):
         dist = p._get_action_dist_from_latent(latent_pi)
         actions = dist.get_actions()
         group_logp = p.group_sum(log_prob_per_action(dist, actions))
-        if p.critic_kind == "grouped":
-            group_values = p._group_values(latent_vf)
-            values = group_values.sum(dim=1)
-        else:
-            values = p.value_net(latent_vf)[:, 0]
-            group_values = values[:, None].expand(-1, p.n_groups) / p.n_groups
+        values, group_values = self._split_values(latent_vf)
         return actions, values, group_values, group_logp
 
+    def _split_values(self, latent_vf: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        p = self.policy
+        if p.critic_kind == "grouped":
+            group_values = p._group_values(latent_vf)
+            return group_values.sum(dim=1), group_values
+        values = p.value_net(latent_vf)[:, 0]
+        return values, values[:, None].expand(-1, p.n_groups) / p.n_groups
+
+    def _predict_values(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Total ``(B,)`` and per-group ``(B, G)`` values, without sampling an action (as SB3's
+        ``predict_values``: bootstrapping leaves the random state alone)."""
+        p = self.policy
+        return self._split_values(p.mlp_extractor.forward_critic(p.extract_features(obs, p.vf_features_extractor)))
+
     def _group_rewards(self, infos: list[dict], rewards: np.ndarray) -> np.ndarray | None:
-        """``(E, G)`` per-group rewards (scaled as the env scaled ``rewards``), or None if they don't split."""
+        """``(E, G)`` per-group rewards (scaled as the env scaled ``rewards``), or None if they don't split.
+
+        A group's reward is the sum of ``info["muscle_reward"]`` over the muscles it actuates,
+        summed with the policy's own group map (:meth:`GroupedActorCriticPolicy.group_sum`, the
+        one that sums its log-probabilities), so reward ``g`` is always head ``g``'s.
+        """
         if self.advantage != "per_group":
             return None
         parts = [info.get("muscle_reward") for info in infos]
@@ -220,8 +275,12 @@ class GroupedPPO(PPO):
             self.advantage_used = "shared"
             return None
         per_muscle = np.asarray(parts, dtype=np.float64)
-        out = np.zeros((len(infos), self.policy.n_groups))
-        np.add.at(out, (slice(None), self._muscle_group), per_muscle)
+        n_actions = int(self.action_space.shape[0])
+        if per_muscle.shape != (len(infos), n_actions):
+            raise ValueError(f"info['muscle_reward'] has {per_muscle.shape[1:]} entries per env, the action "
+                             f"has {n_actions} (one per muscle)")
+        with th.no_grad():
+            out = self.policy.group_sum(th.as_tensor(per_muscle, device=self.device)).cpu().numpy()
         vn = self._vec_normalize_env
         if vn is not None and vn.norm_reward:
             out /= np.sqrt(vn.ret_rms.var + vn.epsilon)
@@ -250,12 +309,13 @@ class GroupedPPO(PPO):
             group_rewards = self._group_rewards(infos, rewards)
             if group_rewards is None:  # shared: the total reward, spread evenly (only its sum is used)
                 group_rewards = np.repeat(np.asarray(rewards, dtype=np.float64)[:, None] / G, G, axis=1)
-            # time-limit truncation: bootstrap with the value of the terminal observation (SB3 #633)
+            # time-limit truncation: bootstrap with the value of the terminal observation (SB3 #633),
+            # the total reward with the total value, group g's reward with V_g
             for idx, done in enumerate(dones):
                 if done and infos[idx].get("terminal_observation") is not None and infos[idx].get("TimeLimit.truncated", False):
                     terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
                     with th.no_grad():
-                        _, v_term, gv_term, _ = self._forward_grouped(terminal_obs)
+                        v_term, gv_term = self._predict_values(terminal_obs)
                     rewards[idx] += self.gamma * float(v_term[0])
                     group_rewards[idx] += self.gamma * gv_term[0].cpu().numpy()
 
@@ -266,7 +326,7 @@ class GroupedPPO(PPO):
             self._last_episode_starts = dones
 
         with th.no_grad():
-            _, last_values, last_group_values, _ = self._forward_grouped(obs_as_tensor(new_obs, self.device))
+            last_values, last_group_values = self._predict_values(obs_as_tensor(new_obs, self.device))
         rollout_buffer.compute_returns_and_advantage(last_values=last_values[:, None], dones=dones)
         rollout_buffer.compute_group_returns_and_advantage(last_group_values.cpu().numpy(), dones)
         callback.update_locals(locals())
@@ -274,12 +334,14 @@ class GroupedPPO(PPO):
         return True
 
     # ------------------------------------------------------------------ update
-    def batch_losses(self, batch: GroupedRolloutSamples, clip_range: float, per_group: bool
-                     ) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+    def batch_losses(self, batch: GroupedRolloutSamples, clip_range: float, per_group: bool,
+                     clip_range_vf: float | None = None) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """Per-group policy losses ``(G,)``, value loss, entropy loss and log-ratios ``(B, G)`` of a minibatch.
 
         ``per_group``: group ``g``'s surrogate uses ``batch.group_advantages[:, g]`` and each value
-        head its own return; else every group uses ``batch.advantages`` (the total reward's).
+        head its own return; else every group uses ``batch.advantages`` (the total reward's) and
+        the summed value the total return. ``clip_range_vf``: SB3's value clipping of the value(s)
+        so trained (per group, or of the total), around their values at collection time.
         """
         values, group_logp, entropy = self.policy.evaluate_actions_grouped(batch.observations, batch.actions)
         if per_group:
@@ -291,9 +353,11 @@ class GroupedPPO(PPO):
         log_ratio = group_logp - batch.old_group_log_prob
         group_losses = group_policy_losses(log_ratio, advantages, clip_range)
         if per_group:
-            value_loss = ((values - batch.group_returns) ** 2).mean(dim=0).sum()
+            values_pred = clip_values(values, batch.old_group_values, clip_range_vf)
+            value_loss = ((values_pred - batch.group_returns) ** 2).mean(dim=0).sum()
         else:
-            value_loss = ((values.sum(dim=1) - batch.returns) ** 2).mean()
+            values_pred = clip_values(values.sum(dim=1), batch.old_values, clip_range_vf)
+            value_loss = ((values_pred - batch.returns) ** 2).mean()
         entropy_loss = th.mean(group_logp.sum(dim=1)) if entropy is None else -th.mean(entropy)
         return group_losses, value_loss, entropy_loss, log_ratio
 
@@ -301,6 +365,7 @@ class GroupedPPO(PPO):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         clip_range = self.clip_range(self._current_progress_remaining)
+        clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)
         per_group = self.advantage_used == "per_group"
         pg_losses, value_losses, entropy_losses, clip_fractions, approx_kl_divs = [], [], [], [], []
         continue_training = True
@@ -308,7 +373,8 @@ class GroupedPPO(PPO):
         for epoch in range(self.n_epochs):
             approx_kl_divs = []
             for batch in self.rollout_buffer.get(self.batch_size):
-                group_losses, value_loss, entropy_loss, log_ratio = self.batch_losses(batch, clip_range, per_group)
+                group_losses, value_loss, entropy_loss, log_ratio = self.batch_losses(
+                    batch, clip_range, per_group, clip_range_vf)
                 policy_loss = group_losses.sum()
                 loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
 
@@ -347,7 +413,6 @@ class GroupedPPO(PPO):
             self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/clip_range", clip_range)
+        if clip_range_vf is not None:
+            self.logger.record("train/clip_range_vf", clip_range_vf)
         self.logger.record("train/advantage_per_group", float(per_group))
-
-    def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_muscle_group"]

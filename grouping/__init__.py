@@ -38,7 +38,7 @@ _LAZY = {
     "build_graph": "grouping.discovery.partition",
     "paper_partition": "grouping.discovery.partition",
     "baseline_partition": "grouping.discovery.partition",
-    "muscle_affinity": "grouping.discovery.partition",
+    "muscle_affinity": "grouping.discovery.affinity",
     "derive_truth": "grouping.discovery.truth",
     "bundled_truth": "grouping.discovery.truth",
     "consistency_rates": "grouping.discovery.metrics",

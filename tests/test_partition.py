@@ -1,9 +1,14 @@
 """Algorithm 1 (vectorised vs plain loop), constraints, planted groups, baselines, estimator."""
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from grouping.discovery.affinity import muscle_affinity
 from grouping.discovery.estimator import MuscleGrouper
 from grouping.discovery.partition import (
     BASELINES,
@@ -12,10 +17,23 @@ from grouping.discovery.partition import (
     build_graph,
     check_feasible,
     evaluate_objective,
-    muscle_affinity,
     paper_partition,
-    paper_partition_reference,
 )
+
+#: the per-vertex loop of the pseudo-code lives with its benchmark (the library keeps the fast one)
+BENCH_PARTITION = Path(__file__).resolve().parents[1] / "scripts" / "bench_partition.py"
+
+
+@pytest.fixture(scope="module")
+def paper_partition_reference():
+    spec = importlib.util.spec_from_file_location("bench_partition", BENCH_PARTITION)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclass looks itself up there
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules[spec.name]
+    return module.paper_partition_reference
 
 
 def planted(n_groups=4, per_group=5, latents_per_group=2, seed=0, noise=0.1):
@@ -37,8 +55,18 @@ def _same_partition(a, b):
     return np.array_equal(a[:, None] == a[None, :], b[:, None] == b[None, :])
 
 
+def test_affinity_stage_names_stay_importable_from_partition():
+    import grouping
+    from grouping.discovery import affinity, partition
+
+    for name in affinity.__all__:
+        assert getattr(partition, name) is getattr(affinity, name), name
+    assert grouping.muscle_affinity is affinity.muscle_affinity
+    assert not hasattr(partition, "paper_partition_reference")  # the loop lives with its benchmark
+
+
 @pytest.mark.parametrize("connections", ["both", "func", "spac"])
-def test_vectorised_equals_reference(connections):
+def test_vectorised_equals_reference(connections, paper_partition_reference):
     W, d, _ = planted(seed=1, noise=0.5)
     S = -np.abs(W).mean() / d.mean() * d
     graph = build_graph(W, S, connections)
@@ -48,7 +76,7 @@ def test_vectorised_equals_reference(connections):
         np.testing.assert_array_equal(fast, slow)
 
 
-def test_vectorised_equals_reference_muscle_affinity():
+def test_vectorised_equals_reference_muscle_affinity(paper_partition_reference):
     W, d, _ = planted(seed=2, noise=0.5)
     A = muscle_affinity(W, None, "func")
     graph = build_graph(A, -d / d.mean(), "both")
@@ -255,7 +283,7 @@ def test_spectral_is_fitted_once():
 
 
 def test_muscle_affinity_in_place_equals_the_formula():
-    from grouping.discovery.partition import functional_affinity, spatial_kernel
+    from grouping.discovery.affinity import functional_affinity, spatial_kernel
 
     rng = np.random.default_rng(5)
     for m in (2, 7, 1500):  # 1500 > one symmetrisation block

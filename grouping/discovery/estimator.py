@@ -33,20 +33,17 @@ from grouping.discovery.overlap import (
     overlapping_groups,
     source_shares,
 )
+from grouping.discovery.affinity import COMBINES, SPATIAL_FLOOR, SPATIAL_SCALE, muscle_affinity
 from grouping.discovery.partition import (
     BASELINES,
-    COMBINES,
     RANDOMIZED_BASELINES,
     CONNECTIONS,
     PartitionError,
-    SPATIAL_FLOOR,
-    SPATIAL_SCALE,
     baseline_partition,
     build_graph,
     check_feasible,
     evaluate_objective,
     labels_to_groups,
-    muscle_affinity,
     normalized_cut,
     paper_partition,
 )
@@ -86,7 +83,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             affinity), ``paper`` (Algorithm 1) or another library baseline (``stoer_wagner``,
             ``kruskal``, ``agglomerative``, ``kmedoids``).
         combine: how the partitioners other than ``paper`` join the two connections
-            (:func:`grouping.discovery.partition.muscle_affinity`): ``additive``,
+            (:func:`grouping.discovery.affinity.muscle_affinity`): ``additive``,
             A = F + spatial_floor·exp(-(d/σ)²); ``gated``, A = (F + spatial_floor)·exp(-(d/σ)²),
             which also damps functional links between far-apart muscles (dynamic couplings);
             ``mean`` (their average); ``auto`` (default): ``additive`` here, and in
@@ -315,52 +312,67 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             return self._fit(X, distances=distances, functional_weights=functional_weights)
 
     def _fit(self, X, *, distances, functional_weights) -> "MuscleGrouper":
-        from grouping.discovery.spatial import add_distance_noise, spatial_weights, validate_distances
-
+        """One step per stage of the data flow (docs/architecture.md), each in its own method."""
         self._reset()
         self._validate_params()
         # NaN/inf are checked by split_unmoved, which names the muscle
         # float32 stays float32 (babbling of large bodies: half the memory); else float64
         X = validate_data(self, X, dtype=[np.float64, np.float32], ensure_min_samples=2, ensure_all_finite=False)
-        m = X.shape[1]
-        names = self._muscle_names(m)
-        full_m = m
-        moved, self.unmoved_ = split_unmoved(X, names)
-        if self.unmoved_:
-            X = X[:, moved]
-            names_fit = [names[i] for i in moved] if names is not None else None
-            m = X.shape[1]
-        else:
-            names_fit = names
+        names = self._muscle_names(X.shape[1])
+        seeds = np.random.default_rng(self.random_state).integers(0, 2**31 - 1, size=4 + int(self.n_restarts)).tolist()
+        X, moved = self._fit_validate(X, names)                                   # validate
+        n_groups = self._fit_n_groups(X, seeds[-1])                               # overlap: N (ICA shares)
+        W = self._fit_functional(X, names, moved, functional_weights, seeds[0])   # functional
+        plain_d = self._fit_spatial(distances, W, moved, seeds[1])                # spatial
+        self.affinity_ = self._fit_affinity(W)                                    # affinity
+        labels = self._fit_partition(W, n_groups, seeds)                          # partition
+        self._fit_groups(X, labels, names, moved, plain_d, seeds[-1])             # overlap: groups
+        return self
+
+    def _infeasible(self, m: int) -> None:
         try:
             self.check_feasible(m)
         except PartitionError as err:
             raise PartitionError(f"X has {m} feature(s) (muscles) that move: {err}") from None
-        rng = np.random.default_rng(self.random_state)
-        seeds = rng.integers(0, 2**31 - 1, size=4 + int(self.n_restarts)).tolist()
+
+    def _fit_validate(self, X: np.ndarray, names) -> tuple[np.ndarray, np.ndarray]:
+        """Validation: the unmoved muscles set aside (``unmoved_``); the moved columns and their indices."""
+        moved, self.unmoved_ = split_unmoved(X, names)
+        moved = np.asarray(moved, dtype=np.int64)
+        if self.unmoved_:
+            X = X[:, moved]
+        self._infeasible(X.shape[1])
+        return X, moved
+
+    def _fit_n_groups(self, X: np.ndarray, seed: int) -> int:
+        """The number of groups: given, or chosen from the ICA source shares (computed here when
+        the overlap stage will need them, :mod:`grouping.discovery.overlap`)."""
+        m = X.shape[1]
         self.source_shares_ = None
-        # overlapping groups from too few samples are discarded below: do not compute them
-        few = len(X) < MIN_SAMPLES_PER_MUSCLE * m
-        if (self.overlap in ("ica", "auto") and not few) or self._auto_groups():
-            self.source_shares_ = source_shares(X, random_state=seeds[-1])
+        if (self.overlap in ("ica", "auto") and not self._too_few(X)) or self._auto_groups():
+            self.source_shares_ = source_shares(X, random_state=seed)
         if self._auto_groups():
             n_auto, crit = choose_n_groups(self.source_shares_, max_groups=max(1, m // int(self.min_x)))
             self.n_groups_, self.n_groups_criterion_ = n_auto, crit
             logger.info("chose %d groups (%s, gap %.3f)", n_auto, crit["criterion"], crit["gap"])
         else:
             self.n_groups_, self.n_groups_criterion_ = int(self.n_groups), {"criterion": "given"}
-        n_groups = self._resolved_groups()
-        try:
-            self.check_feasible(m)
-        except PartitionError as err:
-            raise PartitionError(f"X has {m} feature(s) (muscles) that move: {err}") from None
+        self._infeasible(m)
         self.n_latent_ = self._resolved_latent(m)
-        need_func = self.connections in ("func", "both")
-        need_spac = self.connections in ("spac", "both")
+        return self._resolved_groups()
 
+    def _too_few(self, X: np.ndarray) -> bool:
+        """Overlapping groups from too few samples are discarded: they are then not computed."""
+        return len(X) < MIN_SAMPLES_PER_MUSCLE * X.shape[1]
+
+    def _fit_functional(self, X: np.ndarray, names, moved: np.ndarray, functional_weights, seed: int):
+        """Functional connections (``functional_weights_``): given, or computed from the lengths."""
         self.connection_ = None
         W = None
-        if need_func and functional_weights is not None:
+        full_m = self.n_features_in_
+        if self.connections not in ("func", "both"):
+            pass
+        elif functional_weights is not None:
             W = np.asarray(functional_weights, dtype=float)
             if W.ndim != 2 or W.shape[1] != full_m or not np.all(np.isfinite(W)):
                 raise ValueError(f"functional_weights must be a finite (Nz or M) × {full_m} matrix, got shape {W.shape}")
@@ -368,52 +380,70 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                 raise ValueError(f"functional_weights has {W.shape[0]} latent rows, n_latent is {self.n_latent_}")
             if self.unmoved_:
                 W = W[np.ix_(moved, moved)] if W.shape[0] == full_m and not self._uses_latents() else W[:, moved]
-        elif need_func:
-            W = self._functional(X, names_fit, seeds[0])
+        else:
+            W = self._functional(X, None if names is None else [names[i] for i in moved], seed)
         self.functional_weights_ = W
+        return W
+
+    def _fit_spatial(self, distances, W, moved: np.ndarray, seed: int) -> np.ndarray | None:
+        """Spatial connections (``distances_``, ``spatial_weights_``, ``beta_``); returns the
+        distances without the added noise (the overlap stage's spatial test uses them)."""
+        from grouping.discovery.spatial import add_distance_noise, spatial_weights, validate_distances
 
         self.distances_ = self.spatial_weights_ = self.beta_ = None
-        gate_d = None  # the overlap's spatial test uses the distances without added noise
-        if need_spac:
-            if distances is None:
-                raise ValueError(f"connections={self.connections!r} needs the muscle distance matrix (fit(X, distances=...))")
-            d = validate_distances(distances, full_m)
-            if self.unmoved_:
-                d = d[np.ix_(moved, moved)]
-            gate_d = d
-            if self.distance_noise_std and self.distance_noise_std > 0:
-                d = add_distance_noise(d, float(self.distance_noise_std), seeds[1])
-            self.distances_ = d
-            S, beta = spatial_weights(d, np.abs(W) if W is not None else None)
-            self.beta_ = beta * float(self.beta_scale)
-            S *= float(self.beta_scale)  # in place: S is M × M (800 MB at 10,000 muscles)
-            self.spatial_weights_ = S
+        if self.connections not in ("spac", "both"):
+            return None
+        if distances is None:
+            raise ValueError(f"connections={self.connections!r} needs the muscle distance matrix (fit(X, distances=...))")
+        d = validate_distances(distances, self.n_features_in_)
+        if self.unmoved_:
+            d = d[np.ix_(moved, moved)]
+        plain = d
+        if self.distance_noise_std and self.distance_noise_std > 0:
+            d = add_distance_noise(d, float(self.distance_noise_std), seed)
+        self.distances_ = d
+        S, beta = spatial_weights(d, np.abs(W) if W is not None else None)
+        self.beta_ = beta * float(self.beta_scale)
+        S *= float(self.beta_scale)  # in place: S is M × M (800 MB at 10,000 muscles)
+        self.spatial_weights_ = S
+        return plain
 
-        self.affinity_ = None
+    def _fit_affinity(self, W) -> np.ndarray | None:
+        """The affinity stage (:func:`grouping.discovery.affinity.muscle_affinity`) for the library
+        partitioners; None for Algorithm 1, which reads the relational graph of W and S instead."""
+        if self.method == "paper":
+            return None
+        combine = "additive" if self.combine == "auto" else self.combine
+        return muscle_affinity(W, self.distances_, self.connections, combine=combine,
+                               spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale))
+
+    def _fit_partition(self, W, n_groups: int, seeds: list[int]) -> np.ndarray:
+        """Partition: primary labels of the moved muscles, 0.. in order of first appearance."""
         self.latent_labels_ = None
         if self.method == "paper":
             labels = self._fit_paper(W, n_groups, seeds[3:-1])
         else:
-            combine = "additive" if self.combine == "auto" else self.combine
-            A = muscle_affinity(W, self.distances_, self.connections, combine=combine,
-                                spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale))
-            self.affinity_ = A
-            labels = self._fit_baseline(A, n_groups, seeds[2:-1])
-        labels = _relabel(labels)
+            labels = self._fit_baseline(self.affinity_, n_groups, seeds[2:-1])
+        return _relabel(labels)
+
+    def _fit_groups(self, X: np.ndarray, labels: np.ndarray, names, moved: np.ndarray, plain_d, seed: int) -> None:
+        """Overlap and naming: memberships, ``labels_`` over all muscles, ``primary_`` and ``groups_``."""
         G = int(labels.max()) + 1
+        m = X.shape[1]
         overlap = self.overlap in ("ica", "auto")
-        if overlap and few:
+        if overlap and self._too_few(X):
             logger.warning("%d samples are too few for overlapping groups of %d muscles (need %d × muscles); "
                            "groups = the primary partition", len(X), m, MIN_SAMPLES_PER_MUSCLE)
             overlap = False
         if overlap:
             memb = overlap_memberships(self.source_shares_, labels, float(self.source_purity))
-            over = overlapping_groups(memb, labels, float(self.overlap_threshold), distances=gate_d,
+            over = overlapping_groups(memb, labels, float(self.overlap_threshold), distances=plain_d,
                                       max_distance=float(self.overlap_distance), lengths=X,
-                                      min_r2=float(self.overlap_min_r2), random_state=seeds[-1])
+                                      min_r2=float(self.overlap_min_r2), random_state=seed)
         else:
             memb = np.eye(G)[labels]
             over = labels_to_groups(labels)
+        full_m = self.n_features_in_
         full = np.full(full_m, -1, dtype=np.int64)
         full[moved] = labels
         self.labels_ = full
@@ -423,7 +453,6 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.primary_ = {f"group{g}": [members[moved[i]] for i in idx]
                          for g, idx in enumerate(labels_to_groups(labels))}
         self.groups_ = {f"group{g}": [members[moved[i]] for i in idx] for g, idx in enumerate(over)}
-        return self
 
     def _reset(self) -> None:
         """Forget every fitted attribute (``name_``) of an earlier fit."""

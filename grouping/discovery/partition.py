@@ -24,14 +24,17 @@ Algorithm 1 (paper sec. II-C), as implemented by :func:`paper_partition`:
   no functional edges, so latent units would be isolated vertices), Both the sum.
 
 The random numbers come from :class:`_Draws` (blocks of vertex, uniform and group draws), so
-the vectorised :func:`paper_partition` and the plain-Python :func:`paper_partition_reference`
-see the same stream and return identical labels for the same seed.
+the vectorised :func:`paper_partition` and the plain per-vertex Python loop of the pseudo-code
+(``paper_partition_reference`` in ``scripts/bench/bench_partition.py``, the benchmark that
+times it; ``tests/test_partition.py`` checks the two agree) see the same stream and return
+identical labels for the same seed.
 
 Speed: the evaluation of ``v`` against all groups is one ``(2 × V) @ (V × G)`` product of its
 weight rows with the maintained one-hot group matrix; group sizes are plain integers.
 
 Baselines (:func:`baseline_partition`), all from libraries, on the ``M × M`` muscle affinity of
-:func:`muscle_affinity`: recursive Stoer–Wagner minimum cut (networkx), Kruskal minimum
+:func:`grouping.discovery.affinity.muscle_affinity` (the affinity stage, its own module;
+its names are re-exported here): recursive Stoer–Wagner minimum cut (networkx), Kruskal minimum
 spanning tree with the weakest links cut (scipy), spectral clustering, agglomerative
 clustering (scikit-learn), and K-medoids (FasterPAM of the ``kmedoids`` package on
 ``1 - affinity``).
@@ -43,6 +46,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# the affinity stage has its own module; its names stay importable from here
+from grouping.discovery.affinity import (  # noqa: F401
+    COMBINES,
+    SPATIAL_FLOOR,
+    SPATIAL_SCALE,
+    functional_affinity,
+    muscle_affinity,
+    spatial_kernel,
+)
+
 logger = logging.getLogger(__name__)
 
 __all__ = [
@@ -51,7 +64,6 @@ __all__ = [
     "build_graph",
     "check_feasible",
     "paper_partition",
-    "paper_partition_reference",
     "evaluate_objective",
     "muscle_affinity",
     "normalized_cut",
@@ -272,69 +284,6 @@ def paper_partition(graph: RelationalGraph, n_groups: int, n_iter: int = 30000, 
     return np.asarray(lab, dtype=np.int64)
 
 
-def paper_partition_reference(graph: RelationalGraph, n_groups: int, n_iter: int = 30000,
-                              alpha: float = 10.0, min_x: int = 2, min_z: int = 1,
-                              random_state=None) -> np.ndarray:
-    """Algorithm 1 as a plain per-vertex Python loop (the benchmark's baseline; same stream)."""
-    rng = np.random.default_rng(random_state)
-    n_x, n_z, G = graph.n_x, graph.n_z, int(n_groups)
-    V = n_x + n_z
-    check_feasible(n_x, n_z, G, min_x, min_z)
-    labels = _initial_labels(rng, n_x, n_z, G, min_x).tolist()
-    draws = _Draws(rng, V, G, n_iter)
-    F = graph.func.tolist() if graph.func is not None else None
-    S = graph.spac.tolist() if graph.spac is not None else None
-    bipartite = graph.func_kind == "bipartite"
-
-    def has_func_edge(v: int, w: int) -> bool:
-        if v == w:
-            return False
-        return (v < n_x) != (w < n_x) if bipartite else (v < n_x and w < n_x)
-
-    it = attempts = 0
-    vs, us, gs = draws.next_block()
-    k = 0
-    while it < n_iter:
-        if k == len(vs):
-            vs, us, gs = draws.next_block()
-            k = 0
-        v, u, g_rand = vs[k], us[k], gs[k]
-        k += 1
-        attempts += 1
-        if attempts > _max_attempts(n_iter):
-            break
-        cur = labels[v]
-        members = [w for w in range(V) if labels[w] == cur]
-        n_xv = sum(1 for w in members if w < n_x)
-        n_zv = len(members) - n_xv
-        if v < n_x and (n_xv <= min_x or n_xv <= n_zv + 1):
-            continue
-        if v >= n_x and n_zv <= min_z:
-            continue
-        if u < it / n_iter:
-            best, best_g = -np.inf, 0
-            for g in range(G):
-                f_sum, f_n, s_sum = 0.0, 0, 0.0
-                for w in range(V):
-                    if labels[w] != g or w == v:
-                        continue
-                    if F is not None and has_func_edge(v, w):
-                        f_sum += F[v][w]
-                        f_n += 1
-                    if S is not None and v < n_x and w < n_x:
-                        s_sum += S[v][w]
-                s = (f_sum / f_n if f_n else 0.0) if F is not None else 0.0
-                s += alpha * s_sum if S is not None else 0.0
-                if s > best:
-                    best, best_g = s, g
-            new = best_g
-        else:
-            new = g_rand
-        labels[v] = new
-        it += 1
-    return np.asarray(labels, dtype=np.int64)
-
-
 def evaluate_objective(graph: RelationalGraph, labels: np.ndarray, alpha: float = 10.0) -> float:
     """Mean over vertices of CalcEval(v, own group): Algorithm 1's objective (higher is better)."""
     labels = np.asarray(labels)
@@ -368,155 +317,6 @@ def labels_to_groups(labels: np.ndarray, n_groups: int | None = None) -> list[li
 
 
 # ----------------------------------------------------------------------------- baselines
-
-COMBINES = ("additive", "gated", "mean")
-
-#: Defaults of :func:`muscle_affinity`, shared with :class:`grouping.discovery.estimator.MuscleGrouper`
-#: (and through it the pipeline and the CLI), so they are written once.
-SPATIAL_FLOOR = 0.2
-SPATIAL_SCALE = 1.0
-
-
-def functional_affinity(functional_weights: np.ndarray) -> np.ndarray:
-    """``M × M`` functional affinity scaled to a maximum of 1, zero diagonal.
-
-    For AutoEncoder weights ``W`` (``Nz × M``) it is the shared-latent strength ``|W|ᵀ|W|``; an
-    ``M × M`` affinity (correlation, mutual information) is used as it is. Always a new float64
-    array (one ``M × M`` allocation; ``W`` may be float32).
-    """
-    W = np.asarray(functional_weights)
-    square = W.ndim == 2 and W.shape[0] == W.shape[1] and np.allclose(np.diag(W), 0)
-    if square:
-        A = np.abs(W, dtype=np.float64)
-    else:
-        Wa = np.abs(W, dtype=np.float64)
-        A = Wa.T @ Wa  # one operand twice: numpy uses syrk (an exactly symmetric product)
-    np.fill_diagonal(A, 0.0)
-    A /= max(float(A.max()), 1e-12)
-    return A
-
-
-def _off_diagonal_median(d: np.ndarray) -> float:
-    """Median of the off-diagonal entries, row block by row block of one copy (no ``M × M`` mask)."""
-    m = len(d)
-    if m < 2:
-        return float("nan")
-    off = np.empty(m * (m - 1), dtype=np.float64)
-    pos = 0
-    for i in range(m):
-        off[pos:pos + i] = d[i, :i]
-        off[pos + i:pos + m - 1] = d[i, i + 1:]
-        pos += m - 1
-    return float(np.median(off, overwrite_input=True))
-
-
-def spatial_kernel(distances: np.ndarray, scale: float = 1.0) -> np.ndarray:
-    """``exp(-(d/σ)²)`` with ``σ = scale × median`` off-diagonal distance (unit-free).
-
-    Computed in one ``M × M`` float64 array (a new one; ``distances`` is not changed).
-    """
-    d = np.asarray(distances, dtype=float)
-    return _kernel_rows(d, _kernel_sigma(d, scale))
-
-
-def _kernel_sigma(d: np.ndarray, scale: float) -> float:
-    return float(scale) * _off_diagonal_median(d) if len(d) > 1 else 1.0
-
-
-def _kernel_rows(d: np.ndarray, sigma: float, out: np.ndarray | None = None) -> np.ndarray:
-    """``exp(-(d/σ)²)`` of some rows of ``d`` (into ``out`` if given)."""
-    K = np.divide(d, max(sigma, 1e-12), out=out)
-    np.square(K, out=K)
-    np.negative(K, out=K)
-    return np.exp(K, out=K)
-
-
-def _symmetrize_(A: np.ndarray, block: int = 1024) -> np.ndarray:
-    """``A ← (A + Aᵀ) / 2`` in place, block by block (the same numbers as the expression)."""
-    m = len(A)
-    for i in range(0, m, block):
-        for j in range(i, m, block):
-            s = A[i:i + block, j:j + block] + A[j:j + block, i:i + block].T
-            s /= 2
-            A[i:i + block, j:j + block] = s
-            A[j:j + block, i:i + block] = s.T
-    return A
-
-
-def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray | None,
-                    connections: str = "both", combine: str = "additive",
-                    spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE) -> np.ndarray:
-    """A non-negative, symmetric ``M × M`` muscle affinity (zero diagonal) for the partitioners.
-
-    Functional part ``F``: :func:`functional_affinity`. Spatial part: with ``"additive"`` and
-    ``"gated"`` the kernel ``K = exp(-(d/σ)²)`` (σ = ``spatial_scale`` × median distance);
-    with ``"mean"`` ``1 - d / max(d)``. Both connections:
-
-    * ``"additive"`` (default): ``A = F + spatial_floor · K``. Space *adds* weak links between
-      close muscles, which joins muscles of one group whose lengths happen to be uncorrelated
-      (two axes of a ball joint sampled independently), and leaves functional links as they
-      are. For posture babbling, where a correlation can only come from a shared joint.
-    * ``"gated"``: ``A = (F + spatial_floor) · K``. Space also *gates* function: a functional
-      link between far-apart muscles (a dynamic coupling through the whole body) is damped.
-      For dynamic babbling; under posture babbling the gate cuts the real links of a muscle
-      spanning several joint groups to the far ones (docs/grouping.md §4).
-    * ``"mean"``: the mean of the two parts, each scaled to [0, 1].
-
-    Memory: the parts are combined in place (the gated kernel row block by row block), so
-    beside the inputs the default holds one ``M × M`` float64 array (800 MB at 10,000 muscles)
-    plus, briefly, the off-diagonal distances for their median.
-    """
-    if combine not in COMBINES:
-        raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
-    F = K = None
-    if connections in ("func", "both") and functional_weights is None:
-        raise ValueError(f"connections={connections!r} needs functional weights")
-    if connections in ("spac", "both") and distances is None:
-        raise ValueError(f"connections={connections!r} needs distances")
-    if connections == "both" and combine in ("additive", "gated"):
-        # F + floor · K or (F + floor) · K row block by row block: no M × M kernel beside F
-        d = np.asarray(distances, dtype=float)
-        sigma = _kernel_sigma(d, spatial_scale)  # before F: its median copy is freed first
-        A = functional_affinity(functional_weights)
-        if A.shape != d.shape:
-            raise ValueError(f"functional affinity {A.shape} and distances {d.shape} differ in size")
-        floor = float(spatial_floor)
-        if combine == "gated":
-            A += floor
-        for a in range(0, len(d), 256):
-            K = _kernel_rows(d[a:a + 256], sigma)
-            if combine == "gated":
-                A[a:a + 256] *= K
-            else:
-                K *= floor
-                A[a:a + 256] += K
-        _symmetrize_(A)
-        np.fill_diagonal(A, 0.0)
-        return np.clip(A, 0.0, None, out=A)
-    if connections in ("func", "both"):
-        F = functional_affinity(functional_weights)
-    if connections in ("spac", "both"):
-        d = np.asarray(distances, dtype=float)
-        if combine in ("additive", "gated"):
-            K = spatial_kernel(d, spatial_scale)
-        else:
-            K = np.divide(d, -max(float(d.max()), 1e-12))
-            K += 1.0
-    if F is None and K is None:
-        raise ValueError(f"unknown connections {connections!r}")
-    if F is None:
-        A = K
-    elif K is None:
-        A = F
-    else:
-        A = F
-        A += K
-        A *= 0.5
-    del F, K
-    _symmetrize_(A)
-    np.fill_diagonal(A, 0.0)
-    return np.clip(A, 0.0, None, out=A)
-
 
 def _stoer_wagner(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:
     import networkx as nx

@@ -2,9 +2,10 @@
 spatial scale, and how strict is the overlap's dependence test? (issue 8; docs/grouping.md §4.)
 
 For each synthetic development body (seeds in 0–99 only) and, as a check that chooses nothing,
-each bundled humanoid trial (posture and dynamic babbling), the spectral partition of each
-candidate muscle affinity is scored (PC, mA1, A0), alone and with the default ICA overlap on
-top (what ``MuscleGrouper`` returns), together with the eigengap λ_{N+1} − λ_N of each
+each bundled humanoid trial (posture and dynamic babbling), ``MuscleGrouper`` is fitted with each
+candidate muscle affinity (its parameters ``combine``, ``spatial_floor``, ``spatial_scale``; the
+script rebuilds no stage by hand) and scored (PC, mA1, A0) on its partition (``primary_``) and
+with the default ICA overlap on top (``groups_``), together with the eigengap λ_{N+1} − λ_N of each
 affinity's normalized Laplacian (the textbook rule for a kernel scale: pick the largest gap).
 Candidates: ``gated`` ``(|corr| + floor)·exp(-(d/σ)²)`` and ``additive``
 ``|corr| + floor·exp(-(d/σ)²)`` (σ in median distances), and |corr| alone. Prints a table per
@@ -53,54 +54,50 @@ class Args:
 
 def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed: int, truth: dict,
                 names: list[str], overlap: bool = True):
+    """Every candidate affinity as the estimator fits it: one ``MuscleGrouper`` per candidate
+    (its distance noise, affinity, spectral partition and, with ``overlap``, its ICA overlap),
+    scored on ``primary_`` (the partition alone) and ``groups_`` (with the overlap)."""
     from scipy.linalg import eigh
     from scipy.sparse.csgraph import laplacian
 
+    from grouping.discovery.estimator import MuscleGrouper
     from grouping.discovery.functional import correlation_affinity
     from grouping.discovery.metrics import all_rates
-    from grouping.discovery.overlap import (dependence_r2, extra_membership_candidates, overlap_memberships,
-                                            overlapping_groups, source_shares)
-    from grouping.discovery.partition import baseline_partition, muscle_affinity
-    from grouping.discovery.spatial import add_distance_noise
 
-    d = add_distance_noise(distances, 0.1, seed)  # as the estimator does by default
-    # the estimator's |corr| (zero diagonal: with ones there muscle_affinity would read it as
-    # AutoEncoder weights and use |W|ᵀ|W|, which dev_spatial_scale.py of session 7 did by mistake)
+    # the estimator's |corr|, computed once a body and passed to every fit
     F = correlation_affinity(lengths)
-    # the default overlap on top of each partition (one ICA a body: the shares do not depend on the affinity)
-    share = source_shares(lengths, random_state=seed) if overlap else None
+
+    def fit(cand, **params):
+        conn = dict(connections="func") if cand is None else dict(
+            connections="both", combine=cand[0], spatial_floor=cand[1], spatial_scale=cand[2])
+        est = MuscleGrouper(n_groups, muscle_names=names, method="spectral", overlap="ica" if overlap else "none",
+                            random_state=seed, **conn, **params)
+        return est.fit(lengths, distances=None if cand is None else distances, functional_weights=F)
+
+    def rates(groups: dict) -> dict:
+        r = all_rates(truth, list(groups.values()), names)
+        return {k: float(r[k]) for k in ("PC", "mA1", "A0")}
+
     out = {}
     for name, cand in CANDIDATES.items():
-        if cand is None:
-            A = muscle_affinity(F, None, "func")
-        else:
-            combine, floor, scale = cand
-            A = muscle_affinity(F, d, "both", combine=combine, spatial_floor=floor, spatial_scale=scale)
-        W = A + 1e-9  # what the spectral partition embeds
+        est = fit(cand)
+        W = est.affinity_ + 1e-9  # what the spectral partition embeds
         np.fill_diagonal(W, 0.0)
         ev = eigh(laplacian(W, normed=True), eigvals_only=True, subset_by_index=[0, n_groups])
-        labels = baseline_partition("spectral", A, n_groups, random_state=seed)
-        rates = all_rates(truth, [[names[i] for i in np.flatnonzero(labels == g)] for g in np.unique(labels)], names)
-        row = dict(PC=float(rates["PC"]), mA1=float(rates["mA1"]), A0=float(rates["A0"]),
-                   gap=float(ev[n_groups] - ev[n_groups - 1]))
+        row = dict(**rates(est.primary_), gap=float(ev[n_groups] - ev[n_groups - 1]))
         if overlap:
-            memb = overlap_memberships(share, labels)
-            over = overlapping_groups(memb, labels, distances=distances, lengths=lengths, random_state=seed)
-            rates = all_rates(truth, [[names[i] for i in idx] for idx in over], names)
-            row.update(PC_overlap=float(rates["PC"]), mA1_overlap=float(rates["mA1"]), A0_overlap=float(rates["A0"]))
-        if overlap and name == DEFAULT:  # the dependence test's threshold: R² once, then each cut
-            ok = extra_membership_candidates(memb, labels, distances=distances)
-            r2 = dependence_r2(lengths, labels, memb, zip(*np.nonzero(ok)), random_state=seed)
-            row["min_r2"] = {}
-            for tau in MIN_R2:
-                keep = ok.copy()
-                for (i, g), v in r2.items():
-                    keep[i, g] = v >= tau or tau == 0
-                rates = all_rates(truth, [[names[i] for i in np.flatnonzero((labels == g) | keep[:, g])]
-                                          for g in range(memb.shape[1])], names)
-                row["min_r2"][str(tau)] = {k: float(rates[k]) for k in ("PC", "mA1", "A0")}
-            row["candidates"] = len(r2)
-            row["rejected_at_default"] = sorted(names[i] + f" → group {g}" for (i, g), v in r2.items() if v < 0.02)
+            row.update({f"{k}_overlap": v for k, v in rates(est.groups_).items()})
+        if overlap and name == DEFAULT:  # the dependence test's threshold: the estimator at each min_r2
+            by_tau = {tau: (est if tau == est.overlap_min_r2 else fit(cand, overlap_min_r2=tau)).groups_
+                      for tau in MIN_R2}
+            row["min_r2"] = {str(tau): rates(groups) for tau, groups in by_tau.items()}
+
+            def extra(groups: dict) -> set[str]:  # memberships beyond the primary partition
+                return {f"{m} → group {g[len('group'):]}" for g, members in groups.items()
+                        for m in set(members) - set(est.primary_[g])}
+
+            row["candidates"] = len(extra(by_tau[0.0]))  # min_r2 = 0 keeps every candidate
+            row["rejected_at_default"] = sorted(extra(by_tau[0.0]) - extra(by_tau[0.02]))
         out[name] = row
     return out
 

@@ -1,16 +1,30 @@
 """Smoke tests: every grouped-learning script runs as a user would, with a tiny budget."""
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
+
+
+def load_script(name: str):
+    """A script as a module (its functions, without running main), loaded from its file."""
+    spec = importlib.util.spec_from_file_location(Path(name).stem, SCRIPTS / name)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules[spec.name]
+    return module
 
 
 def _run(script: str, *args: str, cwd: Path) -> str:
@@ -183,3 +197,38 @@ def test_bench_train(tmp_path):
     result = json.loads((tmp_path / "bench.json").read_text())
     assert [(r["vec"], r["n_envs"]) for r in result["rows"]] == [("dummy", 1), ("dummy", 2)]
     assert all(r["raw"] > 0 and r["full"] > 0 and r["grouped-per_group"] > 0 for r in result["rows"])
+
+
+def test_dev_affinity_fits_the_estimator():
+    """dev_affinity.py scores MuscleGrouper itself: its default candidate is the default estimator's
+    fit, on the partition and with the overlap (no stage rebuilt by hand that could drift)."""
+    from grouping.discovery.estimator import MuscleGrouper
+    from grouping.discovery.metrics import all_rates
+
+    dev = load_script("dev_affinity.py")
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, size=(3000, 3))  # three independent joints, four muscles each
+    arms = rng.uniform(0.5, 1.5, size=12) * np.repeat([1.0, -1.0, 1.0, -1.0] * 3, 1)
+    X = 0.3 + q[:, np.repeat(np.arange(3), 4)] * arms * 0.01 + rng.normal(0, 1e-4, size=(3000, 12))
+    X[:, 3] += 0.004 * q[:, 1]  # one muscle spanning joints 0 and 1
+    pos = np.repeat(rng.normal(size=(3, 3)) * 0.2, 4, axis=0) + rng.normal(0, 0.01, size=(12, 3))
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    names = [f"m{i}" for i in range(12)]
+    truth = {f"j{g}": names[4 * g:4 * g + 4] for g in range(3)}
+    rows = dev._candidates(X, d, 3, 7, truth, names, overlap=True)
+    est = MuscleGrouper(3, muscle_names=names, random_state=7).fit(X, distances=d)
+    assert dev.DEFAULT == "additive 0.2 σ=1" and (est.combine, est.spatial_floor, est.spatial_scale) == ("auto", 0.2, 1.0)
+    for key, groups in (("", est.primary_), ("_overlap", est.groups_)):
+        rates = all_rates(truth, list(groups.values()), names)
+        for k in ("PC", "mA1", "A0"):
+            assert rows[dev.DEFAULT][k + key] == float(rates[k]), (k + key, rows[dev.DEFAULT])
+    assert rows[dev.DEFAULT]["min_r2"]["0.02"]["PC"] == rows[dev.DEFAULT]["PC_overlap"]
+    # the eigengap is of the estimator's own affinity (its distance noise, floor and scale)
+    from scipy.linalg import eigh
+    from scipy.sparse.csgraph import laplacian
+
+    W = est.affinity_ + 1e-9
+    np.fill_diagonal(W, 0.0)
+    ev = eigh(laplacian(W, normed=True), eigvals_only=True, subset_by_index=[0, 3])
+    assert rows[dev.DEFAULT]["gap"] == float(ev[3] - ev[2])
+    assert len({round(r["gap"], 6) for r in rows.values()}) == len(rows)  # every candidate a different affinity

@@ -104,6 +104,36 @@ def test_action_round_trip_and_scatter():
     assert r1 == r2
 
 
+def test_layout_scatter_split_and_group_sums():
+    """The one scatter / split / per-group sum, used by GroupedAction and the multi-agent view."""
+    env = gym.make("musclegym/ArmPose-v0")
+    layout = GroupLayout.from_env(env, ARM_TRUTH)
+    m = len(layout.muscle_names)
+    vec = np.random.default_rng(1).uniform(0, 1, m).astype(np.float32)
+    parts = layout.split_action(vec)
+    assert list(parts) == list(layout.group_names)
+    np.testing.assert_array_equal(layout.scatter_action(parts), vec)
+    assert layout.scatter_action(parts, np.float64).dtype == np.float64
+    with pytest.raises(ValueError, match="action for group 'elbow' missing"):
+        layout.scatter_action({g: a for g, a in parts.items() if g != "elbow"})
+    with pytest.raises(ValueError, match="unknown group"):
+        layout.scatter_action({**parts, "tail": np.zeros(1)})
+    with pytest.raises(ValueError, match="action for agent 'elbow' has shape"):
+        layout.scatter_action({**parts, "elbow": np.zeros(1)}, what="action for agent")
+    with pytest.raises(ValueError, match="expected"):
+        layout.split_action(vec[:-1])
+    # group sums: each group's own muscles, any leading shape, the total kept
+    per_muscle = np.arange(1.0, m + 1.0)
+    sums = layout.group_sums(per_muscle)
+    expect = [per_muscle[layout.action_indices[g]].sum() for g in layout.group_names]
+    np.testing.assert_array_equal(sums, expect)
+    assert sums.sum() == per_muscle.sum() and len(set(sums.tolist())) == len(sums)
+    batch = np.stack([per_muscle, -per_muscle])
+    np.testing.assert_array_equal(layout.group_sums(batch), [expect, [-e for e in expect]])
+    with pytest.raises(ValueError, match="one per muscle"):
+        layout.group_sums(per_muscle[:-1])
+
+
 def test_validation_names_muscle_and_group(tmp_path):
     names = list(_arm().unwrapped.muscle_names)
     groups = _partition(names)

@@ -117,10 +117,12 @@ class GroupedMuscleParallelEnv(ParallelEnv):
             return {g: float(reward) for g in self.agents}
         if "muscle_reward" not in info:
             raise KeyError("reward='muscle' needs an env that reports info['muscle_reward'] (a Pose task)")
-        per_muscle = np.asarray(info["muscle_reward"], dtype=float)
-        if per_muscle.shape != (self._n_muscles,):
-            raise ValueError(f"info['muscle_reward'] has shape {per_muscle.shape}, expected ({self._n_muscles},)")
-        return {g: float(per_muscle[self.layout.action_indices[g]].sum()) for g in self.agents}
+        sums = self.layout.group_sums(info["muscle_reward"])
+        if sums.ndim != 1:
+            raise ValueError(f"info['muscle_reward'] has shape {np.shape(info['muscle_reward'])}, "
+                             f"expected ({self._n_muscles},)")
+        by_group = dict(zip(self.layout.group_names, sums.tolist()))
+        return {g: by_group[g] for g in self.agents}
 
     def step(self, actions: Mapping[str, np.ndarray]):
         if not self.agents:
@@ -128,13 +130,7 @@ class GroupedMuscleParallelEnv(ParallelEnv):
         missing = [g for g in self.agents if g not in actions]
         if missing:
             raise ValueError(f"no action for agent(s) {', '.join(missing)}")
-        vec = np.empty(self._n_muscles, dtype=self._act_dtype)
-        for g in self.agents:
-            a = np.asarray(actions[g], dtype=self._act_dtype)
-            idx = self.layout.action_indices[g]
-            if a.shape != idx.shape:
-                raise ValueError(f"action for agent {g!r} has shape {a.shape}, expected {idx.shape}")
-            vec[idx] = a
+        vec = self.layout.scatter_action(actions, self._act_dtype, what="action for agent")
         obs, reward, terminated, truncated, info = self.env.step(vec)
         self._last_obs = np.asarray(obs)
         agents = list(self.agents)

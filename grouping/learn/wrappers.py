@@ -284,6 +284,46 @@ class GroupLayout:
         """The resolved grouping (action ownership) as group → muscle names."""
         return {g: [self.muscle_names[i] for i in self.action_indices[g]] for g in self.group_names}
 
+    # -- per-muscle vectors <-> per-group parts (the wrappers and the multi-agent view use these)
+    def scatter_action(self, grouped: Mapping[str, Any], dtype: Any = np.float32, *, what: str = "action for group"
+                       ) -> np.ndarray:
+        """The muscle activation vector (model order) from one array per group.
+
+        Every group needs its array, of the shape of its action indices; an unknown group is an
+        error (``what`` names the groups in the messages: ``"action for agent"`` in the
+        multi-agent view).
+        """
+        unknown = [g for g in grouped if g not in self.action_indices]
+        if unknown:
+            raise ValueError(f"action for unknown group(s) {sorted(unknown)}; groups are {list(self.group_names)}")
+        vec = np.empty(len(self.muscle_names), dtype=dtype)
+        for g in self.group_names:
+            if g not in grouped:
+                raise ValueError(f"{what} {g!r} missing")
+            idx = self.action_indices[g]
+            value = np.asarray(grouped[g], dtype=dtype)
+            if value.shape != idx.shape:
+                raise ValueError(f"{what} {g!r} has shape {value.shape}, expected {idx.shape}")
+            vec[idx] = value
+        return vec
+
+    def split_action(self, vector: np.ndarray) -> dict[str, np.ndarray]:
+        """A muscle activation vector (model order) as one array per group (inverse of :meth:`scatter_action`)."""
+        vector = np.asarray(vector)
+        n = len(self.muscle_names)
+        if vector.shape != (n,):
+            raise ValueError(f"action vector has shape {vector.shape}, expected ({n},)")
+        return {g: vector[self.action_indices[g]] for g in self.group_names}
+
+    def group_sums(self, per_muscle: np.ndarray) -> np.ndarray:
+        """Per-muscle values (``(..., M)``, e.g. ``info["muscle_reward"]``) summed over the muscles
+        each group actuates: ``(..., G)`` in group order. A group's reward is its muscles' terms."""
+        values = np.asarray(per_muscle, dtype=np.float64)
+        n = len(self.muscle_names)
+        if values.shape[-1:] != (n,):
+            raise ValueError(f"per-muscle values have shape {values.shape}, expected (..., {n}) (one per muscle)")
+        return np.stack([values[..., self.action_indices[g]].sum(axis=-1) for g in self.group_names], axis=-1)
+
 
 def _box_part(box: spaces.Box, idx: np.ndarray) -> spaces.Box:
     return spaces.Box(low=box.low[idx], high=box.high[idx], dtype=box.dtype)
@@ -367,23 +407,8 @@ class GroupedAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
 
     def ungroup_action(self, grouped: Mapping[str, np.ndarray]) -> np.ndarray:
         """The muscle activation vector (model order) from one array per group."""
-        unknown = set(grouped) - set(self.layout.group_names)
-        if unknown:
-            raise ValueError(f"action for unknown group(s) {sorted(unknown)}; groups are {list(self.layout.group_names)}")
-        vec = np.empty(self._n, dtype=self._dtype)
-        for g in self.layout.group_names:
-            if g not in grouped:
-                raise ValueError(f"action for group {g!r} missing")
-            idx = self.layout.action_indices[g]
-            value = np.asarray(grouped[g])
-            if value.shape != idx.shape:
-                raise ValueError(f"action for group {g!r} has shape {value.shape}, expected {idx.shape}")
-            vec[idx] = value
-        return vec
+        return self.layout.scatter_action(grouped, self._dtype)
 
     def group_action(self, vector: np.ndarray) -> dict[str, np.ndarray]:
         """Split a muscle activation vector (model order) into one array per group."""
-        vector = np.asarray(vector)
-        if vector.shape != (self._n,):
-            raise ValueError(f"action vector has shape {vector.shape}, expected ({self._n},)")
-        return {g: vector[self.layout.action_indices[g]] for g in self.layout.group_names}
+        return self.layout.split_action(vector)

@@ -1,15 +1,23 @@
-"""Figures of a grouping result: the body with each muscle in its group's colour + A_k bars.
+"""Figures of a grouping result: the body with each muscle in its group's colour, the affinity
+matrix by group, and the A_k bars.
 
 The body is rendered offscreen (with the OpenGL backend ``MUJOCO_GL`` named when MuJoCo was
 first imported: the ``musclegym`` command sets ``egl``) in its ``spread`` keyframe (or
-reference pose), from a copy of the model whose tendons are recoloured by group. Without a
-working OpenGL the left panel falls back to a 2-D scatter of the muscle path centres
-(projected on their two main axes), coloured the same way — plotting never fails for lack
-of a GPU.
+reference pose), from a copy of the model whose tendons are recoloured by group and
+thickened, on a light background, with light see-through bones. Planes (floors) and fixed
+parts that carry no muscle (pedestals, logos) are left out, and the camera is fitted to the
+box around the muscle paths and the moving bodies. Without a working OpenGL the left panel
+falls back to a 2-D drawing of the same view (the bodies as a stick figure, the muscle paths
+in their group colours) — plotting never fails for lack of a GPU.
+
+Groups are named by the joints their muscles move (:func:`group_labels`) and coloured from a
+palette of clearly distinct colours (:func:`group_colors`, spaced by CIEDE2000 colour
+difference, none close to the light background or to the grey of unmoved muscles).
 """
 from __future__ import annotations
 
 import copy
+import functools
 import io
 import logging
 import os
@@ -20,21 +28,166 @@ import numpy as np
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["group_colors", "render_groups", "plot_result"]
+__all__ = ["group_colors", "group_labels", "color_difference", "render_groups", "result_figure", "plot_result"]
 
-_GREY = (0.6, 0.6, 0.6, 1.0)
+_GREY = (0.6, 0.6, 0.6, 1.0)  # muscles in no group (unmoved)
+_BACKGROUND = (0.97, 0.97, 0.96)  # the figure's and the render's background
+_BONE = (0.78, 0.75, 0.70)  # bones: light, drawn see-through over the muscles
+_BONE_ALPHA = 0.3
+
+# 14 named, clearly different colours (red, green, blue, orange, purple, cyan, magenta, gold,
+# teal, brown, maroon, olive, navy, black), mid-to-dark so that they stand out on the light
+# background: pairwise CIEDE2000 >= 20. More groups get colours chosen greedily (farthest
+# from all chosen so far, in CIEDE2000) from a grid of saturated sRGB colours.
+_NAMED = ("#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#42d4f4", "#f032e6", "#d4a600",
+          "#469990", "#9a6324", "#800000", "#808000", "#000075", "#222222")
+
+
+def _srgb_to_lab(rgb) -> np.ndarray:
+    """CIELAB (D65) of sRGB colours in [0, 1] (``... × 3``; an alpha column is ignored)."""
+    rgb = np.asarray(rgb, dtype=float)[..., :3]
+    lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    m = np.array([[0.4124564, 0.3575761, 0.1804375],
+                  [0.2126729, 0.7151522, 0.0721750],
+                  [0.0193339, 0.1191920, 0.9503041]])
+    xyz = lin @ m.T / np.array([0.95047, 1.0, 1.08883])
+    f = np.where(xyz > (6 / 29) ** 3, np.cbrt(xyz), xyz / (3 * (6 / 29) ** 2) + 4 / 29)
+    return np.stack([116 * f[..., 1] - 16, 500 * (f[..., 0] - f[..., 1]), 200 * (f[..., 1] - f[..., 2])], axis=-1)
+
+
+def _ciede2000(lab1, lab2) -> np.ndarray:
+    """CIEDE2000 colour difference of CIELAB colours (broadcasting over leading axes)."""
+    l1, a1, b1 = np.moveaxis(np.asarray(lab1, dtype=float), -1, 0)
+    l2, a2, b2 = np.moveaxis(np.asarray(lab2, dtype=float), -1, 0)
+    cm = (np.hypot(a1, b1) + np.hypot(a2, b2)) / 2
+    g = 0.5 * (1 - np.sqrt(cm ** 7 / (cm ** 7 + 25.0 ** 7)))
+    a1p, a2p = (1 + g) * a1, (1 + g) * a2
+    c1p, c2p = np.hypot(a1p, b1), np.hypot(a2p, b2)
+    h1p, h2p = np.degrees(np.arctan2(b1, a1p)) % 360, np.degrees(np.arctan2(b2, a2p)) % 360
+    chroma0 = c1p * c2p == 0
+    dh = h2p - h1p
+    dh = np.where(chroma0, 0.0, np.where(dh > 180, dh - 360, np.where(dh < -180, dh + 360, dh)))
+    d_l, d_c = l2 - l1, c2p - c1p
+    d_h = 2 * np.sqrt(c1p * c2p) * np.sin(np.radians(dh / 2))
+    lm, cpm, hs = (l1 + l2) / 2, (c1p + c2p) / 2, h1p + h2p
+    hm = np.where(chroma0, hs, np.where(np.abs(h1p - h2p) <= 180, hs / 2,
+                                        np.where(hs < 360, (hs + 360) / 2, (hs - 360) / 2)))
+    t = (1 - 0.17 * np.cos(np.radians(hm - 30)) + 0.24 * np.cos(np.radians(2 * hm))
+         + 0.32 * np.cos(np.radians(3 * hm + 6)) - 0.20 * np.cos(np.radians(4 * hm - 63)))
+    rc = 2 * np.sqrt(cpm ** 7 / (cpm ** 7 + 25.0 ** 7))
+    s_l = 1 + 0.015 * (lm - 50) ** 2 / np.sqrt(20 + (lm - 50) ** 2)
+    s_c, s_h = 1 + 0.045 * cpm, 1 + 0.015 * cpm * t
+    r_t = -np.sin(np.radians(60 * np.exp(-(((hm - 275) / 25) ** 2)))) * rc
+    return np.sqrt((d_l / s_l) ** 2 + (d_c / s_c) ** 2 + (d_h / s_h) ** 2 + r_t * (d_c / s_c) * (d_h / s_h))
+
+
+def color_difference(c1, c2) -> np.ndarray:
+    """CIEDE2000 difference of sRGB(A) colours in [0, 1] (broadcasting; ~2 is just noticeable,
+    ~20 or more reads as a different colour)."""
+    return _ciede2000(_srgb_to_lab(c1), _srgb_to_lab(c2))
+
+
+@functools.lru_cache(maxsize=16)
+def _palette(n: int) -> tuple[tuple[float, float, float, float], ...]:
+    chosen = [tuple(int(h[i:i + 2], 16) / 255 for i in (1, 3, 5)) for h in _NAMED[:n]]
+    if n > len(chosen):
+        g = np.linspace(0, 1, 24)
+        cand = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+        lab = _srgb_to_lab(cand)
+        keep = ((lab[:, 0] >= 30) & (lab[:, 0] <= 75) & (np.hypot(lab[:, 1], lab[:, 2]) >= 30)
+                & (_ciede2000(lab, _srgb_to_lab(_BACKGROUND)) >= 30))
+        cand, lab = cand[keep], lab[keep]
+        d = np.min(_ciede2000(lab[:, None], _srgb_to_lab(np.array(chosen))[None]), axis=1)
+        while len(chosen) < n:
+            i = int(np.argmax(d))
+            chosen.append(tuple(float(x) for x in cand[i]))
+            d = np.minimum(d, _ciede2000(lab, lab[i]))
+    return tuple((float(r), float(g_), float(b), 1.0) for r, g_, b in chosen)
 
 
 def group_colors(n: int) -> list[tuple[float, float, float, float]]:
-    """``n`` distinct RGBA colours (tab20, then hsv)."""
-    import matplotlib
+    """``n`` clearly distinct RGBA colours: 14 named ones (pairwise CIEDE2000 >= 20), then
+    greedy farthest-point colours; none close to the light background."""
+    return list(_palette(int(n)))
 
-    if n > 20:
-        cmap = matplotlib.colormaps["hsv"]
-        return [tuple(float(c) for c in cmap(i / n)) for i in range(n)]
-    cmap = matplotlib.colormaps["tab20"]  # dark shades first, then their light partners
-    return [tuple(float(c) for c in cmap((2 * i) % 20 + (i >= 10))) for i in range(n)]
 
+# --- group names -----------------------------------------------------------------------------
+
+def _joint_activity(model, n_postures: int = 48, rtol: float = 1e-3):
+    """Which joints each muscle moves: ``(muscle names, [(body name, [joint ids])], active)``,
+    ``active[i, j]`` True where muscle ``i`` has a non-zero moment arm on joint ``j`` at any of
+    ``n_postures`` random postures (the ground truth's rule, :mod:`grouping.discovery.truth`)."""
+    import mujoco
+
+    from grouping.discovery.truth import joint_groups
+    from musclegym.kinematics import joint_dofs, moment_arms, sample_postures
+    from musclegym.model import MuscleInfo
+
+    info = MuscleInfo.from_model(model)
+    qpos = sample_postures(model, n_postures, np.random.default_rng(0))
+    peak = np.abs(moment_arms(model, qpos, info.tendon_ids)).max(axis=0)
+    dof_active = peak > rtol * np.maximum(peak.max(axis=1, keepdims=True), 1e-300)
+    active = np.zeros((len(info), model.njnt), dtype=bool)
+    for j in range(model.njnt):
+        active[:, j] = dof_active[:, joint_dofs(model, j)].any(axis=1)
+    for e in range(model.neq):  # a joint driven by another one (a coupling) is named by its driver
+        if (int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT) and model.eq_active0[e]
+                and int(model.eq_obj2id[e]) >= 0):
+            active[:, int(model.eq_obj1id[e])] = False
+    return info.names, joint_groups(model), active
+
+
+def _fold(names: list[str]) -> str:
+    """``a_b_x, a_b_y`` -> ``a_b_x/y`` (the leading ``_``-separated words they share once)."""
+    if len(names) == 1:
+        return names[0]
+    words = [n.split("_") for n in names]
+    k = 0
+    while all(len(w) > k + 1 for w in words) and len({w[k] for w in words}) == 1:
+        k += 1
+    if k == 0:
+        return "/".join(names)
+    return "_".join(words[0][:k]) + "_" + "/".join("_".join(w[k:]) for w in words)
+
+
+def group_labels(model, groups: list[list[str]], max_chars: int = 48) -> list[str]:
+    """A name for each group: the joints that most of its muscles move (non-zero moment arm;
+    the most-moved joints if none is moved by more than half; a joint coupled to another one
+    is left to its driver), joints of one body folded
+    (``left_shoulder_flexion/abduction/rotation``), bodies joined by ``+``. A group whose
+    muscles move no joint is ``unmoved``."""
+    names, jgroups, active = _joint_activity(model)
+    where = {n: i for i, n in enumerate(names)}
+    labels = []
+    for g in groups:
+        rows = [where[m] for m in g if m in where]
+        counts = active[rows].sum(axis=0) if rows else np.zeros(active.shape[1], dtype=int)
+        if not counts.any():
+            labels.append("unmoved")
+            continue
+        majority = counts > len(rows) / 2
+        chosen = majority if majority.any() else counts == counts.max()
+        parts = [_fold([model.joint(j).name or f"joint{j}" for j in joints])
+                 for _, joints in jgroups for joints in [[j for j in joints if chosen[j]]] if joints]
+        label = " + ".join(parts)
+        if len(label) > max_chars and len(parts) > 1:
+            label = f"{parts[0]} + {len(parts) - 1} more"
+        if len(label) > max_chars:
+            label = label[:max_chars - 1] + "…"
+        labels.append(label)
+    return labels
+
+
+def _legend_labels(model, groups: list[list[str]]) -> list[str]:
+    try:
+        joints = group_labels(model, groups, max_chars=48 if len(groups) <= 24 else 28)
+    except Exception as err:  # a model the moment-arm sweep cannot handle: still a figure
+        logger.warning("cannot name the groups by their joints (%s: %s)", type(err).__name__, err)
+        joints = ["" for _ in groups]
+    return [f"{k + 1}  {j or f'group {k + 1}'} ({len(g)})" for k, (j, g) in enumerate(zip(joints, groups))]
+
+
+# --- the body ---------------------------------------------------------------------------------
 
 def _muscle_colors(model, groups: list[list[str]]):
     from musclegym.model import MuscleInfo
@@ -46,96 +199,241 @@ def _muscle_colors(model, groups: list[list[str]]):
     return info, per_muscle, colors
 
 
-def render_groups(model, groups: list[list[str]], width: int = 640, height: int = 640) -> np.ndarray:
-    """RGB image of the body in its spread pose, each tendon in its group's colour.
-
-    Headless, set ``MUJOCO_GL=egl`` before MuJoCo is first imported (``musclegym group`` does).
-    """
+def _posed(model):
     import mujoco
 
     from grouping.discovery.spatial import reference_qpos
 
-    info, per_muscle, _ = _muscle_colors(model, groups)
-    m = copy.copy(model)
-    m.tendon_rgba[:] = _GREY
-    for t, c in zip(info.tendon_ids, per_muscle):
-        m.tendon_rgba[t] = c
-    data = mujoco.MjData(m)
-    data.qpos[:] = reference_qpos(m)
-    mujoco.mj_forward(m, data)
-    extent = _body_extent(m, data, info.tendon_ids)
-    m.tendon_width[:] = np.maximum(m.tendon_width, 0.006 * extent)  # visible at any body size
-    m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), width)
-    m.vis.global_.offheight = max(int(m.vis.global_.offheight), height)
-    m.geom_rgba[:, 3] = np.minimum(m.geom_rgba[:, 3], 0.35)  # see-through bones, muscles visible
-    floor = (m.geom_type == int(mujoco.mjtGeom.mjGEOM_PLANE))
-    m.geom_rgba[floor, 3] = 0.0  # no floor in front of the body
-    cam = _camera_facing_muscles(m, data, info.tendon_ids)
-    renderer = mujoco.Renderer(m, height, width)
-    try:
-        renderer.update_scene(data, camera=cam)
-        image = renderer.render().copy()
-        renderer.enable_segmentation_rendering()  # paint the background light: objects keep their pixels
-        renderer.update_scene(data, camera=cam)
-        seg = renderer.render()
-        image[seg[..., 0] < 0] = (245, 245, 242)
-        return image
-    finally:
-        renderer.close()
+    data = mujoco.MjData(model)
+    data.qpos[:] = reference_qpos(model)
+    mujoco.mj_forward(model, data)
+    return data
 
 
-def _body_extent(m, data, tendon_ids) -> float:
-    """The largest side of the box around the tendon paths and the bodies (m)."""
-    pts = _frame_points(m, data, tendon_ids)
-    return float(max(np.ptp(pts, axis=0).max(), 1e-3)) if len(pts) else 1.0
+def _static_bodies(m) -> np.ndarray:
+    """True for the world and every body welded to it (no DOF between it and the world)."""
+    static = np.zeros(m.nbody, dtype=bool)
+    static[0] = True
+    for b in range(1, m.nbody):  # parents come first
+        static[b] = m.body_dofnum[b] == 0 and static[m.body_parentid[b]]
+    return static
 
 
-def _frame_points(m, data, tendon_ids) -> np.ndarray:
-    from musclegym.kinematics import tendon_path_points
-
-    pts = [tendon_path_points(m, data, t) for t in tendon_ids]
-    pts.append(np.asarray(data.xpos[1:]))  # every body (not the world), so the whole body is framed
-    pts = [p for p in pts if len(p)]
-    return np.concatenate(pts) if pts else np.zeros((0, 3))
-
-
-def _camera_facing_muscles(m, data, tendon_ids):
-    """A free camera looking along the muscles' thinnest direction, framing all of them."""
+def _muscle_bodies(m, tendon_ids) -> set[int]:
+    """Bodies that carry a site or wrapping geom of the given tendons."""
     import mujoco
 
-    pts = _frame_points(m, data, tendon_ids)
+    out = set()
+    for t in tendon_ids:
+        for w in range(int(m.tendon_adr[t]), int(m.tendon_adr[t] + m.tendon_num[t])):
+            kind, obj = int(m.wrap_type[w]), int(m.wrap_objid[w])
+            if kind == int(mujoco.mjtWrap.mjWRAP_SITE):
+                out.add(int(m.site_bodyid[obj]))
+            elif kind in (int(mujoco.mjtWrap.mjWRAP_SPHERE), int(mujoco.mjtWrap.mjWRAP_CYLINDER)):
+                out.add(int(m.geom_bodyid[obj]))
+    return out
+
+
+def _geom_corners(m, data, geoms) -> np.ndarray:
+    """World corners of the geoms' bounding boxes (``8·len(geoms) × 3``)."""
+    if not len(geoms):
+        return np.zeros((0, 3))
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    out = []
+    for g in geoms:
+        centre, half = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
+        local = centre + signs * half
+        out.append(data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T)
+    return np.concatenate(out)
+
+
+def _scene_parts(m, data, tendon_ids):
+    """``(points to frame, geoms to show)``: the muscle paths, the moving bodies and the
+    shown geoms' boxes; shown are the visible geoms (groups 0–2, alpha > 0) but planes and the
+    geoms of fixed parts that no muscle is attached to (floors, pedestals, logos)."""
+    import mujoco
+
+    from musclegym.kinematics import tendon_path_points
+
+    paths = [tendon_path_points(m, data, t) for t in tendon_ids]
+    static = _static_bodies(m)
+    anchors = _muscle_bodies(m, tendon_ids)
+    flat = np.isin(m.geom_type, [int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_HFIELD)])
+    visible = (m.geom_group <= 2) & (m.geom_rgba[:, 3] > 0) & ~flat
+    on_moving = [int(g) for g in np.flatnonzero(visible & ~static[m.geom_bodyid])]
+    core = np.concatenate([np.zeros((0, 3))] + [p for p in paths if len(p)] + [_geom_corners(m, data, on_moving)])
+    if not len(core):
+        core = np.asarray(data.xpos[1:])
+    lo, hi = core.min(axis=0), core.max(axis=0)
+    pad = 0.15 * max(float(np.max(hi - lo)), 1e-3)
+    shown = list(on_moving)
+    for g in np.flatnonzero(visible & static[m.geom_bodyid]):
+        # a fixed part is shown if muscles are attached to it and it lies by the moving ones
+        if int(m.geom_bodyid[g]) in anchors and np.all(np.abs(data.geom_xpos[g] - (lo + hi) / 2) <= (hi - lo) / 2 + pad):
+            shown.append(int(g))
+    shown.sort()
+    pts = np.concatenate([core, _geom_corners(m, data, [g for g in shown if g not in set(on_moving)])])
+    return pts, shown
+
+
+def _view(pts: np.ndarray):
+    """The view direction (unit), its right and up vectors: along the points' thinnest
+    direction, from the -y side when ambiguous, at most 45° from horizontal."""
+    forward = np.array([0.0, 1.0, 0.0])
+    if len(pts) >= 3:
+        _, _, vt = np.linalg.svd(pts - pts.mean(axis=0), full_matrices=False)
+        forward = vt[-1] if vt.shape[0] == 3 else forward
+        if forward[1] < 0:
+            forward = -forward
+    azimuth = float(np.arctan2(forward[1], forward[0]))
+    elevation = float(np.clip(np.arcsin(np.clip(forward[2], -1, 1)), -np.pi / 4, np.pi / 4))
+    forward = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    return forward, right, np.cross(right, forward)
+
+
+def _frame(m, pts: np.ndarray, aspect: float, fill: float = 0.9):
+    """A free camera looking along :func:`_view`, as close as it can be with every point
+    inside ``fill`` of the image (perspective fit)."""
+    import mujoco
+
     cam = mujoco.MjvCamera()
     mujoco.mjv_defaultFreeCamera(m, cam)
     if len(pts) < 3:
         return cam
+    forward, right, up = _view(pts)
+    x, y = pts @ right, pts @ up
     centre = pts.mean(axis=0)
-    _, sv, vt = np.linalg.svd(pts - centre, full_matrices=False)
-    forward = vt[2]
-    if forward[1] < 0:  # look from -y towards +y when ambiguous (MuJoCo's usual front view)
-        forward = -forward
+    centre = centre + right * ((x.min() + x.max()) / 2 - centre @ right) + up * ((y.min() + y.max()) / 2 - centre @ up)
+    rel = pts - centre
+    ty = np.tan(np.radians(float(m.vis.global_.fovy) / 2)) * fill
+    tx = ty * aspect
+    depth = rel @ forward
+    distance = float(np.max(np.concatenate([np.abs(rel @ right) / tx - depth, np.abs(rel @ up) / ty - depth])))
     cam.lookat[:] = centre
     cam.azimuth = float(np.degrees(np.arctan2(forward[1], forward[0])))
-    cam.elevation = float(np.clip(np.degrees(np.arcsin(np.clip(forward[2], -1, 1))), -45, 45))
-    span = np.ptp(pts @ vt[:2].T, axis=0).max()
-    half_fov = np.radians(float(m.vis.global_.fovy) / 2)
-    cam.distance = float(max(span, 1e-3) * 0.5 / np.tan(half_fov) * 1.25 + np.ptp(pts @ vt[2]))  # margin: whole body in frame
+    cam.elevation = float(np.degrees(np.arcsin(forward[2])))
+    cam.distance = max(distance, 1e-3)
     return cam
 
 
-def _scatter(ax, model, groups) -> None:
-    from grouping.discovery.spatial import path_centers
+def _aspect(pts: np.ndarray) -> float:
+    """Width / height of the picture: the framed points' projected box, within [0.6, 2.5]."""
+    if len(pts) < 3:
+        return 1.0
+    _, right, up = _view(pts)
+    w, h = np.ptp(pts @ right), np.ptp(pts @ up)
+    return float(np.clip(w / max(h, 1e-9), 0.6, 2.5))
+
+
+def render_groups(model, groups: list[list[str]], width: int | None = None, height: int | None = None) -> np.ndarray:
+    """RGB image of the body in its spread pose, each tendon thick in its group's colour,
+    bones light and see-through, on a light background (no floor, no fixed decorations).
+
+    Width and height default to 800 pixels on the longer side, the shape of the framed box.
+    Headless, set ``MUJOCO_GL=egl`` before MuJoCo is first imported (``musclegym group`` does).
+    """
+    import mujoco
 
     info, per_muscle, _ = _muscle_colors(model, groups)
-    c = path_centers(model)
-    centred = c - c.mean(axis=0)
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    xy = centred @ vt[:2].T
-    ax.scatter(xy[:, 0], xy[:, 1], c=per_muscle, s=40, edgecolors="k", linewidths=0.3)
+    m = copy.copy(model)
+    data = _posed(m)
+    pts, shown = _scene_parts(m, data, info.tendon_ids)
+    if width is None or height is None:
+        aspect = _aspect(pts)
+        width, height = (800, int(round(800 / aspect))) if aspect >= 1 else (int(round(800 * aspect)), 800)
+    extent = float(max(np.ptp(pts, axis=0).max(), 1e-3)) if len(pts) else 1.0
+    m.tendon_rgba[:] = _GREY
+    m.tendon_matid[:] = -1
+    for t, c in zip(info.tendon_ids, per_muscle):
+        m.tendon_rgba[t] = c
+    m.tendon_width[:] = np.maximum(m.tendon_width, 0.007 * extent)  # thick at any body size
+    m.tendon_group[:] = 0
+    hidden_group = 5
+    m.geom_group[:] = hidden_group
+    m.geom_group[shown] = 0
+    m.geom_matid[shown] = -1
+    m.geom_rgba[shown] = (*_BONE, 1.0)
+    m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), width)
+    m.vis.global_.offheight = max(int(m.vis.global_.offheight), height)
+    m.vis.headlight.ambient[:] = 0.45
+    m.vis.headlight.diffuse[:] = 0.55
+    m.vis.headlight.specular[:] = 0.1
+    m.light_active[:] = 0  # the headlight alone: even, no spots
+    option = mujoco.MjvOption()
+    option.sitegroup[:] = 0
+    option.geomgroup[:] = 1
+    option.geomgroup[hidden_group] = 0
+    cam = _frame(m, pts, width / height)
+    background = np.array(_BACKGROUND) * 255
+    renderer = mujoco.Renderer(m, height, width)
+
+    def shot():
+        renderer.disable_segmentation_rendering()
+        renderer.update_scene(data, camera=cam, scene_option=option)
+        colour = renderer.render().astype(float)
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(data, camera=cam, scene_option=option)
+        return colour, renderer.render()[..., 1].copy()  # object type per pixel (-1: nothing)
+
+    try:
+        # 1: bones opaque, muscles in front of them; 2: the muscles alone. Where a bone is in
+        # front, blend it over what is behind it (the muscles, or the background).
+        full, kind = shot()
+        m.geom_group[shown] = hidden_group
+        muscles, kind_m = shot()
+        muscles[kind_m < 0] = background
+        image = np.where((kind < 0)[..., None], background, full)
+        bone = (kind == int(mujoco.mjtObj.mjOBJ_GEOM))[..., None]
+        image = np.where(bone, _BONE_ALPHA * full + (1 - _BONE_ALPHA) * muscles, image)
+        return np.clip(image, 0, 255).astype(np.uint8)
+    finally:
+        renderer.close()
+
+
+def _draw_body(ax, model, groups) -> None:
+    """The same view without OpenGL: the shown geoms as light silhouettes (their projected
+    bounding boxes), the muscle paths as thick lines in their group colours."""
+    from matplotlib.patches import Polygon
+    from scipy.spatial import ConvexHull
+
+    info, per_muscle, _ = _muscle_colors(model, groups)
+    m = copy.copy(model)
+    data = _posed(m)
+    pts, shown = _scene_parts(m, data, info.tendon_ids)
+    if len(pts) >= 3:
+        _, right, up = _view(pts)
+    else:
+        right, up = np.array([1.0, 0, 0]), np.array([0, 0, 1.0])
+    xy = lambda p: np.stack([p @ right, p @ up], axis=-1)  # noqa: E731
+    for g in shown:
+        corners = xy(_geom_corners(m, data, [g]))
+        try:
+            hull = corners[ConvexHull(corners).vertices]
+        except Exception:  # a flat box: nothing to fill
+            continue
+        ax.add_patch(Polygon(hull, closed=True, fc=_BONE, ec="none", alpha=0.45, zorder=1))
+    from musclegym.kinematics import tendon_path_points
+
+    for t, c in zip(info.tendon_ids, per_muscle):
+        p = tendon_path_points(m, data, t)
+        if len(p):
+            q = xy(p)
+            ax.plot(q[:, 0], q[:, 1], color=c, lw=2.2, solid_capstyle="round", zorder=2)
+    box = xy(pts)
+    pad = 0.05 * max(np.ptp(box, axis=0).max(), 1e-3)
+    ax.set_xlim(box[:, 0].min() - pad, box[:, 0].max() + pad)
+    ax.set_ylim(box[:, 1].min() - pad, box[:, 1].max() + pad)
     ax.set_aspect("equal")
-    ax.set_title("muscle path centres (no OpenGL)")
+    ax.set_facecolor(_BACKGROUND)
     ax.set_xticks([])
     ax.set_yticks([])
+    for s in ax.spines.values():
+        s.set_visible(False)
 
+
+# --- the affinity matrix ----------------------------------------------------------------------
 
 def _ordered(result: dict[str, Any], trial: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     """The moved muscles ordered by primary group (and, inside one, by their other groups)."""
@@ -159,10 +457,12 @@ def _spans(order: list[str], members) -> list[tuple[int, int]]:
     return runs
 
 
-def plot_affinity(ax, result: dict[str, Any], trial: dict[str, Any]) -> None:
-    """The connection (affinity) matrix, muscles ordered by primary group: proposed groups
-    outlined in their colours (an overlapping member's row and column outlined in its other
-    groups too), true groups dashed black."""
+def plot_affinity(ax, result: dict[str, Any], trial: dict[str, Any]):
+    """The connection (affinity) matrix, muscles ordered by primary group, group numbers as
+    ticks at the groups' centres (in their colours): proposed groups outlined in their colours
+    (an overlapping member's row and column outlined in its other groups too), true groups
+    dashed black. Returns the image (for a colour bar)."""
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Rectangle
 
     order, primary = _ordered(result, trial)
@@ -179,30 +479,60 @@ def plot_affinity(ax, result: dict[str, Any], trial: dict[str, Any]) -> None:
         M = np.array([[memb.get(m, {}).get(g, 0.0) for g in keys] for m in order]) if keys else np.eye(len(order))
         A = M @ M.T
         label = "co-membership"
-    ax.imshow(A, cmap="Greys", interpolation="nearest", vmin=0, vmax=max(float(np.percentile(A, 99)), 1e-12))
+    top = max(float(np.percentile(A, 99)), 1e-12)
+    image = ax.imshow(A, cmap="Greys", interpolation="nearest", vmin=0, vmax=top)
     colors = group_colors(len(trial["groups"]))
     for k, g in enumerate(trial["groups"]):
         for a, b in _spans(order, g):
             for c, d in _spans(order, g):
-                ax.add_patch(Rectangle((c - 0.5, a - 0.5), d - c, b - a, fill=False, lw=1.6, ec=colors[k]))
+                ax.add_patch(Rectangle((c - 0.5, a - 0.5), d - c, b - a, fill=False, lw=1.8, ec=colors[k]))
     truth = (result.get("truth") or {}).get("groups") or {}
     for members in truth.values():
         for a, b in _spans(order, members):
             for c, d in _spans(order, members):
-                ax.add_patch(Rectangle((c - 0.5, a - 0.5), d - c, b - a, fill=False, lw=0.9, ec="k", ls="--"))
+                ax.add_patch(Rectangle((c - 0.5, a - 0.5), d - c, b - a, fill=False, lw=1.0, ec="k", ls="--"))
+    starts = np.cumsum([0] + [len(g) for g in primary])
+    centres = (starts[:-1] + starts[1:]) / 2 - 0.5
+    numbers = [str(k + 1) for k in range(len(primary))]
+    size = 8 if len(primary) <= 20 else 6 if len(primary) <= 40 else 4
+    ax.set_xticks(centres, numbers, fontsize=size)
+    ax.set_yticks(centres, numbers, fontsize=size)
+    for axis in (ax.get_xticklabels(), ax.get_yticklabels()):
+        for k, t in enumerate(axis):
+            t.set_color(colors[k] if k < len(colors) else "k")
+            t.set_fontweight("bold")
+    ax.tick_params(length=0, pad=2)
+    ax.set_xlabel("muscles, by group (numbers as in the legend)", fontsize=9)
     n_over = sum(len(g) for g in trial["groups"]) - sum(len(g) for g in primary)
-    ax.set_title(f"{label}, muscles by group: proposed (colour), true (dashed); {n_over} overlapping", fontsize=9)
-    ax.set_xticks([])
-    ax.set_yticks([])
+    src = (result.get("config") or {}).get("truth_source")
+    truth_what = "true group (groups.json)" if src == "groups.json" else "true group (from the joints)"
+    handles = [Line2D([], [], color=colors[0] if colors else "tab:blue", lw=1.8,
+                      label=f"found group (its colour){f', {n_over} overlapping' if n_over else ''}"),
+               Line2D([], [], color="k", lw=1.0, ls="--", label=truth_what)]
+    ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=8,
+              frameon=False, handlelength=2.5, borderaxespad=0.2)
+    ax.set_title(f"{label} between muscles (darker: more connected)", fontsize=10, pad=22)
+    return image
 
+
+# --- the figure -------------------------------------------------------------------------------
 
 def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, trial: int | None = None) -> Path:
-    """Write ``path`` (PNG, atomically): the body coloured by the best trial's primary groups,
-    its affinity matrix with proposed and true groups outlined, and the scores."""
+    """Write ``path`` (PNG, atomically): :func:`result_figure`."""
+    from musclegym.io import atomic_write_bytes
+
+    buffer = io.BytesIO()
+    result_figure(result, model=model, trial=trial).savefig(buffer, format="png", dpi=100)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def result_figure(result: dict[str, Any], model=None, trial: int | None = None):
+    """The figure of a result: the body coloured by the best trial's primary groups (legend:
+    each group named by the joints it moves), its affinity matrix with group ticks, a colour
+    bar and proposed and true groups outlined, and the scores."""
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
-    from musclegym.io import atomic_write_bytes
     from grouping.discovery.schemas import best_trial_index
 
     if model is None:
@@ -212,24 +542,35 @@ def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, tri
     k = best_trial_index(result) if trial is None else trial
     chosen = result["trials"][k]
     groups = chosen.get("primary") or chosen["groups"]
-    fig = Figure(figsize=(17, 6))
-    ax_body, ax_aff, ax_bar = fig.subplots(1, 3, gridspec_kw={"width_ratios": [3, 3, 2]})
+    fig = Figure(figsize=(19, 6.6), facecolor="white", layout="constrained")
+    grid = fig.add_gridspec(1, 4, width_ratios=[3.2, 1.8, 3.4, 2.0])
+    ax_body, ax_legend, ax_aff, ax_bar = (fig.add_subplot(grid[0, i], label=name)
+                                          for i, name in enumerate(("body", "groups", "affinity", "scores")))
+    stem = Path(str(result["body"])).stem
     try:
         image = render_groups(model, groups)
         ax_body.imshow(image)
         ax_body.axis("off")
-        ax_body.set_title(f"{Path(str(result['body'])).stem}: trial {k} (seed {chosen['seed']})")
+        ax_body.set_title(f"{stem}: muscles coloured by group (trial {k}, seed {chosen['seed']})", fontsize=11)
     except Exception as err:  # no OpenGL / EGL: never fail for lack of a GPU
-        logger.warning("rendering unavailable (%s: %s); drawing a scatter of muscle centres instead",
+        logger.warning("rendering unavailable (%s: %s); drawing the muscle paths in 2-D instead",
                        type(err).__name__, err)
-        _scatter(ax_body, model, groups)
+        _draw_body(ax_body, model, groups)
+        ax_body.set_title(f"{stem}: muscle paths by group (2-D, no OpenGL; trial {k})", fontsize=11)
     colors = group_colors(len(groups))
-    handles = [Patch(color=colors[i], label=f"group {i} ({len(g)})") for i, g in enumerate(groups)]
+    labels = _legend_labels(model, groups)
+    handles = [Patch(color=colors[i], label=labels[i]) for i in range(len(groups))]
     if chosen.get("unmoved"):
         handles.append(Patch(color=_GREY, label=f"unmoved ({len(chosen['unmoved'])})"))
-    ax_body.legend(handles=handles, loc="upper left", fontsize=7, ncol=2 if len(groups) > 10 else 1,
-                   framealpha=0.8)
-    plot_affinity(ax_aff, result, chosen)
+    ax_legend.axis("off")
+    ncol = 1 if len(handles) <= 30 else 2
+    ax_legend.legend(handles=handles, loc="center left", fontsize=8 if len(handles) <= 24 else 6.5, ncol=ncol,
+                     frameon=False, title="group: the joints it moves (muscles)", title_fontsize=9,
+                     alignment="left", handlelength=1.6, borderaxespad=0)
+    image = plot_affinity(ax_aff, result, chosen)
+    bar = fig.colorbar(image, ax=ax_aff, fraction=0.046, pad=0.02)
+    bar.set_label("affinity" if "affinity" in chosen else "co-membership", fontsize=8)
+    bar.ax.tick_params(labelsize=7)
     names = ("A0", "A1", "A2", "PC", "mA1")
     trials = result["trials"]
     width = 0.8 / max(len(trials), 1)
@@ -241,13 +582,13 @@ def plot_result(result: dict[str, Any], path: str | os.PathLike, model=None, tri
         means = [100.0 * np.mean([tr["metrics"][n] for tr in trials]) for n in names]
         ax_bar.scatter(np.arange(len(names)), means, color="k", marker="_", s=600, zorder=3, label="mean")
     ax_bar.set_xticks(np.arange(len(names)), names)
-    ax_bar.set_ylim(0, 105)
-    ax_bar.set_ylabel("consistency with the geometric grouping [%]")
+    ax_bar.set_ylim(0, 122)
+    ax_bar.set_yticks(np.arange(0, 101, 20))
+    ax_bar.set_ylabel("agreement with the true (geometric) groups [%]")
     conf = result.get("config", {})
     n_info = f", N={chosen['n_groups']}" if "n_groups" in chosen else ""
-    ax_bar.set_title(f"{conf.get('connections', '')} / {conf.get('method', '')}{n_info}, {len(trials)} trial(s)")
-    ax_bar.legend(fontsize=7)
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=100)
-    return atomic_write_bytes(path, buffer.getvalue())
+    ax_bar.set_title(f"scores: {conf.get('connections', '')} / {conf.get('method', '')}{n_info}, "
+                     f"{len(trials)} trial(s)", fontsize=10)
+    ax_bar.legend(fontsize=7, loc="upper center", ncol=min(len(trials) + 1, 4), frameon=False)
+    ax_bar.spines[["top", "right"]].set_visible(False)
+    return fig

@@ -180,7 +180,7 @@ def group_labels(model, groups: list[list[str]], max_chars: int = 48) -> list[st
 
 def _legend_labels(model, groups: list[list[str]]) -> list[str]:
     try:
-        joints = group_labels(model, groups, max_chars=48 if len(groups) <= 24 else 28)
+        joints = group_labels(model, groups, max_chars=48 if len(groups) <= 24 else 40)
     except Exception as err:  # a model the moment-arm sweep cannot handle: still a figure
         logger.warning("cannot name the groups by their joints (%s: %s)", type(err).__name__, err)
         joints = ["" for _ in groups]
@@ -493,12 +493,18 @@ def plot_affinity(ax, result: dict[str, Any], trial: dict[str, Any]):
                 ax.add_patch(Rectangle((c - 0.5, a - 0.5), d - c, b - a, fill=False, lw=1.0, ec="k", ls="--"))
     starts = np.cumsum([0] + [len(g) for g in primary])
     centres = (starts[:-1] + starts[1:]) / 2 - 0.5
-    numbers = [str(k + 1) for k in range(len(primary))]
     size = 8 if len(primary) <= 20 else 6 if len(primary) <= 40 else 4
-    ax.set_xticks(centres, numbers, fontsize=size)
-    ax.set_yticks(centres, numbers, fontsize=size)
+    gap = len(order) * size / 300  # muscles per label width: a number that would overlap its left neighbour is left out
+    shown, last = [], -np.inf
+    for k, c in enumerate(centres):
+        if c - last >= gap:
+            shown.append(k)
+            last = c
+    numbers = [str(k + 1) for k in shown]
+    ax.set_xticks(centres[shown], numbers, fontsize=size)
+    ax.set_yticks(centres[shown], numbers, fontsize=size)
     for axis in (ax.get_xticklabels(), ax.get_yticklabels()):
-        for k, t in enumerate(axis):
+        for k, t in zip(shown, axis):
             t.set_color(colors[k] if k < len(colors) else "k")
             t.set_fontweight("bold")
     ax.tick_params(length=0, pad=2)

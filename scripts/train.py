@@ -86,8 +86,8 @@ class Args:
     """Learning algorithm."""
     obs: Literal["full", "grouped"] = "grouped"
     """Policy kind: full (one dense network) or grouped (one sub-network per muscle group)."""
-    advantage: Literal["per_group", "shared", "joint"] = "per_group"
-    """Grouped PPO's credit assignment: per_group (own reward, value head, GAE per group), shared (total reward's advantage for every group), joint (SB3's PPO: one joint ratio)."""
+    advantage: Literal["per_group", "shared", "split", "joint"] = "per_group"
+    """Grouped PPO's credit assignment: per_group (own reward, value head, GAE per group), shared (total reward's advantage for every group), split (the total reward in equal shares, own value head and GAE per group: a VDN-style value decomposition), joint (SB3's PPO: one joint ratio)."""
     grouping: str | None = None
     """Grouping file (a `musclegym group` result JSON or a groups.json); default: the body's groups.json."""
     trial: int | None = None

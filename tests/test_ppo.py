@@ -29,9 +29,9 @@ def _venv(env_id=POSE, n_envs=2, **env_kwargs):
     return make_vec_env(env_id, n_envs=n_envs, seed=0, env_kwargs=env_kwargs)
 
 
-def _model(advantage, env_id=POSE, dist="beta", seed=0, **kw):
+def _model(advantage, env_id=POSE, dist="beta", seed=0, policy_kwargs=None, **kw):
     venv = _venv(env_id)
-    pk = grouped_policy_kwargs(venv, ARM, action_dist=dist)
+    pk = policy_kwargs or grouped_policy_kwargs(venv, ARM, action_dist=dist)
     return GroupedPPO(GroupedActorCriticPolicy, venv, policy_kwargs=pk, advantage=advantage, n_steps=16,
                       batch_size=32, n_epochs=1, seed=seed, device="cpu", **kw)
 
@@ -152,6 +152,23 @@ def test_group_rewards_sum_to_the_reward_and_save_load(tmp_path):
     loaded = GroupedPPO.load(tmp_path / "gppo", device="cpu")
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
     assert loaded.advantage == "per_group"
+
+
+def test_split_advantage_shares_the_global_reward_and_isolates_each_groups_gradient(caplog):
+    """advantage='split' on Reach (one reward): r_g = r / G, no fallback, and group g's policy
+    loss depends on no other group's reward share (the per-group GAE, as per_group)."""
+    model = _model("split", env_id="musclegym/ArmReach-v0")
+    with caplog.at_level("WARNING"):
+        model.learn(32)
+    assert model.advantage_used == "split" and "falling back" not in caplog.text
+    buf = model.rollout_buffer
+    G = buf.n_groups
+    np.testing.assert_allclose(buf.group_rewards, np.repeat(buf.rewards[..., None] / G, G, axis=-1), rtol=1e-6)
+    th.manual_seed(0)
+    grads = _grad_from_rewards(_model("split"), per_group=True)
+    assert (grads[~np.eye(G, dtype=bool)] == 0).all() and (np.diag(grads) > 0).all(), grads
+    with pytest.raises(ValueError, match="split.*critic='grouped'"):
+        _model("split", policy_kwargs={**grouped_policy_kwargs(_venv(POSE), ARM), "critic": "full"})
 
 
 def test_reach_falls_back_to_the_shared_advantage(caplog):
@@ -346,6 +363,6 @@ def test_observe_error_block():
 
 def test_reference_controllers_order():
     refs = reference_returns(POSE, seeds=(100, 101))
-    assert set(refs) == {"zero", "random", "proportional"}
+    assert set(refs) == {"zero", "random", "proportional", "oracle"}
     assert refs["proportional"]["mean"] > refs["zero"]["mean"]  # the rule tracks the target
-    assert "proportional" not in reference_returns("musclegym/ArmReach-v0", seeds=(100,))
+    assert "proportional" not in reference_returns("musclegym/ArmBabble-v0", seeds=(100,))

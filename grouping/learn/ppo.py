@@ -28,7 +28,13 @@ two modes is the credit assignment. (SB3's plain ``PPO`` with the grouped policy
 option: one joint ratio and one advantage.)
 
 Tasks whose reward does not split (Reach: no ``info["muscle_reward"]``) fall back to the shared
-advantage, with a warning, and ``model.advantage_used`` says which one ran. With
+advantage, with a warning, and ``model.advantage_used`` says which one ran.
+
+``advantage="split"`` is a value decomposition for one global reward (VDN-style): every group
+gets an equal share ``r_g = r / G`` and its own value head, so ``δ_g = r / G + γ V_g(s') −
+V_g(s)`` with ``Σ_g δ_g = δ``; a group's advantage departs from ``A / G`` exactly where its
+own value head (its muscles' observations and the shared ones) predicts the return
+differently from the others'. It needs no ``info["muscle_reward"]``. With
 ``VecNormalize(norm_reward=True)`` the group rewards are scaled by the same running factor as
 the total reward (reward clipping is not applied to them).
 
@@ -61,8 +67,8 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["GroupedPPO", "GroupedRolloutBuffer", "grouped_gae", "group_policy_losses", "ADVANTAGE_MODES"]
 
-ADVANTAGE_MODES = ("per_group", "shared")
-Advantage = Literal["per_group", "shared"]
+ADVANTAGE_MODES = ("per_group", "shared", "split")
+Advantage = Literal["per_group", "shared", "split"]
 
 
 def grouped_gae(rewards: th.Tensor, values: th.Tensor, episode_starts: th.Tensor, last_values: th.Tensor,
@@ -229,8 +235,8 @@ class GroupedPPO(PPO):
             raise ValueError(f"rollout_buffer_kwargs n_groups={given} but the policy has {n_groups} groups")
         self.rollout_buffer_kwargs = {**self.rollout_buffer_kwargs, "n_groups": n_groups}
         super()._setup_model()  # SB3: schedules, seeding, rollout_buffer_class(...), the policy
-        if self.advantage == "per_group" and self.policy.critic_kind != "grouped":
-            raise ValueError("advantage='per_group' needs critic='grouped' (one value head per group)")
+        if self.advantage in ("per_group", "split") and self.policy.critic_kind != "grouped":
+            raise ValueError(f"advantage={self.advantage!r} needs critic='grouped' (one value head per group)")
 
     # ------------------------------------------------------------------ rollouts
     def _forward_grouped(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
@@ -264,6 +270,9 @@ class GroupedPPO(PPO):
         summed with the policy's own group map (:meth:`GroupedActorCriticPolicy.group_sum`, the
         one that sums its log-probabilities), so reward ``g`` is always head ``g``'s.
         """
+        if self.advantage == "split":  # the total reward in equal shares: r_g = r / G
+            return np.repeat(np.asarray(rewards, dtype=np.float64)[:, None] / self.policy.n_groups,
+                             self.policy.n_groups, axis=1)
         if self.advantage != "per_group":
             return None
         parts = [info.get("muscle_reward") for info in infos]
@@ -366,7 +375,7 @@ class GroupedPPO(PPO):
         self._update_learning_rate(self.policy.optimizer)
         clip_range = self.clip_range(self._current_progress_remaining)
         clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)
-        per_group = self.advantage_used == "per_group"
+        per_group = self.advantage_used in ("per_group", "split")
         pg_losses, value_losses, entropy_losses, clip_fractions, approx_kl_divs = [], [], [], [], []
         continue_training = True
         loss = th.zeros(())

@@ -26,7 +26,10 @@ class ReachEnv(MuscleEnv):
     Bring the hand site(s) of the body to target points: both hands (sites ``left_hand`` and
     ``right_hand``) for the humanoids, the site ``hand`` for ``arm``, or any sites of a user
     model (``hand_sites=("fingertip",)``). Targets are drawn at every reset as the hand
-    positions at a random posture within the joint ranges, so every target is reachable.
+    positions at a random posture within the joint ranges, so every target is reachable;
+    ``target_range < 1`` draws that posture within that fraction of each joint's range around
+    the reset posture (``q = q_reset + target_range · (u − q_reset)``, ``u`` uniform in the
+    ranges, couplings re-applied), so that the body can also *hold* it against gravity.
     Targets are drawn in the scene as translucent spheres whose radius is ``success_threshold``
     (sites of mocap bodies ``target_<hand site>`` added to the model).
 
@@ -42,6 +45,7 @@ class ReachEnv(MuscleEnv):
     |---|---|---|
     | `target_pos` | 3 · n_hands | target points, hand after hand |
     | `hand_pos` | 3 · n_hands | hand site positions |
+    | `hand_error` | 3 · n_hands | `hand_pos − target_pos` (only with ``observe_error=True``) |
 
     ## Rewards
     With ``d_h`` the distance of hand ``h`` to its target and ``a`` the clipped activations:
@@ -58,8 +62,10 @@ class ReachEnv(MuscleEnv):
     the posture they come from is ``env.unwrapped.target_qpos``.
 
     ## Episode End
-    Never terminates; truncated by the registered ``TimeLimit`` (100 steps for ``arm``, 200
-    otherwise).
+    Truncated by the registered ``TimeLimit`` (v0: 100 steps for ``arm``, 200 otherwise; v1: 50
+    steps of 0.05 s). Terminates only with ``far_threshold``: when the mean hand distance
+    exceeds it (MyoSuite's convention; off by default, because with a reward that is negative
+    on every step, ending the episode early is itself rewarded unless a penalty is added).
 
     ## Arguments
     The base arguments of :class:`~musclegym.envs.base.MuscleEnv`, and:
@@ -71,8 +77,17 @@ class ReachEnv(MuscleEnv):
     | `ctrl_cost_weight` | float | `0.01` | weight of the mean squared activation |
     | `success_bonus` | float | `0.1` | reward added while every hand is within the threshold |
     | `success_threshold` | float | `0.05` | success radius (m) |
+    | `target_range` | float | `1.0` | fraction of each joint's range around the reset posture the target posture is drawn from, in (0, 1] |
+    | `observe_error` | bool | `False` | add the `hand_error` block |
+    | `far_threshold` | float or None | `None` | end the episode when the mean hand distance exceeds it (m) |
 
     ## Version History
+    * v1: targets the body can reach *and hold*: ``target_range=0.3`` (the model-based
+      target-posture oracle, :class:`musclegym.controllers.ComputedMuscleControl`, succeeds on
+      90 % of MusashiReach-v1's evaluation episodes and 100 % of KengoroReach-v1's, against 20 %
+      on MusashiReach-v0's), ``observe_error=True``, ``observe_velocity=True``,
+      ``success_bonus=0.5``, ``frame_skip=25`` (0.05 s per step), 50-step (2.5 s) episodes.
+      No reward term hands over the answer: the reward is the v0 reward with a larger bonus.
     * v0: initial version (musclegym 0.1.0).
     """
 

@@ -62,7 +62,8 @@ def _forbidden(module: str, target: str) -> str | None:
             return "group discovery must not import the CLI"
     if under(module, "grouping.learn") and under(target, "grouping.cli"):
         return "grouped learning must not import the CLI"
-    if under(module, "scripts") and target.split(".")[0] in {p.stem for p in (ROOT / "scripts").glob("*.py")}:
+    if under(module, "scripts") and (under(target, "scripts")
+                                     or target.split(".")[0] in {p.stem for p in (ROOT / "scripts").rglob("*.py")}):
         return "scripts share code through the packages, not by importing each other"
     return None
 
@@ -92,6 +93,9 @@ def test_checker_catches_upward_imports():
     assert _forbidden("envs_assets.build", "musclegym.model")
     assert _forbidden("grouping.discovery.estimator", "grouping.learn.wrappers")
     assert _forbidden("scripts.compare", "train")
+    assert _forbidden("scripts.bench.bench_train", "bench_scale")  # scripts in subfolders count too
+    assert _forbidden("scripts.dev.dev_affinity", "scripts.bench.bench_partition")
+    assert _forbidden("scripts.bench.bench_partition", "grouping.discovery.partition") is None
     assert _forbidden("grouping.learn.policies", "grouping.cli")
     assert _forbidden("grouping.learn.wrappers", "grouping.discovery.schemas") is None
     assert _forbidden("envs_assets.build", "musclegym.kinematics") is None

@@ -294,34 +294,6 @@ def test_generic_model_arm26_needs_fix_lengthrange():
     assert np.isfinite(obs).all() and np.isfinite(rewards).all()
 
 
-def _run_script(*argv: str, timeout: float = 120) -> str:
-    import subprocess
-    import sys
-
-    root = Path(__file__).resolve().parents[1]
-    result = subprocess.run([sys.executable, str(root / "scripts" / argv[0]), *argv[1:]], cwd=root,
-                            capture_output=True, text=True, timeout=timeout)
-    assert result.returncode == 0, result.stderr[-3000:]
-    return result.stdout
-
-
-def test_ppo_smoke_script_runs(tmp_path):
-    out = _run_script("ppo_smoke.py", "--steps", "1024", "--n-envs", "2", "--n-steps", "256",
-                      "--n-epochs", "1", "--eval-episodes", "2", "--output-dir", str(tmp_path))
-    assert "untrained policy: mean return" in out and "trained policy" in out
-    import json
-
-    (summary,) = [json.loads(p.read_text()) for p in tmp_path.glob("*.json")]
-    assert np.isfinite(summary["eval_return_start"]) and np.isfinite(summary["eval_return_end"])
-    assert Path(summary["curve_png"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
-def test_bench_script_runs():
-    out = _run_script("bench_env_step.py", "--bodies", "arm", "--tasks", "Pose", "--steps", "20", "--repeats", "1")
-    (row,) = [line for line in out.splitlines() if line.startswith("arm")]
-    assert float(row.split()[-1]) > 0
-
-
 @pytest.mark.parametrize("body", ["Arm", "Kengoro"])
 def test_pose_target_is_a_reachable_posture(body):
     env = _make(f"musclegym/{body}Pose-v0").unwrapped

@@ -140,69 +140,6 @@ def test_near_groups_and_the_spatial_test_of_extra_memberships():
         near_groups(d[:5, :5], labels)
 
 
-def test_bench_synthetic_smoke(tmp_path):
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_synthetic.py"
-    out = tmp_path / "b"
-    subprocess.run([sys.executable, str(script), "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples", "3000",
-                    "--methods", "new", "new_auto", "dynsyn", "--no-real-models", "--n-jobs", "1", "--out", str(out)],
-                   check=True, capture_output=True, timeout=300)
-    rows = json.loads(out.with_suffix(".json").read_text())["rows"]
-    assert len(rows) == 1 and set(rows[0]["scores"]) == {"new", "new_auto", "dynsyn"}
-    assert all(0.0 <= s["PC"] <= 1.0 for s in rows[0]["scores"].values())
-    assert "| new | 0.4 | 1 |" in out.with_suffix(".md").read_text()
-    assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
-def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
-    """An interrupted benchmark keeps the bodies it finished: a row in <out>.partial.jsonl is
-    reused (not recomputed), a row for other methods is not, and the partial file goes at the end."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_synthetic.py"
-    out = tmp_path / "b"
-    finished = {"kind": "synthetic", "p": 0.4, "size": 16, "seed": 1000, "methods": ["dynsyn"],
-                "scores": {"dynsyn": {"PC": 0.123, "mA1": 0.5, "A1": 0.5, "ARI": 0.1, "N": 3, "N_true": 3,
-                                      "unmoved": 0, "seconds": 0.0}}}
-    other_methods = {**finished, "seed": 1001, "methods": ["new"]}
-    out.with_suffix(".partial.jsonl").write_text(json.dumps(finished) + "\n" + json.dumps(other_methods) + "\n{cut sh")
-    subprocess.run([sys.executable, str(script), "--sizes", "16", "--p", "0.4", "--seeds", "2", "--samples", "3000",
-                    "--methods", "dynsyn", "--no-real-models", "--n-jobs", "1", "--out", str(out)],
-                   check=True, capture_output=True, timeout=300)
-    rows = {r["seed"]: r for r in json.loads(out.with_suffix(".json").read_text())["rows"]}
-    assert set(rows) == {1000, 1001}
-    assert rows[1000]["scores"]["dynsyn"]["PC"] == 0.123  # reused
-    assert rows[1001]["methods"] == ["dynsyn"] and rows[1001]["scores"]["dynsyn"]["PC"] != 0.123  # recomputed
-    assert not out.with_suffix(".partial.jsonl").exists()
-
-
-def test_dev_affinity_smoke_and_refuses_report_seeds(tmp_path):
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "scripts" / "dev_affinity.py"
-    out = tmp_path / "dev.json"
-    proc = subprocess.run([sys.executable, str(script), "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples",
-                           "3000", "--humanoids", "--n-jobs", "1", "--out", str(out)],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    (row,) = json.loads(out.read_text())["rows"]
-    assert {"gated 0.2 σ=1", "additive 0.2 σ=1", "|corr|"} <= set(row["out"])
-    assert all(0.0 <= c["PC"] <= 1.0 and 0.0 <= c["mA1_overlap"] <= 1.0 and c["gap"] >= -1e-9
-               for c in row["out"].values())
-    assert "eigengap picks" in proc.stdout
-    assert set(row["out"]["additive 0.2 σ=1"]["min_r2"]) == {"0.0", "0.005", "0.01", "0.02", "0.05", "0.1"}
-    bad = subprocess.run([sys.executable, str(script), "--first-seed", "1000", "--humanoids", "--out", str(out)],
-                         capture_output=True, text=True, timeout=120)
-    assert bad.returncode != 0 and "0–99" in bad.stderr
-
-
 def test_dependence_test_keeps_a_real_extra_membership_and_drops_a_mixed_source_one():
     # joint angles a, b independent (posture babbling). Group 0: muscles 0-2 move with a; group 1:
     # muscles 3-5 with b. Muscle 6 (primary group 0) spans both; muscle 7 (primary group 0) moves

@@ -21,7 +21,7 @@ from grouping.discovery.partition import (
 )
 
 #: the per-vertex loop of the pseudo-code lives with its benchmark (the library keeps the fast one)
-BENCH_PARTITION = Path(__file__).resolve().parents[1] / "scripts" / "bench_partition.py"
+BENCH_PARTITION = Path(__file__).resolve().parents[1] / "scripts" / "bench" / "bench_partition.py"
 
 
 @pytest.fixture(scope="module")
@@ -177,27 +177,6 @@ def test_estimator_checks():
         MuscleGrouper(n_groups=4, functional="correlation", connections="func").fit(X)
     with pytest.raises(ValueError, match="connections"):
         MuscleGrouper(n_groups=2, connections="all").fit(X)
-
-
-def _run_script(name: str, *args: str) -> str:
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "scripts" / name
-    done = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return done.stdout
-
-
-def test_bench_scripts_smoke():
-    out = _run_script("bench_partition.py", "--body", "arm", "--latent", "6", "--iterations", "500", "--repeats", "1")
-    assert out.count("True") == 3  # identical labels for both/func/spac
-    out = _run_script("bench_babbling.py", "--body", "arm", "--samples", "2000", "--dynamic-samples", "4")
-    assert "same lengths: True" in out and "dynamic" in out
-    out = _run_script("bench_autoencoder.py", "--body", "arm", "--samples", "2000", "--latent", "4",
-                      "--paper-epochs", "1")
-    assert "held-out MSE ratio" in out
 
 
 def test_default_estimator_recovers_planted_groups_with_uncorrelated_axes():

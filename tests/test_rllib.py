@@ -110,24 +110,6 @@ def test_bad_grouping_fails_before_ray_starts_work():
 
 
 @needs_ray
-@pytest.mark.slow
-def test_train_rllib_script(tmp_path):
-    cmd = [sys.executable, str(ROOT / "scripts" / "train_rllib.py"), "--env", "musclegym/ArmPose-v0", "--steps", "400",
-           "--train-batch-size", "200", "--minibatch-size", "50", "--n-epochs", "1", "--hidden", "8",
-           "--eval-episodes", "1", "--num-cpus", "2", "--num-env-runners", "1",  # a remote env runner, as on a cluster
-           "--out", str(tmp_path), "--run-name", "r", "--no-progress"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    run = tmp_path / "r"
-    summary = json.loads((run / "summary.json").read_text())
-    assert summary["env_steps"] >= 400 and summary["groups"] == ["elbow", "shoulder", "wrist"]  # 2 merges of statistics
-    assert np.isfinite(summary["eval_return_mean"]) and summary["api_stack"] == "new"
-    assert (run / "checkpoint" / "rllib_checkpoint.json").is_file()
-    rows = (run / "progress.csv").read_text().splitlines()
-    assert rows[0] == "iteration,env_steps,episode_return_mean,seconds" and len(rows) >= 2
-
-
-@needs_ray
 def test_observation_statistics_merge_across_groups_of_different_sizes():
     """Merging env runners' statistics (what a cluster run does) with agents of different observation sizes."""
     import gymnasium as gym

@@ -1,9 +1,15 @@
-"""Smoke tests: every grouped-learning script runs as a user would, with a tiny budget."""
+"""Smoke tests: every script runs as a user runs it (a subprocess from the repository root or a
+scratch folder), with a tiny budget — one harness (:func:`_run`) for all of them.
+
+User-facing scripts sit in ``scripts/``, benchmarks in ``scripts/bench/``, development tools in
+``scripts/dev/``; each runs as ``python scripts/<folder>/<name>.py``.
+"""
 from __future__ import annotations
 
 import importlib.util
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +19,21 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
+HAVE_RAY = importlib.util.find_spec("ray") is not None and importlib.util.find_spec("ray.rllib") is not None
+
+
+def _run(script: str, *args: str, cwd: Path = ROOT, fail: bool = False, timeout: float = 300) -> str:
+    """Run ``scripts/<script>`` (e.g. ``"train.py"``, ``"bench/bench_train.py"``) headless on one
+    thread; its stdout, or with ``fail=True`` (it must exit non-zero) its stderr."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg",
+           "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, str(SCRIPTS / script), *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+    if fail:
+        assert proc.returncode != 0, f"{script} should have failed:\n{proc.stdout[-2000:]}"
+        return proc.stderr
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc.stdout
 
 
 def load_script(name: str):
@@ -27,12 +48,14 @@ def load_script(name: str):
     return module
 
 
-def _run(script: str, *args: str, cwd: Path) -> str:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
-    proc = subprocess.run([sys.executable, str(SCRIPTS / script), *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    return proc.stdout
+def test_scripts_sit_in_their_folders():
+    """User-facing scripts in scripts/, benchmarks in scripts/bench/, development tools in scripts/dev/."""
+    assert sorted(p.name for p in SCRIPTS.glob("*.py")) == sorted(
+        ["train.py", "compare.py", "evaluate.py", "reproduce_paper.py", "train_rllib.py", "ae_loss.py"])
+    bench = sorted(p.name for p in (SCRIPTS / "bench").glob("*.py"))
+    assert bench and all(n.startswith("bench_") for n in bench)
+    assert not list(SCRIPTS.glob("bench_*.py")) and not (SCRIPTS / "ppo_smoke.py").exists()
+    assert [p.name for p in (SCRIPTS / "dev").glob("*.py")] == ["dev_affinity.py"]
 
 
 @pytest.mark.parametrize("algo,obs,advantage", [("ppo", "grouped", "per_group"), ("ppo", "grouped", "shared"),
@@ -62,10 +85,7 @@ def test_train(tmp_path, algo, obs, advantage):
 
 
 def test_train_rejects_an_unknown_choice(tmp_path):
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), "--algo", "dqn"], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode != 0 and "dqn" in proc.stderr
+    assert "dqn" in _run("train.py", "--algo", "dqn", cwd=tmp_path, fail=True, timeout=120)
 
 
 def test_train_commands_then_evaluate(tmp_path):
@@ -106,15 +126,13 @@ def test_bring_your_own_body(tmp_path):
 
 
 def test_train_names_a_bad_body_without_a_traceback(tmp_path):
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), "--env", "musclegym/Reach-v1", "--body", "nobody",
-                           "--out", "runs"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
-    assert proc.returncode != 0 and "nobody" in proc.stderr and "Traceback" not in proc.stderr
+    err = _run("train.py", "--env", "musclegym/Reach-v1", "--body", "nobody", "--out", "runs", cwd=tmp_path,
+               fail=True, timeout=120)
+    assert "nobody" in err and "Traceback" not in err
     assert not (tmp_path / "runs").exists()  # nothing half-written
-    proc = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), "--env", "musclegym/ArmPose-v0", "--grouping",
-                           str(ROOT / "envs_assets" / "musashi" / "groups.json"), "--out", "runs"], cwd=tmp_path,
-                          env=env, capture_output=True, text=True, timeout=120)
-    assert proc.returncode != 0 and "--grouping" in proc.stderr and "Traceback" not in proc.stderr
+    err = _run("train.py", "--env", "musclegym/ArmPose-v0", "--grouping", str(ROOT / "envs_assets" / "musashi" / "groups.json"),
+               "--out", "runs", cwd=tmp_path, fail=True, timeout=120)
+    assert "--grouping" in err and "Traceback" not in err
     assert not (tmp_path / "runs").exists()
 
 
@@ -156,13 +174,21 @@ def test_compare_reach_variants(tmp_path):
     assert summary["args"]["learning_rate"] == 3e-4
 
 
-def test_ppo_smoke(tmp_path):
-    out = _run("ppo_smoke.py", "--steps", "256", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64",
-               "--eval-episodes", "2", "--output-dir", "smoke", cwd=tmp_path)
-    assert "trained policy" in out
-    summary = json.loads(next((tmp_path / "smoke").glob("*.json")).read_text())
-    assert summary["eval_return_end"] is not None
-    assert next((tmp_path / "smoke").glob("*.png")).stat().st_size > 0
+def test_readme_ppo_check(tmp_path):
+    """The README's PPO check (it replaced ppo_smoke.py) is a train.py command: run it as written,
+    with a tiny budget, and it evaluates the same episodes before and after training."""
+    readme = (ROOT / "README.md").read_text()
+    (cmd,) = re.findall(r"PPO check: `python scripts/train\.py ([^`]+)`", readme)
+    args = cmd.split()
+    assert args[args.index("--env") + 1] == "musclegym/ArmPose-v0" and "--steps" in args
+    args[args.index("--steps") + 1] = "256"
+    _run("train.py", *args, "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--eval-episodes", "2",
+         "--out", "runs", "--run-name", "check", "--no-progress", cwd=tmp_path)
+    run = tmp_path / "runs" / "check"
+    rows = [r.split(",") for r in (run / "eval.csv").read_text().splitlines()[1:]]
+    assert [r[0] for r in rows] == ["0", "256"] and all(np.isfinite(float(r[1])) for r in rows)
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["eval_return_mean"] == pytest.approx(float(rows[-1][1]))
 
 
 def test_ae_loss(tmp_path):
@@ -190,7 +216,7 @@ def test_split_sizes_match_the_full_weight_count():
 
 @pytest.mark.slow
 def test_bench_train(tmp_path):
-    out = _run("bench_train.py", "--env", "musclegym/ArmPose-v0", "--n-envs", "1", "2", "--vec", "dummy",
+    out = _run("bench/bench_train.py", "--env", "musclegym/ArmPose-v0", "--n-envs", "1", "2", "--vec", "dummy",
                "--policies", "full", "grouped-per_group", "--steps", "64", "--rollout", "64", "--batch-size", "64",
                "--n-epochs", "1", "--raw-steps", "50", "--out", "bench.json", cwd=tmp_path)
     assert "raw env.step/s" in out and "load avg" in out
@@ -205,7 +231,7 @@ def test_dev_affinity_fits_the_estimator():
     from grouping.discovery.estimator import MuscleGrouper
     from grouping.discovery.metrics import all_rates
 
-    dev = load_script("dev_affinity.py")
+    dev = load_script("dev/dev_affinity.py")
     rng = np.random.default_rng(0)
     q = rng.uniform(-1, 1, size=(3000, 3))  # three independent joints, four muscles each
     arms = rng.uniform(0.5, 1.5, size=12) * np.repeat([1.0, -1.0, 1.0, -1.0] * 3, 1)
@@ -232,3 +258,115 @@ def test_dev_affinity_fits_the_estimator():
     ev = eigh(laplacian(W, normed=True), eigvals_only=True, subset_by_index=[0, 3])
     assert rows[dev.DEFAULT]["gap"] == float(ev[3] - ev[2])
     assert len({round(r["gap"], 6) for r in rows.values()}) == len(rows)  # every candidate a different affinity
+
+
+# ----------------------------------------------------------------------------- benchmarks and development tools
+
+def test_bench_env_step():
+    out = _run("bench/bench_env_step.py", "--bodies", "arm", "--tasks", "Pose", "--steps", "20", "--repeats", "1")
+    (row,) = [line for line in out.splitlines() if line.startswith("arm")]
+    assert float(row.split()[-1]) > 0
+
+
+def test_bench_partition_babbling_autoencoder():
+    out = _run("bench/bench_partition.py", "--body", "arm", "--latent", "6", "--iterations", "500", "--repeats", "1")
+    assert out.count("True") == 3  # identical labels for both/func/spac
+    out = _run("bench/bench_babbling.py", "--body", "arm", "--samples", "2000", "--dynamic-samples", "4")
+    assert "same lengths: True" in out and "dynamic" in out
+    out = _run("bench/bench_autoencoder.py", "--body", "arm", "--samples", "2000", "--latent", "4", "--paper-epochs", "1")
+    assert "held-out MSE ratio" in out
+
+
+def test_bench_scale(tmp_path):
+    out = tmp_path / "scale.json"
+    stdout = _run("bench/bench_scale.py", "--sizes", "12", "24", "--samples", "400", "--out", str(out))
+    rows = json.loads(out.read_text())["rows"]
+    for size in (12, 24):
+        stages = {r["stage"]: r for r in rows if r["muscles"] == size}
+        assert set(stages) == {"build", "babbling", "connections", "partition", "metrics"}
+        assert all(r["seconds"] >= 0 and r["peak_mb"] > 0 for r in stages.values())
+        assert set(stages["metrics"]["scores"]) >= {"PC", "mA1", "A1", "ARI"}
+    assert "seconds (× the smallest size)" in stdout
+
+
+def test_bench_synthetic(tmp_path):
+    out = tmp_path / "b"
+    _run("bench/bench_synthetic.py", "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples", "3000",
+         "--methods", "new", "new_auto", "dynsyn", "--no-real-models", "--n-jobs", "1", "--out", str(out))
+    rows = json.loads(out.with_suffix(".json").read_text())["rows"]
+    assert len(rows) == 1 and set(rows[0]["scores"]) == {"new", "new_auto", "dynsyn"}
+    assert all(0.0 <= s["PC"] <= 1.0 for s in rows[0]["scores"].values())
+    assert "| new | 0.4 | 1 |" in out.with_suffix(".md").read_text()
+    assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
+    """An interrupted benchmark keeps the bodies it finished: a row in <out>.partial.jsonl is
+    reused (not recomputed), a row for other methods is not, and the partial file goes at the end."""
+    out = tmp_path / "b"
+    finished = {"kind": "synthetic", "p": 0.4, "size": 16, "seed": 1000, "methods": ["dynsyn"],
+                "scores": {"dynsyn": {"PC": 0.123, "mA1": 0.5, "A1": 0.5, "ARI": 0.1, "N": 3, "N_true": 3,
+                                      "unmoved": 0, "seconds": 0.0}}}
+    other_methods = {**finished, "seed": 1001, "methods": ["new"]}
+    out.with_suffix(".partial.jsonl").write_text(json.dumps(finished) + "\n" + json.dumps(other_methods) + "\n{cut sh")
+    _run("bench/bench_synthetic.py", "--sizes", "16", "--p", "0.4", "--seeds", "2", "--samples", "3000",
+         "--methods", "dynsyn", "--no-real-models", "--n-jobs", "1", "--out", str(out))
+    rows = {r["seed"]: r for r in json.loads(out.with_suffix(".json").read_text())["rows"]}
+    assert set(rows) == {1000, 1001}
+    assert rows[1000]["scores"]["dynsyn"]["PC"] == 0.123  # reused
+    assert rows[1001]["methods"] == ["dynsyn"] and rows[1001]["scores"]["dynsyn"]["PC"] != 0.123  # recomputed
+    assert not out.with_suffix(".partial.jsonl").exists()
+
+
+def test_dev_affinity_and_refuses_report_seeds(tmp_path):
+    out = tmp_path / "dev.json"
+    stdout = _run("dev/dev_affinity.py", "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples", "3000",
+                  "--humanoids", "--n-jobs", "1", "--out", str(out))
+    (row,) = json.loads(out.read_text())["rows"]
+    assert {"gated 0.2 σ=1", "additive 0.2 σ=1", "|corr|"} <= set(row["out"])
+    assert all(0.0 <= c["PC"] <= 1.0 and 0.0 <= c["mA1_overlap"] <= 1.0 and c["gap"] >= -1e-9
+               for c in row["out"].values())
+    assert "eigengap picks" in stdout
+    assert set(row["out"]["additive 0.2 σ=1"]["min_r2"]) == {"0.0", "0.005", "0.01", "0.02", "0.05", "0.1"}
+    err = _run("dev/dev_affinity.py", "--first-seed", "1000", "--humanoids", "--out", str(out), fail=True, timeout=120)
+    assert "0–99" in err
+
+
+# ----------------------------------------------------------------------------- the paper's reproduction, Ray
+
+@pytest.mark.slow
+def test_reproduce_paper_quick(tmp_path):
+    """reproduce_paper.py runs end to end with a tiny budget and keeps the rest of the file."""
+    out = tmp_path / "results.md"
+    out.write_text("# Results\n\n## Grouped learning\n\nkept text\n")
+    _run("reproduce_paper.py", "--quick", "--out", str(out), "--figures", str(tmp_path / "fig"), timeout=600)
+    text = out.read_text()
+    assert "kept text" in text and text.count("<!-- grouping-results:begin -->") == 1
+    for heading in ("musashi: posture babbling", "kengoro: posture babbling", "N_z sweep",
+                    "musashi: dynamic babbling", "Functional measures", "library partitioners"):
+        assert heading in text
+    for row in ("paper Both", "paper+ Both", "ours Both", "Func N_z=20", "spectral (gated)"):
+        assert f"| {row} |" in text
+    payload = json.loads((tmp_path / "fig" / "grouping_results.json").read_text())
+    assert set(payload["posture"]) == {"musashi", "kengoro"}
+    assert (tmp_path / "fig" / "grouping_musashi_posture.png").stat().st_size > 1000
+    # rerunning replaces the section instead of appending a second one
+    _run("reproduce_paper.py", "--quick", "--bodies", "musashi", "--out", str(out), "--figures", str(tmp_path / "fig"),
+         timeout=600)
+    assert out.read_text().count("<!-- grouping-results:begin -->") == 1
+
+
+@pytest.mark.skipif(not HAVE_RAY, reason="Ray RLlib is not installed (pip install 'musclegym[ray]')")
+@pytest.mark.slow
+def test_train_rllib(tmp_path):
+    _run("train_rllib.py", "--env", "musclegym/ArmPose-v0", "--steps", "400", "--train-batch-size", "200",
+         "--minibatch-size", "50", "--n-epochs", "1", "--hidden", "8", "--eval-episodes", "1", "--num-cpus", "2",
+         "--num-env-runners", "1",  # a remote env runner, as on a cluster
+         "--out", str(tmp_path), "--run-name", "r", "--no-progress")
+    run = tmp_path / "r"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["env_steps"] >= 400 and summary["groups"] == ["elbow", "shoulder", "wrist"]  # 2 merges of statistics
+    assert np.isfinite(summary["eval_return_mean"]) and summary["api_stack"] == "new"
+    assert (run / "checkpoint" / "rllib_checkpoint.json").is_file()
+    rows = (run / "progress.csv").read_text().splitlines()
+    assert rows[0] == "iteration,env_steps,episode_return_mean,seconds" and len(rows) >= 2

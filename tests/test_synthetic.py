@@ -149,20 +149,3 @@ def test_musclegym_synth_subcommand(tmp_path, capsys):
     assert "groups.json" in capsys.readouterr().out
     assert musclegym(["synth", "--muscles", "0", "--out", str(tmp_path / "bad")]) == 2
     assert "musclegym synth: error: n_muscles must be a positive integer, got 0" in capsys.readouterr().err
-
-
-def test_bench_scale_smoke(tmp_path):
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_scale.py"
-    out = tmp_path / "scale.json"
-    proc = subprocess.run([sys.executable, str(script), "--sizes", "12", "24", "--samples", "400", "--out", str(out)],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    rows = json.loads(out.read_text())["rows"]
-    for size in (12, 24):
-        stages = {r["stage"]: r for r in rows if r["muscles"] == size}
-        assert set(stages) == {"build", "babbling", "connections", "partition", "metrics"}
-        assert all(r["seconds"] >= 0 and r["peak_mb"] > 0 for r in stages.values())
-        assert set(stages["metrics"]["scores"]) >= {"PC", "mA1", "A1", "ARI"}
-    assert "seconds (× the smallest size)" in proc.stdout

@@ -41,7 +41,7 @@ FAST_SCHEDULE = dict(epochs=20, batch_size=100, lr=2e-3, patience=5, max_samples
 """The default schedule: the paper's data, split and batch size, but 20 epochs at learning rate
 2e-3 (early stopping after 5 epochs without a better test loss). On musashi (100,000 samples)
 it takes ~35 s on 2 busy cores and reaches a test MSE of ~0.017-0.019, vs ~0.015 for the
-paper's schedule at its best epoch (~8 min); see ``scripts/bench_autoencoder.py``."""
+paper's schedule at its best epoch (~8 min); see ``scripts/bench/bench_autoencoder.py``."""
 
 
 def standardize(X: np.ndarray, muscle_names: list[str] | None = None) -> np.ndarray:

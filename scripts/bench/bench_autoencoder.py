@@ -1,6 +1,6 @@
 """Benchmark: the AutoEncoder's fast default schedule vs the paper's schedule.
 
-    python scripts/bench_autoencoder.py [--body musashi] [--paper-epochs 20]
+    python scripts/bench/bench_autoencoder.py [--body musashi] [--paper-epochs 20]
 
 Paper: all 100,000 samples (80/20 split), 300 epochs, Adam lr 1e-3, batch 100, best test
 loss kept. Fast (the default of MuscleGrouper / musclegym group): the same data, 20 epochs,

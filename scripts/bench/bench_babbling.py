@@ -1,7 +1,7 @@
 """Benchmark: posture babbling (plain mj_fwdPosition loop vs the kinematics-only stages, 1 and
 2 threads) and dynamic babbling (simulated minutes per wall second).
 
-    python scripts/bench_babbling.py [--body kengoro] [--samples 100000] [--dynamic-samples 300]
+    python scripts/bench/bench_babbling.py [--body kengoro] [--samples 100000] [--dynamic-samples 300]
 
 The baseline is measured in the same run; ratios are printed against it.
 """

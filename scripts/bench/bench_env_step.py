@@ -8,8 +8,8 @@ step by step, alternating (``env.step``, then ``mj_step`` on a copy of the same 
 machine load affects both alike; each figure is the median per-step time over ``--repeats``
 blocks of ``--steps`` steps, both simulations restarting from the same state every block::
 
-    python scripts/bench_env_step.py
-    python scripts/bench_env_step.py --bodies arm --tasks Pose --steps 2000
+    python scripts/bench/bench_env_step.py
+    python scripts/bench/bench_env_step.py --bodies arm --tasks Pose --steps 2000
 """
 from __future__ import annotations
 

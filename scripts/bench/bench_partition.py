@@ -2,7 +2,7 @@
 per-vertex Python loop (paper_partition_reference, defined here: the pseudo-code as it reads, also
 the reference tests/test_partition.py checks the library against), same seed → same labels.
 
-    python scripts/bench_partition.py [--body musashi] [--latent 30] [--iterations 30000]
+    python scripts/bench/bench_partition.py [--body musashi] [--latent 30] [--iterations 30000]
 
 Uses the body's real muscle distances and a quickly trained AutoEncoder's W (few epochs; the
 speed of Algorithm 1 does not depend on how good W is). Prints per-variant times and ratios.

@@ -1,9 +1,9 @@
 """Benchmark: time and peak memory of each grouping stage against muscle count, on synthetic bodies.
 
-    python scripts/bench_scale.py                              # 10 → 100 → 1000 → 10,000 muscles
-    python scripts/bench_scale.py --sizes 10 100 700 --e2e     # + `musclegym group` end to end
-    python scripts/bench_scale.py --samples 100000 --no-float32   # 100,000 float64 samples at every size
-    python scripts/bench_scale.py --png docs/figures/scale_stages.png   # + stage time vs muscles (log-log)
+    python scripts/bench/bench_scale.py                              # 10 → 100 → 1000 → 10,000 muscles
+    python scripts/bench/bench_scale.py --sizes 10 100 700 --e2e     # + `musclegym group` end to end
+    python scripts/bench/bench_scale.py --samples 100000 --no-float32   # 100,000 float64 samples at every size
+    python scripts/bench/bench_scale.py --png docs/figures/scale_stages.png   # + stage time vs muscles (log-log)
 
 Stages, each on the previous one's output (the default pipeline's public pieces):
 

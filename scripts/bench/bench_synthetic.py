@@ -19,7 +19,7 @@ and the chosen N. Constants are chosen on body seeds 0–99 (``--first-seed 0``)
 uses seeds ≥ 1000 (``--first-seed 1000``). Writes a JSON of every row, a markdown table and a
 PNG (PC and mA1 against p, one line per method).
 
-    python scripts/bench_synthetic.py --first-seed 1000 --seeds 4 --out out/bench_synthetic
+    python scripts/bench/bench_synthetic.py --first-seed 1000 --seeds 4 --out out/bench_synthetic
 """
 from __future__ import annotations
 
@@ -143,7 +143,7 @@ def _real_row(rel: str, kwargs: dict, samples: int, methods) -> dict | None:
     from grouping.discovery.truth import derive_truth
     from musclegym.model import load_model
 
-    path = Path(__file__).resolve().parents[1].parent / "shared" / "models" / rel
+    path = Path(__file__).resolve().parents[2].parent / "shared" / "models" / rel  # scripts/bench/ → the repo → ../shared
     if not path.is_file():
         return None
     model = load_model(path, **kwargs)

@@ -12,7 +12,7 @@ Every PPO run uses a rollout of ``--rollout`` env steps per update (``n_steps = 
 env steps after a one-update warm-up. The load average (``os.getloadavg()``) is printed next to
 every number: on a shared machine a busy neighbour halves them. Writes ``<out>`` (JSON) too::
 
-    python scripts/bench_train.py --env musclegym/MusashiPose-v0 --n-envs 1 2 4 8 --out bench_train.json
+    python scripts/bench/bench_train.py --env musclegym/MusashiPose-v0 --n-envs 1 2 4 8 --out bench_train.json
 """
 from __future__ import annotations
 

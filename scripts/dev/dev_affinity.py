@@ -13,7 +13,7 @@ p, the eigengap rule's pick and the humanoids' A0; then, for the default affinit
 with its dependence test at several ``min_r2`` (:func:`grouping.discovery.overlap.dependence_r2`;
 0 = no test). Writes every row to ``--out``.
 
-    python scripts/dev_affinity.py --first-seed 30 --seeds 10 --out out/dev_affinity.json
+    python scripts/dev/dev_affinity.py --first-seed 30 --seeds 10 --out out/dev_affinity.json
 """
 from __future__ import annotations
 

@@ -1,9 +1,12 @@
 # Two commands do all set-up on a fresh machine (see README "Quickstart"):
 #   make run    create .venv, install musclegym, group the muscles of the default body
-#   make test   install the test extras (pytest, and Ray RLlib for the per-group RLlib tests)
-#               and run the whole test suite
+#   make test   create .venv-test with the test extras (pytest, and Ray RLlib for the per-group
+#               RLlib tests) and run the whole test suite; .venv is left as it is
 PYTHON ?= python3
 VENV ?= .venv
+# The tests have their own environment: Ray pins gymnasium 1.2.2, which must not downgrade the
+# newest gymnasium that `make run` installed into $(VENV).
+TEST_VENV ?= .venv-test
 # A CPU build of torch. Elsewhere than our CI machines, add the CPU wheel index, e.g.
 #   make run TORCH_INDEX="--index-url https://download.pytorch.org/whl/cpu"
 TORCH ?= torch==2.13.0
@@ -13,6 +16,7 @@ OUT ?= out
 export MUJOCO_GL ?= egl
 
 BIN := $(VENV)/bin
+TEST_BIN := $(TEST_VENV)/bin
 
 .PHONY: run test install clean
 
@@ -25,10 +29,15 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml
 	$(BIN)/pip install -e .
 	touch $@
 
+$(TEST_BIN)/python:
+	$(PYTHON) -m venv $(TEST_VENV)
+	$(TEST_BIN)/python -m pip install --upgrade pip
+
 # The test extras include the optional Ray RLlib extra, so its local-mode tests run too
-# (Ray pins gymnasium 1.2.2; the whole suite is tested on it).
-$(VENV)/.installed-test: $(VENV)/.installed
-	$(BIN)/pip install -e ".[test,ray]"
+# (Ray pins gymnasium 1.2.2; the whole suite is tested on it, in $(TEST_VENV) only).
+$(TEST_VENV)/.installed-test: $(TEST_BIN)/python pyproject.toml
+	$(TEST_BIN)/pip install $(TORCH_INDEX) "$(TORCH)"
+	$(TEST_BIN)/pip install -e ".[test,ray]"
 	touch $@
 
 install: $(VENV)/.installed
@@ -36,8 +45,8 @@ install: $(VENV)/.installed
 run: $(VENV)/.installed
 	$(BIN)/musclegym group $(BODY) --out $(OUT)/$(BODY).json
 
-test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -ra
+test: $(TEST_VENV)/.installed-test
+	$(TEST_BIN)/python -m pytest -ra
 
 clean:
-	rm -rf $(VENV) $(OUT)
+	rm -rf $(VENV) $(TEST_VENV) $(OUT)

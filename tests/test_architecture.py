@@ -101,3 +101,17 @@ def test_checker_catches_upward_imports():
     assert _forbidden("envs_assets.build", "musclegym.kinematics") is None
     assert _forbidden("envs_assets.synthetic", "musclegym.io") is None
     assert _forbidden("grouping.cli", "grouping.learn.policies") is None
+
+
+def test_make_test_leaves_the_make_run_environment_alone():
+    """`make test` installs into its own venv (Ray pins gymnasium 1.2.2); `make run`'s .venv is untouched."""
+    import shutil
+    import subprocess
+
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    dry = subprocess.run(["make", "-n", "-B", "test"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert ".venv-test/bin/pip install -e \".[test,ray]\"" in dry and ".venv-test/bin/python -m pytest" in dry
+    assert not [line for line in dry.splitlines() if ".venv/" in line or line.startswith(".venv/")], dry
+    assert ".venv-test/" in (ROOT / ".gitignore").read_text().split()
+    assert "rm -rf .venv .venv-test" in (ROOT / ".ci" / "run").read_text()

@@ -2,6 +2,7 @@
 #   make run    create .venv, install musclegym, group the muscles of the default body
 #   make test   create .venv-test with the test extras (pytest, and Ray RLlib for the per-group
 #               RLlib tests) and run the whole test suite; .venv is left as it is
+#   make test-floors  the fast library tests on the version floors of pyproject.toml (.venv-floors)
 PYTHON ?= python3
 VENV ?= .venv
 # The tests have their own environment: Ray pins gymnasium 1.2.2, which must not downgrade the
@@ -18,7 +19,7 @@ export MUJOCO_GL ?= egl
 BIN := $(VENV)/bin
 TEST_BIN := $(TEST_VENV)/bin
 
-.PHONY: run test install clean
+.PHONY: run test test-floors install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -48,5 +49,17 @@ run: $(VENV)/.installed
 test: $(TEST_VENV)/.installed-test
 	$(TEST_BIN)/python -m pytest -ra
 
+# The version floors of pyproject.toml, installed exactly (tests/min-versions.txt), and the fast
+# tests of the library on them (envs, estimator, wrappers, policies, PPO, commands, Reach).
+FLOORS_VENV ?= .venv-floors
+FLOOR_TESTS ?= tests/test_envs.py tests/test_estimator.py tests/test_wrappers.py tests/test_policies.py \
+	tests/test_ppo.py tests/test_commands.py tests/test_reach.py tests/test_partition.py tests/test_functional.py
+test-floors:
+	rm -rf $(FLOORS_VENV)
+	$(PYTHON) -m venv $(FLOORS_VENV)
+	$(FLOORS_VENV)/bin/pip install $(TORCH_INDEX) "$(TORCH)"
+	$(FLOORS_VENV)/bin/pip install -e ".[test]" -c tests/min-versions.txt
+	$(FLOORS_VENV)/bin/python -m pytest -ra -m "not slow" -p no:cacheprovider $(FLOOR_TESTS)
+
 clean:
-	rm -rf $(VENV) $(TEST_VENV) $(OUT)
+	rm -rf $(VENV) $(TEST_VENV) $(FLOORS_VENV) $(OUT)

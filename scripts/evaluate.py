@@ -13,11 +13,13 @@ deterministic actions unless ``--no-deterministic``, and writes into ``--out`` (
   ``info["distance"]``), and their means over the episodes;
 * ``episode<k>.gif``  — (or ``.mp4`` with ``--video mp4``, which needs imageio + imageio-ffmpeg)
   episode ``--video-episode`` rendered offscreen (``render_mode="rgb_array"``; headless with
-  ``MUJOCO_GL=egl``). GIFs are written with Pillow, no ffmpeg needed.
+  ``MUJOCO_GL=egl``) with the target drawn: Reach's target spheres are in the scene, Pose's target
+  is a strip of per-muscle length-error bars along the bottom (up/red: longer than the target
+  length, down/blue: shorter, flat: on target). GIFs are written with Pillow, no ffmpeg needed.
 
 Example::
 
-    MUJOCO_GL=egl python scripts/evaluate.py runs/ArmPose-v0__ppo_grouped__0 --episodes 10
+    MUJOCO_GL=egl python scripts/evaluate.py runs/ArmPose-v0__ppo_grouped-per_group__0 --episodes 10
 """
 from __future__ import annotations
 
@@ -36,7 +38,8 @@ from typing import Annotated, Any, Literal
 import gymnasium as gym
 import numpy as np
 import tyro
-from tqdm.auto import tqdm
+
+from grouping.learn.evaluation import evaluate, model_policy, run_episode
 
 logger = logging.getLogger("evaluate")
 
@@ -112,7 +115,9 @@ def _run_info(args: Args) -> dict[str, Any]:
             kwargs["max_episode_steps"] = int(saved["episode_steps"])
     if args.max_episode_steps is not None:
         kwargs["max_episode_steps"] = args.max_episode_steps
-    grouped_ppo = algo == "ppo" and str(summary.get("variant", "")).startswith("grouped")
+    # GroupedPPO saved the per-group learners; --advantage joint is SB3's PPO over a grouped policy
+    grouped_ppo = (algo == "ppo" and saved.get("obs") == "grouped" and saved.get("advantage") != "joint"
+                   if "obs" in saved else str(summary.get("variant", "")).startswith("grouped"))
     return {
         "env": env_id, "algo": algo, "env_kwargs": kwargs, "grouped_ppo": grouped_ppo,
         "commands": summary.get("commands"),
@@ -161,38 +166,50 @@ def load_run(model_dir: Path, env_id: str, algo: str, env_kwargs: dict | None = 
     return model, normalizer
 
 
-def run_episode(env: gym.Env, model, normalizer, seed: int, deterministic: bool, frames: list | None = None,
-                frame_every: int = 1) -> dict:
-    """One episode reset with ``seed``; its return, length, success and error.
+def draw_length_errors(frame: np.ndarray, errors: np.ndarray, full_scale: float = 0.5) -> np.ndarray:
+    """The frame with a strip of per-muscle error bars along its bottom (Pose's target, drawn).
 
-    With ``frames``, the reset frame and every ``frame_every``-th step's frame are appended.
+    One bar per muscle, in muscle order, from the strip's middle line: up and red where the
+    muscle is longer than its target length, down and blue where it is shorter; a bar reaches
+    the strip's edge at ``|e| >= full_scale`` (normalised by the length span). All bars flat:
+    on target.
     """
-    obs, _ = env.reset(seed=seed)
-    if frames is not None:
-        frames.append(env.render())
-    total, length, successes, errors, done = 0.0, 0, [], [], False
-    error_key = None
-    while not done:
-        x = normalizer.normalize_obs(obs) if normalizer is not None else obs
-        action, _ = model.predict(x, deterministic=deterministic)
-        obs, reward, terminated, truncated, info = env.step(action)
-        total += float(reward)
-        length += 1
-        successes.append(bool(info.get("success", False)))
-        error_key = error_key or next((k for k in ("length_error", "distance") if k in info), None)
-        if error_key:
-            errors.append(float(info[error_key]))
-        done = terminated or truncated
-        if frames is not None and length % frame_every == 0:
-            frames.append(env.render())
-    return {
-        "seed": seed, "return": total, "length": length,
-        "success": successes[-1] if successes else False,
-        "success_rate": float(np.mean(successes)) if successes else 0.0,
-        "error_name": error_key,
-        "final_error": errors[-1] if errors else None,
-        "mean_error": float(np.mean(errors)) if errors else None,
-    }
+    out = np.array(frame, dtype=np.uint8, copy=True)
+    h, w = out.shape[:2]
+    strip = max(8, h // 6)
+    top, mid = h - strip, h - strip // 2
+    out[top:] = (out[top:].astype(np.uint16) + 3 * 255) // 4  # a light band, the scene faint behind
+    out[mid, :] = (90, 90, 90)
+    n = len(errors)
+    edges = np.linspace(0, w, n + 1).astype(int)
+    half = strip // 2 - 1
+    for i, e in enumerate(np.clip(np.asarray(errors, dtype=float) / full_scale, -1.0, 1.0)):
+        left, right = edges[i], max(edges[i] + 1, edges[i + 1] - (1 if edges[i + 1] - edges[i] > 2 else 0))
+        size = int(round(abs(e) * half))
+        if size == 0:
+            continue
+        rows = slice(mid - size, mid) if e > 0 else slice(mid + 1, mid + 1 + size)
+        out[rows, left:right] = (214, 39, 40) if e > 0 else (31, 119, 180)
+    if strip >= 40:  # room for a caption above the strip
+        from PIL import Image, ImageDraw
+
+        image = Image.fromarray(out)
+        draw = ImageDraw.Draw(image)
+        caption = "muscle length - target (red: longer, blue: shorter)"
+        box = draw.textbbox((4, top - 13), caption)
+        draw.rectangle((box[0] - 2, box[1] - 1, box[2] + 2, top - 1), fill=(235, 235, 235))
+        draw.text((4, top - 13), caption, fill=(30, 30, 30))
+        out = np.asarray(image).copy()
+    return out
+
+
+def frame_renderer(env: gym.Env):
+    """``render()`` for the video: the env's frame, with Pose's per-muscle length errors drawn in
+    (Reach draws its own target spheres)."""
+    task = env.unwrapped
+    if hasattr(task, "muscle_length_error"):
+        return lambda: draw_length_errors(env.render(), task.muscle_length_error())
+    return env.render
 
 
 def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
@@ -222,11 +239,6 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
                     writer.append_data(np.asarray(f, dtype=np.uint8))
             return atomic_write_bytes(path, tmp_path.read_bytes())
     raise ValueError(f"{path}: video must end in .gif or .mp4")
-
-
-def _mean(values: list) -> float | None:
-    values = [v for v in values if v is not None]
-    return float(np.mean(values)) if values else None
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -260,9 +272,9 @@ def main(argv: list[str] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
 
     env = make_env(env_id, make_kwargs, command_kwargs)
-    episodes = []
-    for k in tqdm(range(n_episodes), desc="episodes", disable=not args.progress):
-        episodes.append(run_episode(env, model, normalizer, seed + k, args.deterministic))
+    act = model_policy(model, normalizer, args.deterministic)
+    evaluation = evaluate(env, act, range(seed, seed + n_episodes), progress=args.progress)
+    episodes = evaluation["episodes"]
     env.close()
 
     video_path = None
@@ -271,8 +283,8 @@ def main(argv: list[str] | None = None) -> dict:
         renv = make_env(env_id, make_kwargs, command_kwargs, render_mode="rgb_array", width=args.width,
                         height=args.height)
         frames: list[np.ndarray] = []
-        recorded = run_episode(renv, model, normalizer, seed + args.video_episode, args.deterministic, frames,
-                               args.frame_every)
+        recorded = run_episode(renv, act, seed + args.video_episode, frames=frames, frame_every=args.frame_every,
+                               render=frame_renderer(renv))
         fps = args.fps or 1.0 / (float(renv.unwrapped.dt) * args.frame_every)
         renv.close()
         if args.deterministic and not math.isclose(recorded["return"], episodes[args.video_episode]["return"],
@@ -282,18 +294,13 @@ def main(argv: list[str] | None = None) -> dict:
         video_path = write_video(frames, out / f"episode{args.video_episode}.{args.video}", fps)
         logger.info("video: %s (%d frames, %.0f fps)", video_path, len(frames), fps)
 
-    returns = [e["return"] for e in episodes]
     result = {
         "model_dir": str(args.model_dir), "env": env_id, "env_kwargs": make_kwargs, "algo": algo,
         "model_class": type(model).__name__, "normalized": normalizer is not None,
-        "deterministic": args.deterministic, "seeds": [e["seed"] for e in episodes],
-        "return_mean": float(np.mean(returns)), "return_std": float(np.std(returns)),
-        "length_mean": float(np.mean([e["length"] for e in episodes])),
-        "success_mean": float(np.mean([e["success"] for e in episodes])),
-        "success_rate_mean": float(np.mean([e["success_rate"] for e in episodes])),
-        "error_name": episodes[0]["error_name"],
-        "final_error_mean": _mean([e["final_error"] for e in episodes]),
-        "mean_error_mean": _mean([e["mean_error"] for e in episodes]),
+        "deterministic": args.deterministic, "seeds": evaluation["seeds"],
+        **{k: evaluation[k] for k in ("return_mean", "return_std", "length_mean")},
+        "success_mean": evaluation["success"], "success_rate_mean": evaluation["success_rate_mean"],
+        **{k: evaluation[k] for k in ("error_name", "final_error_mean", "mean_error_mean")},
         "episodes": episodes, "video": str(video_path) if video_path else None,
         "video_frames": len(frames) if video_path else 0,
         "args": {k: str(v) if isinstance(v, Path) else v for k, v in dataclasses.asdict(args).items()},

@@ -5,8 +5,9 @@ One run = one (env, algo, policy kind, seed). The run folder ``<out>/<run_name>/
 * ``<i>.monitor.csv`` — one row per training episode of training env ``i`` (return ``r``,
   length ``l``, time ``t``),
 * ``eval.csv``      — deterministic return on the fixed evaluation episodes (reset seeds
-  ``--eval-seed`` .. ``+ --eval-episodes − 1``, default 100–103) at step 0, every
-  ``--eval-every`` env steps and at the end (SB3's ``EvalCallback``; ``evaluations.npz`` too),
+  ``--eval-seed`` .. ``+ --eval-episodes − 1``, default 100–119) at step 0, every
+  ``--eval-every`` env steps and at the end (:func:`grouping.learn.evaluation.evaluate`, the
+  evaluator of scripts/evaluate.py and the reference controllers),
 * ``progress.csv`` and TensorBoard event files — SB3's training scalars,
 * ``model.zip``     — the trained model (``PPO.load`` / ``GroupedPPO.load`` / ``SAC.load``),
 * ``vecnormalize.pkl`` — observation-normalisation statistics (``VecNormalize.load``), unless
@@ -51,7 +52,7 @@ import numpy as np
 import torch
 import tyro
 from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
@@ -60,6 +61,7 @@ import gymnasium as gym
 import musclegym  # noqa: F401  (registers the env ids)
 from grouping.learn.commands import GroupCommandAction, ResidualRamp, command_wrapper_kwargs
 from grouping.learn.controls import control_groups
+from grouping.learn.evaluation import evaluate, model_policy
 from grouping.learn.policies import (
     ActivationActorCriticPolicy,
     GroupedActorCriticPolicy,
@@ -168,55 +170,51 @@ def parse_args(argv: list[str] | None = None) -> Args:
     return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
-class SeededEvalCallback(EvalCallback):
-    """SB3's :class:`EvalCallback` on the same episodes every time, at step 0 and at the end too.
+class SeededEvalCallback(BaseCallback):
+    """Deterministic evaluations on the same episodes, at step 0, every ``eval_freq`` calls and at the end.
 
-    Before each evaluation the eval VecEnv is seeded with ``seed`` (env ``i`` resets with
-    ``seed + i``; with as many eval envs as episodes each runs one episode); every evaluation is
-    appended to ``csv_path`` (``step,return_mean,return_std,success``). ``success`` is the share
-    of episodes whose last step has ``info["success"]`` (Reach: every hand within the success
-    threshold at the episode's end; Pose: the RMS length error below it).
+    Each evaluation is :func:`grouping.learn.evaluation.evaluate` of the current policy on
+    ``eval_env`` (one env, reset with ``seeds`` in turn), observations normalised with the
+    training ``VecNormalize``'s current statistics (not updated); scripts/evaluate.py runs the
+    same evaluator on the saved run. Every evaluation is appended to ``csv_path``
+    (``step,return_mean,return_std,success``): ``success`` is the share of episodes whose last
+    step has ``info["success"]`` (Reach: every hand within the success threshold at the
+    episode's end; Pose: the RMS length error below it).
     """
 
-    def __init__(self, eval_env, seed: int, csv_path: Path, **kwargs):
-        super().__init__(eval_env, **kwargs)
-        self.seed, self.csv_path = int(seed), Path(csv_path)
+    def __init__(self, eval_env: gym.Env, seeds, csv_path: Path, eval_freq: int, normalizer=None):
+        super().__init__()
+        self.eval_env, self.seeds, self.csv_path = eval_env, list(seeds), Path(csv_path)
+        self.eval_freq, self.normalizer = int(eval_freq), normalizer
         self.seconds = 0.0  # wall time spent evaluating
-        self.successes: list[float] = []
+        self.results: list[dict] = []  # one evaluate() summary per evaluation
         self.csv_path.write_text("step,return_mean,return_std,success\n")
 
-    def _log_success_callback(self, locals_, globals_) -> None:
-        # SB3 reads info["is_success"]; the musclegym tasks report "success"
-        if locals_["done"]:
-            self._is_success_buffer.append(bool(locals_["info"].get("success", False)))
+    def _evaluate(self) -> None:
+        start = time.perf_counter()
+        result = evaluate(self.eval_env, model_policy(self.model, self.normalizer), self.seeds)
+        self.seconds += time.perf_counter() - start
+        result["step"] = int(self.num_timesteps)
+        self.results.append(result)
+        with open(self.csv_path, "a") as f:
+            f.write(f"{self.num_timesteps},{result['return_mean']:.6f},{result['return_std']:.6f},"
+                    f"{result['success']:.4f}\n")
+
+    def _on_training_start(self) -> None:
+        self._evaluate()  # the untrained policy
 
     def _on_step(self) -> bool:
         # the last rollout's evaluation waits for _on_training_end: the algorithm still updates
         # the policy after its last step, and the saved model is the updated one
-        final = self.n_calls > 0 and self.num_timesteps >= self.model._total_timesteps
-        due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0 and not final
-        if due:
-            self.eval_env.seed(self.seed)
-            start = time.perf_counter()
-        keep_going = super()._on_step() if due else True  # EvalCallback evaluates exactly when due
-        if due:
-            self.seconds += time.perf_counter() - start
-            returns = self.evaluations_results[-1]
-            success = float(np.mean(self._is_success_buffer)) if self._is_success_buffer else 0.0
-            self.successes.append(success)
-            with open(self.csv_path, "a") as f:
-                f.write(f"{self.num_timesteps},{np.mean(returns):.6f},{np.std(returns):.6f},{success:.4f}\n")
-        return keep_going
-
-    def _on_training_start(self) -> None:
-        self._on_step()  # n_calls == 0: evaluates the untrained policy
+        final = self.num_timesteps >= self.model._total_timesteps
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0 and not final:
+            self._evaluate()
+        return True
 
     def _on_training_end(self) -> None:
         self.num_timesteps = self.model.num_timesteps
-        if not self.evaluations_timesteps or self.evaluations_timesteps[-1] != self.num_timesteps:
-            calls, self.n_calls = self.n_calls, 0
-            self._on_step()
-            self.n_calls = calls
+        if self.results[-1]["step"] != self.num_timesteps:
+            self._evaluate()
 
 
 def env_kwargs(args: Args) -> dict:
@@ -330,12 +328,13 @@ def main(argv: list[str] | None = None) -> dict:
     run_dir.mkdir(parents=True, exist_ok=True)  # after every input check: a failed start leaves nothing
 
     vec_env = make_envs(args, args.n_envs, args.seed, str(run_dir), wrapper_kwargs)  # Monitor: raw returns
-    eval_env = (make_envs(args, args.eval_episodes, args.eval_seed, None, wrapper_kwargs)
-                if args.eval_episodes > 0 else None)
+    eval_env = None
+    if args.eval_episodes > 0:
+        eval_env = gym.make(args.env, **env_kwargs(args))
+        if wrapper_kwargs is not None:
+            eval_env = GroupCommandAction(eval_env, **wrapper_kwargs)
     if args.normalize:
         vec_env = VecNormalize(vec_env, norm_obs=True, norm_reward=args.norm_reward, gamma=args.gamma)
-        if eval_env is not None:
-            eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
 
     policy_kwargs: dict = {}
     if layout is not None:
@@ -382,9 +381,9 @@ def main(argv: list[str] | None = None) -> dict:
     callbacks = []
     if eval_env is not None:
         every = args.eval_every if args.eval_every > 0 else args.steps  # calls = env steps / n_envs
-        callback = SeededEvalCallback(eval_env, args.eval_seed, run_dir / "eval.csv", n_eval_episodes=args.eval_episodes,
-                                      eval_freq=max(1, every // args.n_envs), log_path=str(run_dir), deterministic=True,
-                                      verbose=0)
+        callback = SeededEvalCallback(eval_env, range(args.eval_seed, args.eval_seed + args.eval_episodes),
+                                      run_dir / "eval.csv", eval_freq=max(1, every // args.n_envs),
+                                      normalizer=vec_env if args.normalize else None)
         callbacks.append(callback)
     if args.residual_ramp is not None:
         callbacks.append(ResidualRamp(*args.residual_ramp, final_scale=args.residual, initial_scale=0.0))
@@ -401,9 +400,8 @@ def main(argv: list[str] | None = None) -> dict:
     eval_mean = eval_std = eval_success = None
     eval_seconds = 0.0
     if callback is not None:
-        last = callback.evaluations_results[-1]
-        eval_mean, eval_std = float(np.mean(last)), float(np.std(last))
-        eval_success = callback.successes[-1]
+        last = callback.results[-1]
+        eval_mean, eval_std, eval_success = last["return_mean"], last["return_std"], last["success"]
         eval_seconds = callback.seconds
     summary = {
         "args": dataclasses.asdict(args), "run_name": run_name, "variant": variant, "body": body,

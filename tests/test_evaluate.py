@@ -43,8 +43,8 @@ def run_dir(tmp_path_factory):
     model.save(d / "model.zip")
     vec.save(str(d / "vecnormalize.pkl"))
     # the fields of scripts/train.py's summary.json that evaluate.py reads
-    (d / "summary.json").write_text(json.dumps({"variant": "grouped-shared", "args": {
-        "env": ENV, "algo": "ppo", "obs": "grouped", "observe_error": True, "episode_steps": STEPS, "frame_skip": None,
+    (d / "summary.json").write_text(json.dumps({"variant": "grouped-joint", "args": {  # SB3's PPO, grouped policy
+        "env": ENV, "algo": "ppo", "obs": "grouped", "advantage": "joint", "observe_error": True, "episode_steps": STEPS, "frame_skip": None,
         "eval_seed": 100, "eval_episodes": 2}}))
     return d, model, vec
 
@@ -145,4 +145,31 @@ def test_matches_train_py_evaluation(tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     result = _evaluate(run, "--video", "none")
     assert len(result["episodes"]) == 2
-    assert result["return_mean"] == pytest.approx(summary["eval_return_mean"], rel=1e-6)
+    assert result["return_mean"] == summary["eval_return_mean"]  # one evaluator: exactly the same episodes
+
+
+def test_length_error_bars_draw_the_pose_target():
+    """Pose's video draws each muscle's error: up/red when long, down/blue when short, flat on target."""
+    draw = _script().draw_length_errors
+    frame = np.zeros((60, 40, 3), dtype=np.uint8)
+    out = draw(frame, np.array([0.5, 0.0, -0.25, 2.0]))  # 4 muscles, 10 columns each
+    assert out.shape == frame.shape and frame.max() == 0  # a copy
+    strip, mid = 60 // 6, 60 - 60 // 12
+    red, blue = np.all(out == (214, 39, 40), axis=2), np.all(out == (31, 119, 180), axis=2)
+    half = strip // 2 - 1
+    assert red[:, 0:9].sum(axis=0).tolist() == [half] * 9 and not blue[:, 0:10].any()  # full scale, above the line
+    assert not red[:, 10:20].any() and not blue[:, 10:20].any()  # on target
+    assert blue[:, 20:29].sum(axis=0).tolist() == [round(0.5 * half)] * 9 and blue[mid + 1:, 20:29].any()
+    assert red[:, 30:39].sum(axis=0).tolist() == [half] * 9  # clipped at full scale
+    assert not red[: 60 - strip].any() and not blue[: 60 - strip].any()  # the scene above the strip is untouched
+
+
+def test_pose_video_frames_carry_the_error_bars():
+    env = gym.make(ENV, render_mode="rgb_array", width=48, height=36, **KWARGS)
+    env.reset(seed=0)
+    errors = env.unwrapped.muscle_length_error()
+    length = env.unwrapped.data.actuator_length[env.unwrapped._sel]
+    np.testing.assert_allclose(errors * env.unwrapped._length_range, length - env.unwrapped.target_length)
+    frame = _script().frame_renderer(env)()
+    assert frame.shape == (36, 48, 3) and not np.array_equal(frame, env.render())
+    env.close()

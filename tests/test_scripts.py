@@ -68,7 +68,7 @@ def test_train(tmp_path, algo, obs, advantage):
     run = tmp_path / "runs" / f"ArmPose-v0__{algo}_{variant}__0"  # per_group and shared runs do not collide
     summary = json.loads((run / "summary.json").read_text())
     assert summary["parameters"] > 0 and summary["eval_return_mean"] is not None
-    for name in ("model.zip", "0.monitor.csv", "1.monitor.csv", "progress.csv", "eval.csv", "evaluations.npz",
+    for name in ("model.zip", "0.monitor.csv", "1.monitor.csv", "progress.csv", "eval.csv",
                  "vecnormalize.pkl"):
         assert (run / name).is_file(), name
     rows = (run / "eval.csv").read_text().splitlines()
@@ -102,8 +102,9 @@ def test_train_commands_then_evaluate(tmp_path):
     assert summary["eval_success"] is not None
     _run("evaluate.py", str(run), "--video", "none", "--no-progress", cwd=tmp_path)
     result = json.loads((run / "eval" / "eval.json").read_text())
-    assert result["return_mean"] == pytest.approx(summary["eval_return_mean"], rel=1e-6)
-    assert result["success_mean"] == pytest.approx(summary["eval_success"])
+    # one evaluator (grouping.learn.evaluation) for train.py's checkpoints and evaluate.py: the same numbers
+    assert result["return_mean"] == summary["eval_return_mean"]
+    assert result["success_mean"] == summary["eval_success"]
 
 
 @pytest.mark.thirdparty

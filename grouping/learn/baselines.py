@@ -27,6 +27,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from grouping.learn.evaluation import Policy, evaluate
 from musclegym.controllers import ComputedMuscleControl, length_tracking_action
 
 __all__ = ["EVAL_SEEDS", "reference_returns", "REFERENCE_CONTROLLERS", "run_controller"]
@@ -35,38 +36,28 @@ EVAL_SEEDS = tuple(range(100, 120))
 REFERENCE_CONTROLLERS = ("zero", "random", "proportional", "oracle")
 
 
-def _policy(env: gym.Env, controller: str, rng: np.random.Generator, gain: float, bias: float):
+def _policy(env: gym.Env, controller: str, rng: np.random.Generator, gain: float, bias: float) -> Policy:
     n = env.action_space.shape[0]
     if controller == "zero":
-        return lambda: np.zeros(n, dtype=np.float32)
+        return lambda obs: np.zeros(n, dtype=np.float32)
     if controller == "random":
-        return lambda: rng.uniform(0.0, 1.0, n).astype(np.float32)
+        return lambda obs: rng.uniform(0.0, 1.0, n).astype(np.float32)
     if controller == "proportional":
-        return lambda: length_tracking_action(env, gain=gain, bias=bias)
+        return lambda obs: length_tracking_action(env, gain=gain, bias=bias)
     if controller == "oracle":
         cmc = ComputedMuscleControl(env)
-        return lambda: cmc(env.unwrapped.target_qpos)
+        return lambda obs: cmc(env.unwrapped.target_qpos)
     raise ValueError(f"unknown controller {controller!r}: choose from {', '.join(REFERENCE_CONTROLLERS)}")
 
 
 def run_controller(env: gym.Env, controller: str, seeds: Sequence[int], *, seed: int = 0, gain: float = 2.0,
                    bias: float = 0.05) -> dict[str, Any]:
-    """One reference controller on the episodes reset with ``seeds``: returns, final errors, successes."""
-    rng = np.random.default_rng(seed)
-    act = _policy(env, controller, rng, gain, bias)
-    returns, finals, successes = [], [], []
-    for s in seeds:
-        env.reset(seed=int(s))
-        total, done, info = 0.0, False, {}
-        while not done:
-            _, reward, terminated, truncated, info = env.step(act())
-            total += float(reward)
-            done = terminated or truncated
-        returns.append(total)
-        finals.append(float(info.get("length_error", info.get("distance", np.nan))))
-        successes.append(bool(info.get("success", False)))
-    return dict(mean=float(np.mean(returns)), std=float(np.std(returns)), returns=returns,
-                final_error=float(np.mean(finals)), success=float(np.mean(successes)))
+    """One reference controller on the episodes reset with ``seeds`` (:func:`~grouping.learn.evaluation.evaluate`):
+    ``mean``/``std``/``returns`` of the return, the mean ``final_error`` and the ``success`` rate."""
+    result = evaluate(env, _policy(env, controller, np.random.default_rng(seed), gain, bias), seeds)
+    final = result["final_error_mean"]
+    return dict(mean=result["return_mean"], std=result["return_std"], returns=result["returns"],
+                final_error=float("nan") if final is None else final, success=result["success"])
 
 
 def reference_returns(env_id: str, seeds: Sequence[int] = EVAL_SEEDS, *, env_kwargs: dict[str, Any] | None = None,

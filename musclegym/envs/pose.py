@@ -156,6 +156,10 @@ class PoseEnv(MuscleEnv):
         }
         return reward_tracking + reward_ctrl, info
 
+    def muscle_length_error(self) -> np.ndarray:
+        """Per-muscle normalised length error ``e_i = (l_i - l*_i) / span_i`` now (what the reward squares)."""
+        return (self.data.actuator_length[self._sel] - self.target_length) * self._inv_range
+
     def _get_task_state(self):
         return {"target_qpos": self.target_qpos.copy(), "target_length": self.target_length.copy()}
 

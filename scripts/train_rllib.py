@@ -3,14 +3,15 @@
 Every muscle group of the grouping is an agent of the PettingZoo view
 (``grouping.learn.multiagent.GroupedMuscleParallelEnv``) with its own policy in RLlib's policy map,
 rewarded with its own muscles' share of the Pose reward. Defaults mirror ``scripts/train.py``'s
-PPO (2048-step rollouts, minibatch 64, 10 epochs, one 24-unit layer per group), so the two can be
-compared at equal env steps. See docs/ray.md for running it on a Ray cluster.
+PPO (1024-step rollouts — its 8 envs × 128 steps —, minibatch 256, 10 epochs, learning rate 1e-3,
+γ 0.95, GAE λ 0.95, one 24-unit layer per group, 20 evaluation episodes from reset seed 100;
+tests/test_scripts.py checks that they agree), so the two can be compared at equal env steps. See docs/ray.md for running it on a Ray cluster.
 
 The run folder ``<out>/<run_name>/`` holds:
 
 * ``progress.csv``  — one row per RLlib iteration (env steps, mean training return, seconds),
 * ``summary.json``  — arguments, per-group parameter counts, wall time, deterministic evaluation
-  on the reset seeds ``--eval-seed``, ``--eval-seed`` + 1, ... (default 100 × 4, as
+  on the reset seeds ``--eval-seed``, ``--eval-seed`` + 1, ... (default 100–119, as
   ``scripts/train.py``),
 * ``checkpoint/``   — the RLlib checkpoint (``Algorithm.from_checkpoint``), unless ``--no-save``.
 
@@ -57,15 +58,15 @@ class Args:
     """Environment steps to train for (rounded up to whole rollouts of --train-batch-size)."""
     hidden: list[int] = field(default_factory=lambda: [24])
     """Hidden widths of each group's actor and of its critic."""
-    lr: float = 3e-4
+    lr: float = 1e-3
     """Adam learning rate."""
-    gamma: float = 0.99
+    gamma: float = 0.95
     """Discount factor."""
     gae_lambda: float = 0.95
     """GAE lambda."""
-    train_batch_size: int = 2048
-    """Env steps per PPO update (per learner)."""
-    minibatch_size: int = 64
+    train_batch_size: int = 1024
+    """Env steps per PPO update (per learner; scripts/train.py: 8 envs x 128 steps)."""
+    minibatch_size: int = 256
     """SGD minibatch size."""
     n_epochs: int = 10
     """Optimisation epochs per rollout."""
@@ -81,7 +82,7 @@ class Args:
     """Ray cluster address (`auto` on a cluster node); default: start a local Ray instance."""
     num_cpus: int | None = None
     """CPUs of the local Ray instance (default: Ray's detection); ignored with --address."""
-    eval_episodes: int = 4
+    eval_episodes: int = 20
     """Deterministic evaluation episodes after training (0: skip)."""
     eval_seed: int = 100
     """Reset seed of the first evaluation episode (the others: + 1, ...); scripts/train.py's default."""

@@ -357,6 +357,18 @@ def test_reproduce_paper_quick(tmp_path):
     assert out.read_text().count("<!-- grouping-results:begin -->") == 1
 
 
+def test_train_rllib_defaults_mirror_train_py():
+    """train_rllib.py says its defaults mirror train.py's PPO: equal env steps per update, the same optimiser."""
+    if importlib.util.find_spec("ray") is None:
+        pytest.skip("the ray extra is not installed")
+    ppo, rllib = load_script("train.py").Args(), load_script("train_rllib.py").Args()
+    assert rllib.train_batch_size == ppo.n_steps * ppo.n_envs and rllib.minibatch_size == ppo.batch_size
+    assert (rllib.lr, rllib.gamma, rllib.gae_lambda, rllib.n_epochs) == (ppo.learning_rate, ppo.gamma, ppo.gae_lambda,
+                                                                        ppo.n_epochs)
+    assert (rllib.eval_episodes, rllib.eval_seed, rllib.normalize) == (ppo.eval_episodes, ppo.eval_seed, ppo.normalize)
+    assert rllib.hidden == [24] and ppo.net_arch is None  # train.py's grouped default: 24 per group
+
+
 @pytest.mark.skipif(not HAVE_RAY, reason="Ray RLlib is not installed (pip install 'musclegym[ray]')")
 @pytest.mark.slow
 def test_train_rllib(tmp_path):

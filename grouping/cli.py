@@ -93,7 +93,7 @@ class GroupCommand:
     paper_schedule: bool = False
     """the paper's AutoEncoder schedule: 300 epochs, lr 1e-3, no early stopping (slow)"""
     paper: bool = False
-    """the paper's method, literally: --functional autoencoder --method paper --paper-schedule --restarts 1 --beta-scale 1"""
+    """the paper's method, literally (the preset 'paper'): --functional autoencoder --method paper --paper-schedule --restarts 1 --beta-scale 1 --overlap none"""
     fixes: Annotated[ModelFixes, tyro.conf.OmitArgPrefixes] = field(default_factory=ModelFixes)
 
 
@@ -128,16 +128,18 @@ def run_babble(args: BabbleCommand) -> int:
 
 
 def apply_presets(args) -> None:
-    """``--paper`` / ``--paper-schedule``: set the grouper parameters they stand for."""
-    g = args.config.grouper
-    if args.paper:
-        args.paper_schedule = True
-        g.n_restarts, g.beta_scale, g.functional, g.method = 1, 1.0, "autoencoder", "paper"
-    if args.paper_schedule:
-        from grouping.discovery.functional import PAPER_SCHEDULE
+    """``--paper`` / ``--paper-schedule``: set the grouper parameters they stand for
+    (:data:`grouping.discovery.estimator.PRESETS`); an explicit ``--epochs`` is kept."""
+    from grouping.discovery.estimator import PRESETS
+    from grouping.discovery.functional import PAPER_SCHEDULE
 
-        g.epochs = PAPER_SCHEDULE["epochs"] if g.epochs is None else g.epochs
-        g.patience, g.max_samples, g.lr = PAPER_SCHEDULE["patience"], PAPER_SCHEDULE["max_samples"], PAPER_SCHEDULE["lr"]
+    g = args.config.grouper
+    epochs = g.epochs
+    settings = dict(PRESETS["paper"]) if args.paper else dict(PAPER_SCHEDULE) if args.paper_schedule else {}
+    for name, value in settings.items():
+        setattr(g, name, value)
+    if epochs is not None and settings:
+        g.epochs = epochs
 
 
 def run_group(args: GroupCommand) -> int:

@@ -41,7 +41,7 @@ from sklearn.base import clone
 from tqdm.auto import tqdm
 
 from grouping.discovery.babbling import DynamicConfig, babble
-from grouping.discovery.estimator import MuscleGrouper
+from grouping.discovery.estimator import PRESETS, MuscleGrouper
 from grouping.discovery.metrics import consistency_rates
 from grouping.discovery.pipeline import AUTO_BY_MODE
 from grouping.discovery.spatial import muscle_distances
@@ -87,11 +87,11 @@ def estimators(body: str, n_groups: int, quick: bool) -> dict[str, MuscleGrouper
     schedule = {"epochs": 2, "n_iter": 2000} if quick else {}
     n_iter = schedule.pop("n_iter", 30000)
     # Section V scores partitions: overlapping groups (issue 8) are measured by bench_synthetic.py
-    paper = dict(functional="autoencoder", method="paper", n_latent=PAPER_LATENT.get(body, 30), n_iter=n_iter,
-                 overlap="none", **schedule)
+    # the rows "paper" / "paper+" are the presets paper-fast / paper+: the fast AutoEncoder schedule
+    size = dict(n_latent=PAPER_LATENT.get(body, 30), n_iter=n_iter, **schedule)
     return {
-        "paper": MuscleGrouper(n_groups=n_groups, beta_scale=1.0, n_restarts=1, **paper),
-        "paper+": MuscleGrouper(n_groups=n_groups, beta_scale=0.3, n_restarts=10, **paper),
+        "paper": MuscleGrouper(n_groups=n_groups, **PRESETS["paper-fast"], **size),
+        "paper+": MuscleGrouper(n_groups=n_groups, **PRESETS["paper+"], **size),
         "ours": MuscleGrouper(n_groups=n_groups, overlap="none"),
     }
 

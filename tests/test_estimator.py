@@ -5,6 +5,7 @@ import dataclasses
 import inspect
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -266,3 +267,33 @@ def test_paper_flag_sets_the_papers_schedule():
     g = args.config.grouper
     assert (g.functional, g.method, g.n_restarts, g.beta_scale) == ("autoencoder", "paper", 1, 1.0)
     assert {k: getattr(g, k) for k in PAPER_SCHEDULE} == PAPER_SCHEDULE
+    assert g.overlap == "none"  # the paper has no overlapping groups
+
+
+def test_presets_are_one_table_read_by_the_cli_and_the_scripts():
+    """'paper' is literal (the paper's AutoEncoder schedule); the scripts' rows are 'paper-fast' / 'paper+'."""
+    from grouping.cli import apply_presets, parse_tyro_command
+    from grouping.discovery.estimator import PRESETS
+    from grouping.discovery.functional import PAPER_SCHEDULE
+
+    assert PRESETS["paper"] == {**PRESETS["paper-fast"], **PAPER_SCHEDULE}
+    assert "epochs" not in PRESETS["paper-fast"] and "epochs" not in PRESETS["paper+"]  # the fast default
+    args = parse_tyro_command("group", ["arm", "--paper", "--epochs", "7"])
+    apply_presets(args)
+    g = args.config.grouper
+    assert {k: getattr(g, k) for k in PRESETS["paper"]} == {**PRESETS["paper"], "epochs": 7}  # --epochs kept
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "reproduce_paper.py"
+    spec = importlib.util.spec_from_file_location("reproduce_paper", path)
+    reproduce_paper = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = reproduce_paper  # its dataclasses look the module up there
+    try:
+        spec.loader.exec_module(reproduce_paper)
+    finally:
+        del sys.modules[spec.name]
+    ests = reproduce_paper.estimators("musashi", 14, quick=False)
+    for row, preset in (("paper", "paper-fast"), ("paper+", "paper+")):
+        assert {k: ests[row].get_params()[k] for k in PRESETS[preset]} == PRESETS[preset], row
+

@@ -33,6 +33,7 @@ from grouping.discovery.overlap import (
     overlapping_groups,
     source_shares,
 )
+from grouping.discovery.functional import PAPER_SCHEDULE
 from grouping.discovery.affinity import COMBINES, SPATIAL_FLOOR, SPATIAL_SCALE, muscle_affinity
 from grouping.discovery.partition import (
     BASELINES,
@@ -50,7 +51,7 @@ from grouping.discovery.partition import (
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["MuscleGrouper", "FUNCTIONALS", "METHODS", "DEFAULT_LATENT", "GROUPS_FORMAT"]
+__all__ = ["MuscleGrouper", "FUNCTIONALS", "METHODS", "DEFAULT_LATENT", "GROUPS_FORMAT", "PRESETS"]
 
 FUNCTIONALS = ("autoencoder", "correlation", "mutual_info")
 METHODS = ("paper",) + tuple(BASELINES)
@@ -60,6 +61,24 @@ MIN_SAMPLES_PER_MUSCLE = 10
 SINGLE_BLAS_THREAD_MUSCLES = 2000
 #: ``n_latent=None``: this many latent units, fewer for bodies with < 30 + N_g muscles.
 DEFAULT_LATENT = 30
+
+_PAPER_METHOD = dict(functional="autoencoder", method="paper", overlap="none")
+#: The paper's method by name: :class:`MuscleGrouper` parameters, the one table the CLI
+#: (``--paper``) and the scripts (``reproduce_paper.py``, ``bench/bench_synthetic.py``) read.
+#: Each says which AutoEncoder schedule it trains with:
+#:
+#: * ``paper`` — literal: AutoEncoder + Algorithm 1, β as published, one run, the paper's
+#:   schedule (300 epochs, lr 1e-3, no early stopping: hours at 100,000 samples on 2 cores);
+#: * ``paper-fast`` — the same method on the default fast schedule
+#:   (:data:`grouping.discovery.functional.FAST_SCHEDULE`: ~16,000 updates, early stopping);
+#:   what the scripts run, for time;
+#: * ``paper+`` — ``paper-fast`` with β × 0.3 and 10 restarts (Algorithm 1 keeps the best).
+PRESETS: dict[str, dict] = {
+    "paper": {**_PAPER_METHOD, "beta_scale": 1.0, "n_restarts": 1, **PAPER_SCHEDULE},
+    "paper-fast": {**_PAPER_METHOD, "beta_scale": 1.0, "n_restarts": 1},
+    "paper+": {**_PAPER_METHOD, "beta_scale": 0.3, "n_restarts": 10},
+}
+
 
 class MuscleGrouper(ClusterMixin, BaseEstimator):
     """Group muscles from babbling data with functional and spatial connections.

@@ -78,7 +78,7 @@ REAL_MODELS = {  # ../shared/models/README.md: load options
 
 
 def _grouper(method: str, n_groups, names):
-    from grouping.discovery.estimator import MuscleGrouper
+    from grouping.discovery.estimator import PRESETS, MuscleGrouper
 
     if method == "new":
         return MuscleGrouper(n_groups=n_groups, muscle_names=names)
@@ -89,12 +89,10 @@ def _grouper(method: str, n_groups, names):
     if method == "dynsyn":
         return MuscleGrouper(n_groups=n_groups, muscle_names=names, connections="func",
                              method="kmedoids", overlap="none")
-    if method == "paper_plus":
-        return MuscleGrouper(n_groups=n_groups, muscle_names=names, functional="autoencoder",
-                             method="paper", overlap="none")
+    if method == "paper_plus":  # the presets of grouping.discovery.estimator.PRESETS (fast AE schedule)
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, **PRESETS["paper+"])
     if method == "paper":
-        return MuscleGrouper(n_groups=n_groups, muscle_names=names, functional="autoencoder",
-                             method="paper", beta_scale=1.0, n_restarts=1, overlap="none")
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, **PRESETS["paper-fast"])
     raise ValueError(f"unknown method {method!r}")
 
 

@@ -106,6 +106,8 @@ class Args:
     """Command weights: signed PCA of each group's babbled lengths, or one equal command per group."""
     residual: float = 0.0
     """Per-muscle residual scale of the command action space (0: pure group commands)."""
+    command_init: Literal["neutral", "rest"] = "neutral"
+    """PPO over commands: start every command at its neutral value (signed commands at 0.5, GroupCommandAction.action_dist_kwargs) or at the activation default (rest: Beta(1.5, 10), mode 0.05)."""
     residual_ramp: tuple[int, int] | None = None
     """Ramp the residual scale from 0 to --residual linearly between these two env steps (DynSyn's scheme)."""
     use_sde: bool = False
@@ -271,7 +273,8 @@ def variant_name(args: Args) -> str:
     """What distinguishes this run's learner, for run names and tables."""
     parts = [args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"]
     if args.action_space == "commands":
-        parts.append(f"commands-{args.synergies}" + (f"-res{args.residual:g}" if args.residual else ""))
+        parts.append(f"commands-{args.synergies}" + (f"-res{args.residual:g}" if args.residual else "")
+                     + ("-rest" if args.command_init == "rest" else ""))
     if args.use_sde:
         parts.append("sde")
     if args.grouping_control != "none":
@@ -358,6 +361,8 @@ def main(argv: list[str] | None = None) -> dict:
         policy_kwargs.update(action_dist=action_dist)
         if action_dist != "beta":
             policy_kwargs["log_std_init"] = args.log_std_init
+        if commands is not None and args.command_init == "neutral":
+            policy_kwargs["action_dist_kwargs"] = commands.action_dist_kwargs(action_dist)
         common = dict(learning_rate=args.learning_rate, n_steps=args.n_steps, batch_size=args.batch_size,
                       gamma=args.gamma, gae_lambda=args.gae_lambda, n_epochs=args.n_epochs,
                       policy_kwargs=policy_kwargs, seed=args.seed, device="cpu", verbose=0)

@@ -261,3 +261,44 @@ def test_sac_with_ramp(grouped):
                 policy_kwargs=kwargs)
     model.learn(200, callback=ramp)
     assert venv.get_attr("residual_scale") == [0.0, 0.0]
+
+
+@pytest.mark.parametrize("synergies,residual", [("pca", 0.0), ("pca", 0.3), ("equal", 0.0)])
+def test_neutral_command_activates_nothing(synergies, residual):
+    """Signed direction commands and residual entries are neutral at 0.5, co-contraction and unsigned ones at 0."""
+    w = tiny(synergies=synergies, residual=residual)
+    expected = np.zeros(w.n_commands)
+    if synergies == "pca":
+        expected[[0, 2]] = 0.5  # A's and B's direction commands
+    expected[w.n_group_commands:] = 0.5
+    np.testing.assert_array_equal(w.neutral_command, expected)
+    np.testing.assert_array_equal(w.action(w.neutral_command), np.zeros(3))
+
+
+@pytest.mark.parametrize("grouped", [True, False])
+def test_ppo_over_commands_starts_at_the_neutral_command(grouped, tmp_path):
+    """A fresh policy's deterministic commands sit at their neutral values (the muscles at rest), and the
+    per-action initial distribution survives save/load."""
+    from stable_baselines3 import PPO
+
+    from grouping.learn.policies import ActivationActorCriticPolicy, GroupedActorCriticPolicy
+
+    env = tiny(residual=0.2)
+    if grouped:
+        policy, kwargs = GroupedActorCriticPolicy, env.policy_kwargs(action_dist="beta")
+    else:
+        policy, kwargs = ActivationActorCriticPolicy, {"action_dist": "beta",
+                                                      "action_dist_kwargs": env.action_dist_kwargs("beta")}
+    assert kwargs["action_dist_kwargs"] == env.action_dist_kwargs("beta")
+    model = PPO(policy, env, policy_kwargs=kwargs, n_steps=16, batch_size=16, seed=0, device="cpu")
+    obs = np.zeros((1, 5), dtype=np.float32)
+    first = model.predict(obs, deterministic=True)[0][0]
+    rest_mode = 0.5 / 9.5  # Beta(1.5, 10)'s mode
+    np.testing.assert_allclose(first, np.where(env.neutral_command == 0.5, 0.5, rest_mode), atol=0.02)
+    assert np.all(env.action(first) < 0.1)  # close to rest, not the 0.9 drive of commands at 0.05
+    model.save(tmp_path / "m.zip")
+    loaded = PPO.load(tmp_path / "m.zip", device="cpu")
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0][0], first, rtol=1e-6)
+    with pytest.raises(ValueError, match="2 values for 7 actions"):
+        PPO(policy, env, policy_kwargs={**kwargs, "action_dist_kwargs": {"alpha0": [2.0, 2.0], "beta0": 3.0}},
+            device="cpu")

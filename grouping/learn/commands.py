@@ -230,6 +230,10 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         self._matrix = np.zeros((n, self.n_group_commands))
         self._offset = np.zeros(n)
         self.command_indices: dict[str, np.ndarray] = {}
+        # the command value that changes nothing: 0.5 for signed direction commands and residual
+        # entries, 0 for co-contraction and unsigned ("equal") commands
+        self.neutral_command = np.zeros(self.n_commands)
+        self.neutral_command[self.n_group_commands:] = 0.5
         signed = 2.0 if synergies == "pca" else 1.0
         for g in self.layout.group_names:
             idx, w, s = self.layout.action_indices[g], self.weights[g], starts[g]
@@ -237,6 +241,7 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             self._matrix[np.ix_(idx, np.arange(s, s + k))] = signed * w
             if synergies == "pca":
                 self._offset[idx] -= w.sum(axis=1)
+                self.neutral_command[s: s + k] = 0.5
             if self.cocontraction:
                 self._matrix[idx, s + k] = self.cocontraction_scale
             own = np.arange(s, s + self.commands_per_group[g], dtype=np.int64)
@@ -341,7 +346,9 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
 
         Each group's sub-network reads ``observation_layout.agent_obs_indices(g)`` (its muscles'
         observations, then the shared blocks; default: this wrapper's layout, which describes
-        the env's flat observation) and outputs ``command_indices[g]``. ``extra`` is added.
+        the env's flat observation) and outputs ``command_indices[g]``. ``extra`` is added; with
+        an ``action_dist`` and no ``action_dist_kwargs`` the latter are :meth:`action_dist_kwargs`
+        (every command starts at its neutral value).
         """
         obs = self.layout if observation_layout is None else observation_layout
         if tuple(obs.group_names) != tuple(self.layout.group_names):
@@ -353,7 +360,28 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             action_indices=[self.command_indices[g].tolist() for g in self.layout.group_names],
         )
         kwargs.update(extra)
+        if "action_dist" in extra and "action_dist_kwargs" not in extra:
+            kwargs["action_dist_kwargs"] = self.action_dist_kwargs(extra["action_dist"])
         return kwargs
+
+    def action_dist_kwargs(self, action_dist: str = "beta") -> dict[str, Any]:
+        """``action_dist_kwargs`` that start a policy over these commands at rest.
+
+        A policy's initial distribution (:mod:`grouping.learn.distributions`) is centred on low
+        values, as muscles at rest are; a signed direction command at 0.05, though, is a strong
+        drive (``2c − 1 = −0.9``). Here each command starts centred on its neutral value
+        (:attr:`neutral_command`): Beta(5.75, 5.75) (mode 0.5, the concentration of the default
+        Beta(1.5, 10)) or a sigmoid centred on 0.5 for signed commands and residual entries, the
+        default for co-contraction and unsigned commands; ``{}`` for ``"gaussian"`` (SB3's own).
+        """
+        signed = self.neutral_command == 0.5
+        if action_dist == "beta":
+            return {"alpha0": np.where(signed, 5.75, 1.5).tolist(), "beta0": np.where(signed, 5.75, 10.0).tolist()}
+        if action_dist == "sigmoid":
+            return {"a0": np.where(signed, 0.5, 0.05).tolist()}
+        if action_dist == "gaussian":
+            return {}
+        raise ValueError(f"unknown action_dist {action_dist!r}: beta, sigmoid or gaussian")
 
 
 class ResidualRamp(BaseCallback):

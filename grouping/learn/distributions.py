@@ -22,8 +22,10 @@ at the bounds, where a replayed or clipped action may sit) and provide
 """
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from typing import Any, Literal
+
+import numpy as np
 
 import torch as th
 from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution
@@ -41,8 +43,14 @@ ActionDistName = Literal["gaussian", "beta", "sigmoid"]
 ACTION_DISTS = ("gaussian", "beta", "sigmoid")
 
 
-def _inv_softplus(y: float) -> float:
-    return float(math.log(math.expm1(y)))
+def _per_action(name: str, value: float | Sequence[float], action_dim: int) -> np.ndarray:
+    """A scalar, or one value per action, as an array of ``action_dim`` floats."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(action_dim, float(arr))
+    if arr.shape != (action_dim,):
+        raise ValueError(f"{name} has {arr.size} values for {action_dim} actions: give one number or one per action")
+    return arr
 
 
 class BetaDistribution(Distribution):
@@ -50,18 +58,23 @@ class BetaDistribution(Distribution):
 
     Args:
         action_dim: number of actions.
-        alpha0, beta0: the distribution at a network output of 0 (both > 1). The default
-            ``Beta(1.5, 10)`` has mean 0.13 and mode 0.05: low activations, as muscles at rest.
+        alpha0, beta0: the distribution at a network output of 0 (all > 1), one number or one per
+            action. The default ``Beta(1.5, 10)`` has mean 0.13 and mode 0.05: low activations, as
+            muscles at rest. Actions whose neutral value is 0.5 (a signed group command) start at
+            ``alpha0 = beta0`` (:meth:`grouping.learn.commands.GroupCommandAction.action_dist_kwargs`).
         eps: actions are clamped to ``[eps, 1 − eps]`` for the log-probability and sampling.
     """
 
-    def __init__(self, action_dim: int, alpha0: float = 1.5, beta0: float = 10.0, eps: float = 1e-4):
+    def __init__(self, action_dim: int, alpha0: float | Sequence[float] = 1.5,
+                 beta0: float | Sequence[float] = 10.0, eps: float = 1e-4):
         super().__init__()
-        if not (alpha0 > 1 and beta0 > 1):
-            raise ValueError(f"alpha0 and beta0 must be > 1, got {alpha0}, {beta0}")
         self.action_dim = int(action_dim)
-        self.alpha0, self.beta0, self.eps = float(alpha0), float(beta0), float(eps)
-        self._offset = (_inv_softplus(self.alpha0 - 1), _inv_softplus(self.beta0 - 1))
+        a0, b0 = _per_action("alpha0", alpha0, self.action_dim), _per_action("beta0", beta0, self.action_dim)
+        if not (np.all(a0 > 1) and np.all(b0 > 1)):
+            raise ValueError(f"alpha0 and beta0 must be > 1, got {alpha0}, {beta0}")
+        self.alpha0, self.beta0, self.eps = alpha0, beta0, float(eps)
+        # softplus^-1(a0 - 1): the network output 0 gives Beta(alpha0, beta0)
+        self._offset = tuple(th.as_tensor(np.log(np.expm1(v - 1.0)), dtype=th.float32) for v in (a0, b0))
 
     @property
     def n_params(self) -> int:
@@ -73,8 +86,9 @@ class BetaDistribution(Distribution):
 
     def proba_distribution(self, params: th.Tensor) -> "BetaDistribution":
         x_a, x_b = th.split(params, self.action_dim, dim=-1)
-        self.alpha = 1.0 + nn.functional.softplus(x_a + self._offset[0])
-        self.beta = 1.0 + nn.functional.softplus(x_b + self._offset[1])
+        off_a, off_b = (o.to(dtype=params.dtype, device=params.device) for o in self._offset)
+        self.alpha = 1.0 + nn.functional.softplus(x_a + off_a)
+        self.beta = 1.0 + nn.functional.softplus(x_b + off_b)
         self.distribution = th.distributions.Beta(self.alpha, self.beta)
         return self
 
@@ -110,23 +124,25 @@ class SigmoidGaussianDistribution(DiagGaussianDistribution):
 
     Args:
         action_dim: number of actions.
-        a0: the activation at a network output of 0 (the squash's centre), in ``(0, 1)``.
+        a0: the activation at a network output of 0 (the squash's centre), in ``(0, 1)``; one
+            number or one per action.
         eps: actions are clamped to ``[eps, 1 − eps]`` before inverting the squash.
     """
 
-    def __init__(self, action_dim: int, a0: float = 0.05, eps: float = 1e-6):
+    def __init__(self, action_dim: int, a0: float | Sequence[float] = 0.05, eps: float = 1e-6):
         super().__init__(action_dim)
-        if not 0 < a0 < 1:
+        centre = _per_action("a0", a0, int(action_dim))
+        if not np.all((centre > 0) & (centre < 1)):
             raise ValueError(f"a0 must be in (0, 1), got {a0}")
-        self.a0, self.eps = float(a0), float(eps)
-        self._shift = math.log(self.a0 / (1.0 - self.a0))
+        self.a0, self.eps = a0, float(eps)
+        self._shift = th.as_tensor(np.log(centre / (1.0 - centre)), dtype=th.float32)
 
     @property
     def n_params(self) -> int:
         return self.action_dim
 
     def proba_distribution(self, mean_actions: th.Tensor, log_std: th.Tensor) -> "SigmoidGaussianDistribution":
-        return super().proba_distribution(mean_actions + self._shift, log_std)
+        return super().proba_distribution(mean_actions + self._shift.to(mean_actions), log_std)
 
     def log_prob_per_action(self, actions: th.Tensor) -> th.Tensor:
         a = actions.clamp(self.eps, 1.0 - self.eps)

@@ -312,11 +312,14 @@ class _ActivationDistMixin:
     action_dist_name: str
     action_dist_kwargs: dict
 
-    def _set_activation_dist(self, action_dist: str, action_dist_kwargs: Mapping[str, Any] | None) -> None:
+    def _set_activation_dist(self, action_dist: str, action_dist_kwargs: Mapping[str, Any] | None,
+                             action_space: spaces.Box) -> None:
         self.action_dist_name = str(action_dist)
-        self.action_dist_kwargs = dict(action_dist_kwargs or {})
+        # plain lists (per-action initial distributions), so the saved model's data stays JSON-able
+        self.action_dist_kwargs = {k: (np.asarray(v).tolist() if np.ndim(v) else v)
+                                   for k, v in dict(action_dist_kwargs or {}).items()}
         # validate now (a clear error before SB3 builds anything)
-        make_activation_distribution(self.action_dist_name, 1, **self.action_dist_kwargs)
+        make_activation_distribution(self.action_dist_name, int(action_space.shape[0]), **self.action_dist_kwargs)
 
     def _replace_action_dist(self) -> None:
         custom = make_activation_distribution(self.action_dist_name, int(self.action_space.shape[0]),
@@ -350,7 +353,7 @@ class ActivationActorCriticPolicy(_ActivationDistMixin, ActorCriticPolicy):
             raise TypeError("ActivationActorCriticPolicy got a Dict observation: use the flat env")
         if not isinstance(action_space, spaces.Box):
             raise TypeError(f"ActivationActorCriticPolicy needs a Box action space, got {action_space}")
-        self._set_activation_dist(action_dist, action_dist_kwargs)
+        self._set_activation_dist(action_dist, action_dist_kwargs, action_space)
         super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
 
     def _build(self, lr_schedule) -> None:
@@ -409,7 +412,7 @@ class GroupedActorCriticPolicy(_ActivationDistMixin, ActorCriticPolicy):
     ):
         _init_groups(self, observation_space, action_space, obs_indices, action_indices, group_names, critic,
                      kwargs.get("use_sde", False))
-        self._set_activation_dist(action_dist, action_dist_kwargs)
+        self._set_activation_dist(action_dist, action_dist_kwargs, action_space)
         self.pi_arch, self.vf_arch = _split_arch(net_arch, [24])
         super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, vf=self.vf_arch), activation_fn, *args, **kwargs)
 

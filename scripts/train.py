@@ -39,7 +39,6 @@ Examples::
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import os
 import sys

@@ -1,11 +1,9 @@
 """MuscleGrouper is a scikit-learn estimator; its parameters are the one configuration source."""
 from __future__ import annotations
 
-import dataclasses
 import inspect
 import json
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -14,6 +12,7 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted
 
 from grouping.discovery.estimator import EXPECTED_FAILED_CHECKS, MuscleGrouper
+from script_loader import load_script
 
 NAMES = [f"m{i}" for i in range(12)]
 
@@ -282,17 +281,7 @@ def test_presets_are_one_table_read_by_the_cli_and_the_scripts():
     apply_presets(args)
     g = args.config.grouper
     assert {k: getattr(g, k) for k in PRESETS["paper"]} == {**PRESETS["paper"], "epochs": 7}  # --epochs kept
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "reproduce_paper.py"
-    spec = importlib.util.spec_from_file_location("reproduce_paper", path)
-    reproduce_paper = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = reproduce_paper  # its dataclasses look the module up there
-    try:
-        spec.loader.exec_module(reproduce_paper)
-    finally:
-        del sys.modules[spec.name]
+    reproduce_paper = load_script("reproduce_paper.py")
     ests = reproduce_paper.estimators("musashi", 14, quick=False)
     for row, preset in (("paper", "paper-fast"), ("paper+", "paper+")):
         assert {k: ests[row].get_params()[k] for k in PRESETS[preset]} == PRESETS[preset], row

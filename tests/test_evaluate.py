@@ -14,6 +14,7 @@ import pytest
 
 import musclegym  # noqa: F401
 from musclegym.model import body_groups_path
+from script_loader import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "musclegym/ArmPose-v0"
@@ -50,11 +51,7 @@ def run_dir(tmp_path_factory):
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("evaluate_script", ROOT / "scripts" / "evaluate.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve the module's annotations through sys.modules
-    spec.loader.exec_module(module)
-    return module
+    return load_script("evaluate.py")
 
 
 def _evaluate(*argv):

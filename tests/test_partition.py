@@ -1,10 +1,6 @@
 """Algorithm 1 (vectorised vs plain loop), constraints, planted groups, baselines, estimator."""
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -19,21 +15,15 @@ from grouping.discovery.partition import (
     evaluate_objective,
     paper_partition,
 )
+from script_loader import load_script
 
-#: the per-vertex loop of the pseudo-code lives with its benchmark (the library keeps the fast one)
-BENCH_PARTITION = Path(__file__).resolve().parents[1] / "scripts" / "bench" / "bench_partition.py"
+# the per-vertex loop of the pseudo-code lives with its benchmark, scripts/bench/bench_partition.py
+# (the library keeps the fast one)
 
 
 @pytest.fixture(scope="module")
 def paper_partition_reference():
-    spec = importlib.util.spec_from_file_location("bench_partition", BENCH_PARTITION)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclass looks itself up there
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        del sys.modules[spec.name]
-    return module.paper_partition_reference
+    return load_script("bench/bench_partition.py").paper_partition_reference
 
 
 def planted(n_groups=4, per_group=5, latents_per_group=2, seed=0, noise=0.1):

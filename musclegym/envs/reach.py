@@ -84,8 +84,8 @@ class ReachEnv(MuscleEnv):
     ## Version History
     * v1: targets the body can reach *and hold*: ``target_range=0.3`` (the model-based
       target-posture oracle, :class:`musclegym.controllers.ComputedMuscleControl`, succeeds on
-      90 % of MusashiReach-v1's evaluation episodes and 100 % of KengoroReach-v1's, against 20 %
-      on MusashiReach-v0's), ``observe_error=True``, ``observe_velocity=True``,
+      90 % of MusashiReach-v1's 20 evaluation episodes and 100 % of KengoroReach-v1's, against
+      40 % of MusashiReach-v0's), ``observe_error=True``, ``observe_velocity=True``,
       ``success_bonus=0.5``, ``frame_skip=25`` (0.05 s per step), 50-step (2.5 s) episodes.
       No reward term hands over the answer: the reward is the v0 reward with a larger bonus.
     * v0: initial version (musclegym 0.1.0).

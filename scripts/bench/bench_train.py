@@ -5,7 +5,12 @@ per env) and each number of envs it measures, in one run:
 
 * ``raw``  — ``VecEnv.step`` with random activations (no policy, no learning): the ceiling;
 * ``full`` — SB3's PPO with the dense policy (``ActivationActorCriticPolicy``), end to end;
-* ``grouped-per_group`` / ``grouped-shared`` — :class:`~grouping.learn.ppo.GroupedPPO`.
+* ``grouped-per_group`` / ``grouped-shared`` — :class:`~grouping.learn.ppo.GroupedPPO`;
+* ``sac-full`` — SB3's SAC (``MlpPolicy``, one gradient step per env step call), end to end.
+
+Each learner's cell gives its env steps/s, its ratio to the **ceiling** (the raw rate of one env
+in one process × the CPUs: what every core stepping the env would give) and the share of its
+wall time spent in updates (``model.train``), so the cost of learning and of rollouts read apart.
 
 Every PPO run uses a rollout of ``--rollout`` env steps per update (``n_steps = rollout / n_envs``),
 ``--batch-size`` minibatches, ``--n-epochs`` epochs, one torch thread, and trains ``--steps``
@@ -25,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 import tyro
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 from tqdm.auto import tqdm
@@ -46,7 +51,7 @@ class Args:
     vec: list[str] = dataclasses.field(default_factory=lambda: ["dummy", "subproc"])
     """VecEnv kinds: dummy and/or subproc (subproc is skipped for 1 env)."""
     policies: list[str] = dataclasses.field(default_factory=lambda: ["full", "grouped-per_group"])
-    """PPO variants: full, grouped-per_group, grouped-shared."""
+    """Learners: full, grouped-per_group, grouped-shared (PPO), sac-full (SAC)."""
     steps: int = 4096
     """Env steps timed per PPO run (after one warm-up update)."""
     raw_steps: int = 2000
@@ -89,8 +94,33 @@ def raw_rate(args: Args, n: int, vec: str) -> float:
     return rate
 
 
-def train_rate(args: Args, n: int, vec: str, policy: str) -> float:
+def _timed_updates(model) -> list[float]:
+    """Wrap ``model.train`` (the update SB3's ``learn`` calls) to add up its wall time."""
+    spent = [0.0]
+    update = model.train
+
+    def timed(*a, **kw):
+        start = time.perf_counter()
+        update(*a, **kw)
+        spent[0] += time.perf_counter() - start
+
+    model.train = timed
+    return spent
+
+
+def train_rate(args: Args, n: int, vec: str, policy: str) -> tuple[float, float]:
+    """End-to-end env steps/s of one learner and the share of the timed wall time spent updating."""
     venv = VecNormalize(_venv(args, n, vec), norm_reward=False)
+    if policy == "sac-full":
+        model = SAC("MlpPolicy", venv, batch_size=args.batch_size, learning_starts=args.batch_size, train_freq=1,
+                    gradient_steps=1, seed=args.seed, device="cpu", verbose=0)
+        model.learn(2 * args.batch_size)  # warm-up: past learning_starts
+        spent = _timed_updates(model)
+        start, done_before = time.perf_counter(), model.num_timesteps
+        model.learn(args.steps, reset_num_timesteps=False)
+        seconds = time.perf_counter() - start
+        venv.close()
+        return (model.num_timesteps - done_before) / seconds, spent[0] / seconds
     common = dict(n_steps=max(1, args.rollout // n), batch_size=args.batch_size, n_epochs=args.n_epochs,
                   gamma=0.9, gae_lambda=0.9, seed=args.seed, device="cpu", verbose=0)
     if policy == "full":
@@ -102,45 +132,52 @@ def train_rate(args: Args, n: int, vec: str, policy: str) -> float:
                            **common)
     per_update = model.n_steps * n
     model.learn(per_update)  # warm-up: one rollout and one update
+    spent = _timed_updates(model)
     start = time.perf_counter()
     done_before = model.num_timesteps
     model.learn(max(per_update, args.steps), reset_num_timesteps=False)
-    rate = (model.num_timesteps - done_before) / (time.perf_counter() - start)
+    seconds = time.perf_counter() - start
     venv.close()
-    return rate
+    return (model.num_timesteps - done_before) / seconds, spent[0] / seconds
 
 
 def main(argv: list[str] | None = None) -> dict:
     args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(1)
-    bad = [p for p in args.policies if p not in ("full", "grouped-per_group", "grouped-shared")]
+    bad = [p for p in args.policies if p not in ("full", "grouped-per_group", "grouped-shared", "sac-full")]
     if bad or any(v not in ("dummy", "subproc") for v in args.vec):
         raise SystemExit(f"unknown policy/vec in {args.policies} / {args.vec}")
     configs = [(vec, n) for vec in args.vec for n in args.n_envs if not (vec == "subproc" and n == 1)]
     rows = []
-    bar = tqdm(total=len(configs) * (1 + len(args.policies)), desc="bench_train", unit="run")
+    cpus = os.cpu_count() or 1
+    bar = tqdm(total=1 + len(configs) * (1 + len(args.policies)), desc="bench_train", unit="run")
+    ceiling = raw_rate(args, 1, "dummy") * cpus  # every core stepping one env
+    bar.update()
     for vec, n in configs:
         row = {"vec": vec, "n_envs": n}
         row["raw"] = raw_rate(args, n, vec)
         bar.update()
         for policy in args.policies:
-            row[policy] = train_rate(args, n, vec, policy)
+            row[policy], row[f"{policy}_update_share"] = train_rate(args, n, vec, policy)
             bar.update()
         row["load_average"] = os.getloadavg()[0]
         rows.append(row)
     bar.close()
-    header = ["vec", "n_envs", "raw env.step/s", *[f"{p} PPO steps/s" for p in args.policies], "load avg (1 min)"]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    header = ["vec", "n_envs", "raw env.step/s (× ceiling)",
+              *[f"{p} steps/s (× ceiling, update share)" for p in args.policies], "load avg (1 min)"]
+    lines = [f"ceiling: one env's raw env.step rate × {cpus} CPUs = {ceiling:,.0f} steps/s",
+             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
-        cells = [r["vec"], str(r["n_envs"]), f"{r['raw']:,.0f}", *[f"{r[p]:,.0f}" for p in args.policies],
+        cells = [r["vec"], str(r["n_envs"]), f"{r['raw']:,.0f} ({r['raw'] / ceiling:.2f})",
+                 *[f"{r[p]:,.0f} ({r[p] / ceiling:.2f}, {r[p + '_update_share']:.0%})" for p in args.policies],
                  f"{r['load_average']:.1f}"]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append(f"\n{args.env}; PPO rollout {args.rollout} steps/update, batch {args.batch_size}, "
                  f"{args.n_epochs} epochs, {args.action_dist} actions, one torch thread; "
                  f"{os.cpu_count()} CPUs; load average at the end {os.getloadavg()}")
     print("\n".join(lines))  # a benchmark script: the table is its output
-    result = {"args": dataclasses.asdict(args), "rows": rows, "cpus": os.cpu_count()}
+    result = {"args": dataclasses.asdict(args), "rows": rows, "cpus": cpus, "ceiling": ceiling}
     if args.out:
         atomic_write_json(args.out, result)
     return result

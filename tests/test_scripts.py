@@ -98,21 +98,24 @@ def test_train_commands_then_evaluate(tmp_path):
 
 @pytest.mark.thirdparty
 def test_bring_your_own_body(tmp_path):
-    """The README's path for a body the user brings: group it, train on its discovered groups, evaluate."""
-    leg = ROOT.parent / "shared" / "models" / "myoconverter_leg6dof9musc" / "leg6dof9musc_cvt3.xml"
-    if not leg.is_file():
+    """The README's path for a body the user brings (MyoSuite's finger): group it, train on its
+    discovered groups through group commands, evaluate — the README's commands, a tiny budget."""
+    finger = ROOT.parent / "shared" / "models" / "myo_finger" / "myofinger_v0.xml"
+    if not finger.is_file():
         pytest.skip("../shared/models is absent")
-    subprocess.run([sys.executable, "-m", "grouping.cli", "group", str(leg), "--strip-unknown-attributes",
-                    "--samples", "5000", "--no-plot", "--no-progress", "--out", "leg.json"], cwd=tmp_path,
-                   check=True, capture_output=True, timeout=300)
-    _run("train.py", "--env", "musclegym/Reach-v1", "--body", str(leg), "--hand-sites", "R.Toe.Tip_marker",
-         "--env-kwarg", "strip_unknown_attributes=true", "--grouping", "leg.json", "--obs", "grouped",
-         "--advantage", "shared", "--action-space", "commands", "--steps", "128", "--n-envs", "2", "--n-steps", "64",
-         "--batch-size", "64", "--eval-episodes", "2", "--out", "runs", "--run-name", "leg", "--no-progress",
-         cwd=tmp_path)
-    summary = json.loads((tmp_path / "runs" / "leg" / "summary.json").read_text())
-    assert summary["env_kwargs"]["body"] == str(leg) and summary["n_muscles"] == 9
-    _run("evaluate.py", str(tmp_path / "runs" / "leg"), "--video", "none", "--no-progress", cwd=tmp_path)
+    subprocess.run([sys.executable, "-m", "grouping.cli", "group", str(finger), "--samples", "5000", "--no-plot",
+                    "--no-progress", "--out", "out/finger.json"], cwd=tmp_path, check=True, capture_output=True,
+                   timeout=300)
+    _run("train.py", "--env", "musclegym/Reach-v1", "--body", str(finger), "--hand-sites", "IFtip",
+         "--grouping", "out/finger.json", "--action-space", "commands", "--advantage", "shared",
+         "--steps", "128", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--eval-episodes", "2",
+         "--out", "runs", "--no-progress", cwd=tmp_path)
+    run = tmp_path / "runs" / "Reach-v1__ppo_grouped-shared-commands-pca__0"  # the README's evaluate.py path
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["env_kwargs"]["body"] == str(finger) and summary["n_muscles"] == 5
+    assert summary["n_actions"] < summary["n_muscles"] + 2 * len(json.loads((run / "grouping.json").read_text())["groups"])
+    _run("evaluate.py", str(run), "--video", "none", "--no-progress", cwd=tmp_path)
+    assert json.loads((run / "eval" / "eval.json").read_text())["return_mean"] == summary["eval_return_mean"]
 
 
 def test_train_names_a_bad_body_without_a_traceback(tmp_path):

@@ -274,7 +274,8 @@ def plot(args: Args, grid: np.ndarray, curves: dict, successes: dict, stats: dic
     for ax in (ax_r, ax_s):
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
-    ax_r.set_title(f"{args.env}{' body=' + args.body if args.body else ''} ({spread})", fontsize=10)
+    body = f" body={Path(args.body).name}" if args.body else ""  # the file name: a long path would not fit
+    ax_r.set_title(f"{args.env}{body} ({spread})", fontsize=10)
     ax_r.legend(fontsize=6.5, loc="best")
     fig.tight_layout()
     buf = io.BytesIO()

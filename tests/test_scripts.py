@@ -73,6 +73,25 @@ def test_train(tmp_path, algo, obs, advantage):
         assert not (run / "grouping.json").exists()
 
 
+def test_train_trial_of_a_result_with_unmoved_muscles(tmp_path):
+    """train.py --trial K end to end: the trial's unmoved muscles form their own group (they once
+    made GroupLayout fail with "muscle(s) in no group")."""
+    import gymnasium as gym
+
+    import musclegym  # noqa: F401
+
+    names = list(gym.make("musclegym/ArmPose-v0").unwrapped.muscle_names)
+    unmoved, rest = names[:2], names[2:]
+    (tmp_path / "result.json").write_text(json.dumps({"body": "arm", "muscles": names, "trials": [
+        {"seed": 0, "groups": [names[:8], names[8:]], "metrics": {"A0": 1.0}},
+        {"seed": 1, "groups": [rest[0::2], rest[1::2]], "unmoved": unmoved, "metrics": {"A0": 0.5}}]}))
+    _run("train.py", "--env", "musclegym/ArmPose-v0", "--grouping", "result.json", "--trial", "1", "--steps", "64",
+         "--n-envs", "1", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1", "--eval-episodes", "1",
+         "--out", "runs", "--run-name", "trial1", "--no-progress", cwd=tmp_path)
+    groups = json.loads((tmp_path / "runs" / "trial1" / "grouping.json").read_text())["groups"]
+    assert groups["unmoved"] == unmoved and sorted(m for g in groups.values() for m in g) == sorted(names)
+
+
 def test_train_rejects_an_unknown_choice(tmp_path):
     assert "dqn" in _run("train.py", "--algo", "dqn", cwd=tmp_path, fail=True, timeout=120)
 

@@ -51,9 +51,13 @@ muscle ``i`` of group ``g`` gets the activation
 
     a_i = clip( Σ_k W_ik s_k + cocontraction_scale · u_g + residual_scale · (2ρ_i − 1), 0, 1 ).
 
-So under ``"pca"`` the all-0.5 command (the mean of an untrained Beta policy) activates every
-muscle at ``cocontraction_scale / 2`` (0.25 by default; 0 with ``cocontraction=False``): the
-direction commands cancel, the co-contraction commands do not. Commands outside ``[0, 1]`` are clipped first; a NaN command, or a command vector of
+So under ``"pca"`` the all-0.5 command activates every muscle at ``cocontraction_scale / 2``
+(0.25 by default; 0 with ``cocontraction=False``): the direction commands cancel, the
+co-contraction commands do not. :attr:`~GroupCommandAction.neutral_command` (signed commands and
+residual entries at 0.5, co-contraction and unsigned commands at 0) activates nothing, and
+:meth:`~GroupCommandAction.action_dist_kwargs` starts a PPO policy there (measured on
+MusashiReach-v1: a policy started at the activation default, every command at 0.05, begins 22
+below zero activation and needs 60k steps to climb back; docs/results.md, issue 14). Commands outside ``[0, 1]`` are clipped first; a NaN command, or a command vector of
 the wrong shape, is an error naming it.
 
 Residual ramp

@@ -373,8 +373,7 @@ def test_reproduce_paper_quick(tmp_path):
 
 def test_train_rllib_defaults_mirror_train_py():
     """train_rllib.py says its defaults mirror train.py's PPO: equal env steps per update, the same optimiser."""
-    if importlib.util.find_spec("ray") is None:
-        pytest.skip("the ray extra is not installed")
+    # grouping.learn.rllib imports Ray only when it trains: the script's Args load without the extra
     ppo, rllib = load_script("train.py").Args(), load_script("train_rllib.py").Args()
     assert rllib.train_batch_size == ppo.n_steps * ppo.n_envs and rllib.minibatch_size == ppo.batch_size
     assert (rllib.lr, rllib.gamma, rllib.gae_lambda, rllib.n_epochs) == (ppo.learning_rate, ppo.gamma, ppo.gae_lambda,

@@ -92,7 +92,9 @@ class Args:
     baseline: str | None = None
     """Variant the others are measured against (default: the first one)."""
     seeds: int = 3
-    """Number of seeds per variant (seeds 0 .. K-1)."""
+    """Number of seeds per variant (seeds first_seed .. first_seed + K - 1)."""
+    first_seed: int = 0
+    """First seed (e.g. 3 for development seeds kept apart from the report seeds 0-2)."""
     steps: int = 300_000
     """Environment steps per run (the same budget for every variant)."""
     grouping: str | None = None
@@ -140,6 +142,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[Args, dict[str, list[str]
     variants = parse_variants(args.variants)
     if args.seeds < 1 or args.steps < 1:
         raise SystemExit(f"--seeds and --steps must be >= 1, got {args.seeds}, {args.steps}")
+    if args.first_seed < 0:
+        raise SystemExit(f"--first-seed must be >= 0, got {args.first_seed}")
     if args.baseline is not None and args.baseline not in variants:
         raise SystemExit(f"--baseline {args.baseline!r} is not one of the variants {list(variants)}")
     bad = [r for r in args.references if r not in REFERENCE_CONTROLLERS]
@@ -295,7 +299,7 @@ def main(argv: list[str] | None = None) -> dict:
     logging.info("reference controllers on seeds %s: %s", seeds_eval,
                  ", ".join(f"{k} {v['mean']:.2f} ({v['success']:.0%})" for k, v in refs.items()))
 
-    jobs = [(v, s) for s in range(args.seeds) for v in variants]
+    jobs = [(v, s) for s in range(args.first_seed, args.first_seed + args.seeds) for v in variants]
     start = time.perf_counter()
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         dirs = dict(zip(jobs, pool.map(lambda j: run_one(args, j[0], variants[j[0]], j[1], runs_dir, extra), jobs)))

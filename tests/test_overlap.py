@@ -157,9 +157,17 @@ def test_dependence_test_keeps_a_real_extra_membership_and_drops_a_mixed_source_
     assert overlapping_groups(memb, labels, 0.3) == [[0, 1, 2, 6, 7], [3, 4, 5, 6, 7]]  # without the test
     assert overlapping_groups(memb, labels, 0.3, lengths=X, min_r2=0.02, random_state=0) == \
         [[0, 1, 2, 6, 7], [3, 4, 5, 6]]
-    # a group whose every member spans the muscle's own group gives no evidence: kept
+    # every member of group 1 also spans group 0 (kengoro's scapula and neck): the test asks what
+    # they add to group 0's own members — nothing for muscle 7, sin(b) for muscle 6
     memb_shared = memb.copy()
     memb_shared[3:6] = [0.2, 0.8]
-    assert dependence_r2(X, labels, memb_shared, [(7, 1)])[(7, 1)] == np.inf
+    r2_shared = dependence_r2(X, labels, memb_shared, [(6, 1), (7, 1)], random_state=0)
+    assert r2_shared[(6, 1)] > 0.3 and abs(r2_shared[(7, 1)]) < 0.01
+    assert overlapping_groups(memb_shared, labels, 0.3, lengths=X, min_r2=0.02, random_state=0) == \
+        [[0, 1, 2, 6, 7], [3, 4, 5, 6]]
+    # ... and where no member of either group stands apart, there is no evidence: kept
+    memb_none = memb_shared.copy()
+    memb_none[:3] = [0.8, 0.2]
+    assert dependence_r2(X, labels, memb_none, [(7, 1)])[(7, 1)] == np.inf
     with pytest.raises(ValueError, match="min_r2"):
         overlapping_groups(memb, labels, 0.3, lengths=X, min_r2=1.5)

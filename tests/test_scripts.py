@@ -188,16 +188,19 @@ def test_compare_reach_variants(tmp_path):
     """Built-in and NAME=FLAGS variants, success columns, the oracle as the top reference."""
     _run("compare.py", "--env", "musclegym/ArmReach-v1", "--seeds", "1", "--steps", "128", "--eval-every", "64",
          "--eval-episodes", "2", "--out", "cmp", "--variants", "commands", "full-lr=--obs full --learning-rate 3e-4",
-         "--references", "zero", "oracle", "--n-envs", "2", "--n-steps", "32", "--batch-size", "64", cwd=tmp_path)
+         "--references", "zero", "oracle", "--first-seed", "2", "--n-envs", "2", "--n-steps", "32", "--batch-size", "64",
+         cwd=tmp_path)
     table = (tmp_path / "cmp" / "results.md").read_text()
     assert "| commands |" in table and "| full-lr |" in table and "share of zero → oracle" in table
+    assert sorted(p.name for p in (tmp_path / "cmp" / "runs").iterdir()) == \
+        ["ArmReach-v1__commands__2", "ArmReach-v1__full-lr__2"]  # --first-seed 2: seed 2 only
     assert "*oracle controller* (no learning)" in table and "100 %" in table
     result = json.loads((tmp_path / "cmp" / "results.json").read_text())
     assert result["full-lr"]["flags"] == ["--obs", "full", "--learning-rate", "3e-4"]
     assert result["commands"]["actions_per_muscle"] < 1.0 and result["full-lr"]["actions_per_muscle"] == 1.0
     assert (tmp_path / "cmp" / "curves.csv").read_text().splitlines()[0] == "variant,seed,step,return,success"
-    summary = json.loads((tmp_path / "cmp" / "runs" / "ArmReach-v1__full-lr__0" / "summary.json").read_text())
-    assert summary["args"]["learning_rate"] == 3e-4
+    summary = json.loads((tmp_path / "cmp" / "runs" / "ArmReach-v1__full-lr__2" / "summary.json").read_text())
+    assert summary["args"]["learning_rate"] == 3e-4 and summary["args"]["seed"] == 2
 
 
 def test_readme_ppo_check(tmp_path):
@@ -316,6 +319,11 @@ def test_bench_scale(tmp_path):
         assert all(r["seconds"] >= 0 and r["peak_mb"] > 0 for r in stages.values())
         assert set(stages["metrics"]["scores"]) >= {"PC", "mA1", "A1", "ARI"}
     assert "seconds (× the smallest size)" in stdout
+    after = {size: sum(r["seconds"] for r in rows if r["muscles"] == size and r["stage"] in
+                       ("connections", "partition", "metrics")) for size in (12, 24)}
+    babbling = {r["muscles"]: r["seconds"] for r in rows if r["stage"] == "babbling"}
+    (line,) = [ln for ln in stdout.splitlines() if ln.startswith("after/babbling")]
+    assert [float(x) for x in line.split()[1:]] == pytest.approx([after[s] / babbling[s] for s in (12, 24)], abs=0.006)
 
 
 def test_bench_synthetic(tmp_path):

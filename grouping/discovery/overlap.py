@@ -140,7 +140,7 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
         warnings.simplefilter("ignore")  # FastICA's convergence warning: the shares are still usable
         ica = FastICA(r, whiten=False, random_state=int(rng.integers(2**31 - 1)),
                       max_iter=max_iter, tol=1e-3)
-        ica.fit(Y)
+        ica.fit(Y.astype(np.float32))  # float32: 3× faster; the shares only need 2-3 digits
     # Z ≈ S · (V √ev · W⁻¹)ᵀ: the mixing matrix in muscle space (muscles × sources)
     A2 = ((V * np.sqrt(ev)) @ np.linalg.pinv(ica.components_)) ** 2
     return A2 / np.maximum(A2.sum(axis=1, keepdims=True), 1e-300)
@@ -274,7 +274,14 @@ def dependence_r2(X: np.ndarray, labels: np.ndarray, memberships: np.ndarray, ca
     memberships in ``g``). The result is the least-squares R² minus its chance level ``k / n``
     (``k`` regressors, ``n`` samples): about 0 when ``i`` does not move with ``g``'s joints
     (posture babbling: then it is independent of those members), about its share of ``g``'s
-    variance when it does. ``inf`` where ``g`` has no such member (no evidence against).
+    variance when it does.
+
+    Where every primary member of ``g`` also spans ``i``'s group (none below ``shared``), the
+    test asks instead what ``g``'s members explain *beyond* ``i``'s own group: the R² of the
+    regression on the members of both groups minus the R² on ``i``'s group alone (its other
+    members whose membership in ``g`` is below ``shared``), minus the chance level of the added
+    regressors. A muscle that moves only with its own joints gains about 0 from ``g``'s members
+    however much they share. ``inf`` where neither group has such a member (no evidence against).
 
     Args:
         X: babbling lengths (samples × muscles), the columns of ``labels``.
@@ -306,21 +313,40 @@ def dependence_r2(X: np.ndarray, labels: np.ndarray, memberships: np.ndarray, ca
         Z /= np.maximum(Z.std(axis=0), 1e-300)
         return Z
 
-    for (g, h), muscles in by_pair.items():
-        members = np.flatnonzero((labels == g) & (memberships[:, h] < shared))
-        if len(members) == 0:
-            out.update({(i, g): np.inf for i in muscles})
-            continue
-        members = members[np.argsort(-memberships[members, g], kind="stable")[: int(max_members)]]
-        Z = zscore(members)
+    def basis(cols):
+        """An orthonormal basis of the z-scored lengths and squared lengths of ``cols``."""
+        Z = zscore(cols)
         Q2 = Z ** 2
         Q2 -= Q2.mean(axis=0)
         Q2 /= np.maximum(Q2.std(axis=0), 1e-12)
-        Q, _ = np.linalg.qr(np.hstack([Z, Q2]))  # an orthonormal basis of the regressors
+        return np.linalg.qr(np.hstack([Z, Q2]))[0]
+
+    def explained(Q, Y):
+        return ((Q.T @ Y) ** 2).sum(axis=0) / len(rows)  # R² of each column of Y (unit variance)
+
+    def strongest(members, group):
+        return members[np.argsort(-memberships[members, group], kind="stable")[: int(max_members)]]
+
+    for (g, h), muscles in by_pair.items():
         Y = zscore(muscles)
-        explained = ((Q.T @ Y) ** 2).sum(axis=0) / len(rows)  # R² of each muscle (unit variance)
-        chance = Q.shape[1] / len(rows)
-        out.update({(i, g): float(r2 - chance) for i, r2 in zip(muscles, explained)})
+        members = np.flatnonzero((labels == g) & (memberships[:, h] < shared))
+        if len(members):
+            Q = basis(strongest(members, g))
+            chance = Q.shape[1] / len(rows)
+            out.update({(i, g): float(r2 - chance) for i, r2 in zip(muscles, explained(Q, Y))})
+            continue
+        # every member of g spans h: what do they add to h's own members?
+        members = strongest(np.flatnonzero(labels == g), g)
+        own = np.flatnonzero((labels == h) & (memberships[:, g] < shared))
+        for i, y in zip(muscles, Y.T):
+            base = strongest(own[own != i], h)
+            if len(base) == 0:
+                out[(i, g)] = np.inf
+                continue
+            Q_base, Q_both = basis(base), basis(np.concatenate([base, members]))
+            chance = (Q_both.shape[1] - Q_base.shape[1]) / len(rows)
+            gain = explained(Q_both, y[:, None])[0] - explained(Q_base, y[:, None])[0]
+            out[(i, g)] = float(gain - chance)
     return out
 
 

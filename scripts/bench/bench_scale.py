@@ -19,7 +19,11 @@ Memory is the process's resident set (sampled every 10 ms from ``/proc/self/stat
 thread, so MuJoCo's and BLAS's allocations count too): ``peak MB`` is the highest RSS during
 the stage, ``+MB`` its rise over the RSS when the stage began. A stage whose estimated memory
 exceeds ``--mem-limit-gb`` is skipped and says how much it would need (so the benchmark
-cannot take a shared machine down). ``x`` columns are ratios to the smallest size.
+cannot take a shared machine down). ``x`` columns are ratios to the smallest size; the
+``after/babbling`` row is the time of every stage after babbling over the babbling's own, at each
+size (issue 16's goal: ≤ 1 on any machine); with ``--e2e`` the ``group after/bab.`` row gives the
+same ratio for the default ``musclegym group`` (overlap stage included), from its own clock
+(the trial's ``seconds`` and ``babbling_seconds`` in the result JSON).
 """
 from __future__ import annotations
 
@@ -144,6 +148,10 @@ def _e2e(rows: list, size: int, xml: Path, truth: Path, samples: int | None, see
            "peak_mb": hwm_kb * 1024 / 1e6 if hwm_kb else None, "rc": proc.returncode}
     if proc.returncode != 0:
         row["error"] = (stderr.strip().splitlines() or ["?"])[-1]
+    else:  # the pipeline's own stage clock: its trial's babbling and everything after it
+        trial = json.loads(out.read_text())["trials"][0]
+        row["babbling_seconds"] = trial["babbling_seconds"]
+        row["after_babbling_seconds"] = trial["seconds"] - trial["babbling_seconds"]
     rows.append(row)
     peak = f"{row['peak_mb']:8.0f} MB" if row["peak_mb"] else "       ? MB"
     print(f"{size:>7} {'group (e2e)':<12} {seconds:9.2f} s  peak {peak}  rc={proc.returncode}"
@@ -271,6 +279,29 @@ def _summary(rows: list[dict]) -> None:
             first = first or r["seconds"]
             cells.append(f"{r['seconds']:10.2f} ({r['seconds'] / first:5.0f}×)")
         print(f"{st:<16}" + "".join(cells))
+    # issue 16's machine-independent goal: everything after babbling costs no more than babbling
+    cells = []
+    for s in sizes:
+        ratio = after_babbling_ratio(rows, s)
+        cells.append(f"{ratio:18.2f}" if ratio is not None else f"{'-':>18}")
+    print(f"{'after/babbling':<16}" + "".join(cells))
+    e2e = {r["muscles"]: r for r in rows if r["stage"] == "musclegym group" and "babbling_seconds" in r}
+    if e2e:  # the default pipeline (overlap stage included), from its result JSON
+        print(f"{'group after/bab.':<16}" + "".join(
+            f"{e2e[s]['after_babbling_seconds'] / e2e[s]['babbling_seconds']:18.2f}" if s in e2e else f"{'-':>18}"
+            for s in sizes))
+
+
+AFTER_BABBLING = ("connections", "partition", "metrics")
+
+
+def after_babbling_ratio(rows: list[dict], size: int) -> float | None:
+    """Seconds of the stages after babbling (connections, partition, metrics) over babbling's, at
+    one size; None where a stage is missing or skipped."""
+    sec = {r["stage"]: r.get("seconds") for r in rows if r["muscles"] == size}
+    if sec.get("babbling") is None or any(sec.get(st) is None for st in AFTER_BABBLING):
+        return None
+    return sum(sec[st] for st in AFTER_BABBLING) / sec["babbling"]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -240,11 +240,11 @@ def _share(x: float | None) -> str:
     return "—" if x is None else f"{round(100 * x) + 0:d}%"
 
 
-def _mean_sd(values: list[float], spec: str = ".2f") -> str:
-    """``m ± s`` over several seeds; the value and ``(1 seed)`` for one."""
+def _mean_sd(values: list[float], spec: str = ".2f", unit: str = "") -> str:
+    """``m ± s`` (then ``unit``) over several seeds; the value, ``unit`` and ``(1 seed)`` for one."""
     if len(values) == 1:
-        return f"{values[0]:{spec}} (1 seed)"
-    return f"{np.mean(values):{spec}} ± {np.std(values):{spec}}"
+        return f"{values[0]:{spec}}{unit} (1 seed)"
+    return f"{np.mean(values):{spec}} ± {np.std(values):{spec}}{unit}"
 
 
 def reach_text(steps: float | None, start: float, level: float, budget: int) -> str:
@@ -363,7 +363,7 @@ def main(argv: list[str] | None = None) -> dict:
     for v in variants:
         s = stats[v]
         lines.append(
-            f"| {v} | {_mean_sd(s['finals'])} | {_mean_sd([100 * x for x in s['success_finals']], '.0f')} % | "
+            f"| {v} | {_mean_sd(s['finals'])} | {_mean_sd([100 * x for x in s['success_finals']], '.0f', ' %')} | "
             f"{_share(s['share_of_top_mean'])}; {_share(s['share_of_top'])} | "
             f"{reach_text(s['steps_to_baseline_final'], s['start_mean'], level, args.steps)} | "
             f"{s['actions_per_muscle']:.2f} | {s['parameters']:,} | {s['actor_parameters']:,} | "

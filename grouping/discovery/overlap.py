@@ -140,7 +140,7 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
         warnings.simplefilter("ignore")  # FastICA's convergence warning: the shares are still usable
         ica = FastICA(r, whiten=False, random_state=int(rng.integers(2**31 - 1)),
                       max_iter=max_iter, tol=1e-3)
-        ica.fit(Y.astype(np.float32))  # float32: 3× faster; the shares only need 2-3 digits
+        ica.fit(Y)
     # Z ≈ S · (V √ev · W⁻¹)ᵀ: the mixing matrix in muscle space (muscles × sources)
     A2 = ((V * np.sqrt(ev)) @ np.linalg.pinv(ica.components_)) ** 2
     return A2 / np.maximum(A2.sum(axis=1, keepdims=True), 1e-300)

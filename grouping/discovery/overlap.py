@@ -335,18 +335,18 @@ def dependence_r2(X: np.ndarray, labels: np.ndarray, memberships: np.ndarray, ca
             chance = Q.shape[1] / len(rows)
             out.update({(i, g): float(r2 - chance) for i, r2 in zip(muscles, explained(Q, Y))})
             continue
-        # every member of g spans h: what do they add to h's own members?
-        members = strongest(np.flatnonzero(labels == g), g)
+        # every member of g spans h: what do they add to h's own members (never the tested
+        # muscles themselves)? One pair of bases for every muscle of the pair.
         own = np.flatnonzero((labels == h) & (memberships[:, g] < shared))
-        for i, y in zip(muscles, Y.T):
-            base = strongest(own[own != i], h)
-            if len(base) == 0:
-                out[(i, g)] = np.inf
-                continue
-            Q_base, Q_both = basis(base), basis(np.concatenate([base, members]))
-            chance = (Q_both.shape[1] - Q_base.shape[1]) / len(rows)
-            gain = explained(Q_both, y[:, None])[0] - explained(Q_base, y[:, None])[0]
-            out[(i, g)] = float(gain - chance)
+        base = strongest(np.setdiff1d(own, muscles), h)
+        if len(base) == 0:
+            out.update({(i, g): np.inf for i in muscles})
+            continue
+        members = strongest(np.flatnonzero(labels == g), g)
+        Q_base, Q_both = basis(base), basis(np.concatenate([base, members]))
+        chance = (Q_both.shape[1] - Q_base.shape[1]) / len(rows)
+        gain = explained(Q_both, Y) - explained(Q_base, Y)
+        out.update({(i, g): float(r2 - chance) for i, r2 in zip(muscles, gain)})
     return out
 
 

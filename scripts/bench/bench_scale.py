@@ -263,6 +263,10 @@ def plot_stages(rows: list[dict], path: Path) -> Path:
     return path
 
 
+AFTER_BABBLING = ("connections", "partition", "metrics")
+"""The stages ``after_babbling_ratio`` sums."""
+
+
 def _summary(rows: list[dict]) -> None:
     """Seconds per stage and size, with the ratio to the smallest size."""
     stages = list(dict.fromkeys(r["stage"] for r in rows))
@@ -291,8 +295,6 @@ def _summary(rows: list[dict]) -> None:
             f"{e2e[s]['after_babbling_seconds'] / e2e[s]['babbling_seconds']:18.2f}" if s in e2e else f"{'-':>18}"
             for s in sizes))
 
-
-AFTER_BABBLING = ("connections", "partition", "metrics")
 
 
 def after_babbling_ratio(rows: list[dict], size: int) -> float | None:

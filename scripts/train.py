@@ -58,8 +58,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNorm
 
 import gymnasium as gym
 import musclegym  # noqa: F401  (registers the env ids)
+from grouping.learn.baselines import choose_rest_activation
 from grouping.learn.commands import GroupCommandAction, ResidualRamp, command_wrapper_kwargs
 from grouping.learn.controls import control_groups
+from grouping.learn.distributions import rest_dist_kwargs
 from grouping.learn.evaluation import evaluate, model_policy
 from grouping.learn.policies import (
     ActivationActorCriticPolicy,
@@ -149,6 +151,8 @@ class Args:
     """SAC: random steps before learning starts."""
     log_std_init: float = -1.0
     """Initial log std of the gaussian / sigmoid distributions (unused by beta)."""
+    activation_init: float | Literal["auto"] | None = None
+    """PPO over muscle activations (beta / sigmoid): the activation the policy starts at on every muscle (default: the distribution's, 0.05); auto: the best constant activation of 0.05 / 0.02 / 0.01 / 0.005 on 5 episodes apart from the evaluation ones (grouping.learn.baselines.choose_rest_activation)."""
     normalize: bool = True
     """Normalise observations with running statistics (VecNormalize; saved as vecnormalize.pkl)."""
     norm_reward: bool = False
@@ -289,6 +293,8 @@ def variant_name(args: Args) -> str:
         parts.append("sde")
     if args.lr_schedule != "constant":
         parts.append(f"lr{args.lr_schedule}")
+    if args.activation_init is not None:
+        parts.append(f"start{args.activation_init}" if args.activation_init == "auto" else f"start{args.activation_init:g}")
     if args.grouping_control != "none":
         parts.append(f"{args.grouping_control}{args.control_seed if args.grouping_control == 'random' else ''}")
     return "-".join(parts)
@@ -313,6 +319,10 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit("--use-sde: the grouped policies do not support gSDE (use it with --obs full)")
     if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):
         raise SystemExit("--residual-ramp needs --action-space commands and --residual > 0")
+    if args.activation_init is not None and (args.algo != "ppo" or args.action_space != "muscles" or args.use_sde
+                                             or args.action_dist == "gaussian"):
+        raise SystemExit("--activation-init needs PPO over muscle activations with --action-dist beta or sigmoid "
+                         "(commands start at their neutral values: --command-init)")
     variant = variant_name(args)
     run_name = args.run_name or f"{args.env.split('/')[-1]}__{args.algo}_{variant}__{args.seed}"
     run_dir = Path(args.out) / run_name
@@ -339,6 +349,11 @@ def main(argv: list[str] | None = None) -> dict:
                               overlap="error", babbling_samples=20_000, random_state=args.seed)
         wrapper_kwargs = command_wrapper_kwargs(probe.unwrapped.model, command_config)
         commands = GroupCommandAction(probe, **wrapper_kwargs)
+    rest_activation, rest_scores = args.activation_init, None
+    if rest_activation == "auto":
+        rest_activation, rest_scores = choose_rest_activation(probe)
+        logging.info("--activation-init auto: %g (constant activations' mean returns: %s)", rest_activation,
+                     ", ".join(f"{a:g}: {r:.2f}" for a, r in rest_scores.items()))
     probe.close()
     run_dir.mkdir(parents=True, exist_ok=True)  # after every input check: a failed start leaves nothing
 
@@ -375,6 +390,8 @@ def main(argv: list[str] | None = None) -> dict:
             policy_kwargs["log_std_init"] = args.log_std_init
         if commands is not None and args.command_init == "neutral":
             policy_kwargs["action_dist_kwargs"] = commands.action_dist_kwargs(action_dist)
+        if rest_activation is not None:
+            policy_kwargs["action_dist_kwargs"] = rest_dist_kwargs(action_dist, rest_activation)
         common = dict(learning_rate=learning_rate(args), n_steps=args.n_steps, batch_size=args.batch_size,
                       gamma=args.gamma, gae_lambda=args.gae_lambda, n_epochs=args.n_epochs,
                       policy_kwargs=policy_kwargs, seed=args.seed, device="cpu", verbose=0)
@@ -429,6 +446,7 @@ def main(argv: list[str] | None = None) -> dict:
         "eval_return_mean": eval_mean, "eval_return_std": eval_std, "eval_success": eval_success,
         "n_actions": int(np.prod(vec_env.action_space.shape)), "n_muscles": int(layout_muscles(vec_env)),
         "env_kwargs": env_kwargs(args), "commands": command_config, "load_average": list(os.getloadavg()),
+        "activation_start": rest_activation, "activation_start_scores": rest_scores,
         "command": " ".join([os.path.basename(sys.executable), "scripts/train.py",
                              *(argv if argv is not None else sys.argv[1:])]),
     }

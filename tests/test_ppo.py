@@ -14,8 +14,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import musclegym  # noqa: F401
 from grouping import GroupedObservation
-from grouping.learn.baselines import reference_returns
-from grouping.learn.distributions import BetaDistribution, SigmoidGaussianDistribution
+from grouping.learn.baselines import choose_rest_activation, reference_returns
+from grouping.learn.distributions import BetaDistribution, SigmoidGaussianDistribution, rest_dist_kwargs
 from grouping.learn.policies import ActivationActorCriticPolicy, GroupedActorCriticPolicy, grouped_policy_kwargs
 from grouping.learn.ppo import GroupedPPO, GroupedRolloutBuffer, GroupedRolloutSamples, grouped_gae
 from musclegym.model import body_groups_path
@@ -366,3 +366,45 @@ def test_reference_controllers_order():
     assert set(refs) == {"zero", "random", "proportional", "oracle"}
     assert refs["proportional"]["mean"] > refs["zero"]["mean"]  # the rule tracks the target
     assert "proportional" not in reference_returns("musclegym/ArmBabble-v0", seeds=(100,))
+
+
+def test_rest_dist_kwargs_start_the_policy_at_the_activation_asked_for():
+    for m in (0.05, 0.01):
+        beta = BetaDistribution(4, **rest_dist_kwargs("beta", m)).proba_distribution(th.zeros(1, 8))
+        th.testing.assert_close(beta.mode(), th.full((1, 4), m))
+        assert float(beta.distribution.mean[0, 0]) < 3 * m  # a lower start also samples lower
+        sig = SigmoidGaussianDistribution(4, **rest_dist_kwargs("sigmoid", m))
+        sig.proba_distribution(th.zeros(1, 4), th.zeros(4))
+        th.testing.assert_close(sig.mode(), th.full((1, 4), m))
+    assert rest_dist_kwargs("beta", 0.05)["beta0"] == pytest.approx(10.5)  # ≈ the default Beta(1.5, 10)
+    with pytest.raises(ValueError, match=r"in \(0, 0.5\), got 0.7"):
+        rest_dist_kwargs("beta", 0.7)
+    with pytest.raises(ValueError, match="needs action_dist 'beta' or 'sigmoid'"):
+        rest_dist_kwargs("gaussian", 0.01)
+
+
+class _ConstantTask(gym.Env):
+    """One-step episodes whose reward is −|a − target| summed over two actions (0 without a target)."""
+    observation_space = spaces.Box(-1, 1, (1,))
+    action_space = spaces.Box(0, 1, (2,))
+
+    def __init__(self, target: float | None = 0.02):
+        self.target = target
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        reward = 0.0 if self.target is None else -float(np.abs(action - self.target).sum())
+        return np.zeros(1, np.float32), reward, True, False, {}
+
+
+def test_choose_rest_activation_keeps_the_best_constant_and_the_first_of_ties():
+    best, scores = choose_rest_activation(_ConstantTask())
+    assert best == 0.02 and list(scores) == [0.05, 0.02, 0.01, 0.005]
+    assert scores[0.05] == pytest.approx(-0.06) and scores[0.01] == pytest.approx(-0.02)
+    best, _ = choose_rest_activation(_ConstantTask(target=None), candidates=(0.01, 0.03))  # a tie: the first
+    assert best == 0.01
+    with pytest.raises(ValueError, match="candidate 0.6 not in"):
+        choose_rest_activation(_ConstantTask(), candidates=(0.6,))

@@ -270,3 +270,16 @@ def test_benchmark_spec_is_the_default_generator_or_a_preset():
     assert benchmark_spec(0.4, 50, 7, n_unmoved=1) == SyntheticBodySpec(n_muscles=50, poly_fraction=0.4,
                                                                         n_unmoved=1, seed=7)
     assert benchmark_spec("hand", 40, 3) == realistic_spec(40, 3, kind="hand")
+
+
+def test_groups_json_with_unmoved_muscles_is_a_grouping_for_training(tmp_path):
+    """`musclegym synth`'s groups.json (unmoved muscles as {muscle: why}) is read as any grouping:
+    scripts/train.py --grouping takes it."""
+    from grouping.discovery.schemas import read_grouping
+
+    xml, groups = write_synthetic_body(SyntheticBodySpec(n_muscles=30, poly_fraction=0.4, n_unmoved=2, seed=1,
+                                                         name="t"), tmp_path)
+    data = json.loads(groups.read_text())
+    grouping = read_grouping(groups)
+    assert sorted(grouping.unmoved) == sorted(data["unmoved"]) and len(grouping.unmoved) == 2
+    assert grouping.groups == data["groups"]

@@ -200,6 +200,8 @@ def _name_lists(value: Any, where: str, key: str) -> dict[str, list[str]]:
 def _unmoved_list(value: Any, where: str) -> tuple[str, ...]:
     if value is None:
         return ()
+    if isinstance(value, Mapping):  # `musclegym synth`'s groups.json: {muscle: why it does not move}
+        value = list(value)
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or not all(isinstance(m, str) for m in value):
         raise GroupingFileError(f"{where}: 'unmoved' must be a list of muscle names")
     return tuple(value)

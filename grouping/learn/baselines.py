@@ -30,9 +30,14 @@ import numpy as np
 from grouping.learn.evaluation import Policy, evaluate
 from musclegym.controllers import ComputedMuscleControl, length_tracking_action
 
-__all__ = ["EVAL_SEEDS", "reference_returns", "REFERENCE_CONTROLLERS", "run_controller"]
+__all__ = ["EVAL_SEEDS", "choose_rest_activation", "reference_returns", "REFERENCE_CONTROLLERS",
+           "REST_ACTIVATIONS", "run_controller"]
 
 EVAL_SEEDS = tuple(range(100, 120))
+#: candidates of :func:`choose_rest_activation`, the distributions' default (0.05) first
+REST_ACTIVATIONS = (0.05, 0.02, 0.01, 0.005)
+#: its episodes: reset seeds apart from the evaluation seeds (100–119) and from training's (seed + env index)
+REST_SEEDS = tuple(range(50_000, 50_005))
 REFERENCE_CONTROLLERS = ("zero", "random", "proportional", "oracle")
 
 
@@ -58,6 +63,30 @@ def run_controller(env: gym.Env, controller: str, seeds: Sequence[int], *, seed:
     final = result["final_error_mean"]
     return dict(mean=result["return_mean"], std=result["return_std"], returns=result["returns"],
                 final_error=float("nan") if final is None else final, success=result["success"])
+
+
+def choose_rest_activation(env: gym.Env, candidates: Sequence[float] = REST_ACTIVATIONS,
+                           seeds: Sequence[int] = REST_SEEDS) -> tuple[float, dict[float, float]]:
+    """The constant activation (of ``candidates``) whose episodes score best: where a policy over
+    muscle activations should start (:func:`grouping.learn.distributions.rest_dist_kwargs`).
+
+    A policy starts near one activation on every muscle; on a body whose muscles are strong for
+    its segments, the default 0.05 already pulls it far from its posture, and learning first
+    has to undo that. The choice runs each candidate as a constant controller on ``seeds``
+    (apart from the evaluation seeds; a few episodes), and keeps the best mean return; ties
+    keep the earlier candidate. Returns the choice and ``{candidate: mean return}``.
+    """
+    if not candidates:
+        raise ValueError("choose_rest_activation: no candidates")
+    n = env.action_space.shape[0]
+    scores: dict[float, float] = {}
+    for a in candidates:
+        if not 0.0 < float(a) < 0.5:
+            raise ValueError(f"choose_rest_activation: candidate {a} not in (0, 0.5)")
+        const = np.full(n, float(a), dtype=np.float32)
+        scores[float(a)] = float(evaluate(env, lambda obs, c=const: c, seeds)["return_mean"])
+    best = max(scores, key=lambda a: (scores[a], -list(scores).index(a)))
+    return best, scores
 
 
 def reference_returns(env_id: str, seeds: Sequence[int] = EVAL_SEEDS, *, env_kwargs: dict[str, Any] | None = None,

@@ -37,6 +37,7 @@ __all__ = [
     "SigmoidGaussianDistribution",
     "make_activation_distribution",
     "log_prob_per_action",
+    "rest_dist_kwargs",
 ]
 
 ActionDistName = Literal["gaussian", "beta", "sigmoid"]
@@ -177,6 +178,25 @@ def make_activation_distribution(name: str, action_dim: int, **kwargs: Any) -> D
     if name == "sigmoid":
         return SigmoidGaussianDistribution(action_dim, **kwargs)
     raise ValueError(f"action_dist must be one of {ACTION_DISTS}, not {name!r}")
+
+
+def rest_dist_kwargs(name: str, activation: float) -> dict[str, Any]:
+    """``dist_kwargs`` that start a policy's deterministic action at ``activation`` on every muscle.
+
+    Beta: ``Beta(1.5, 1 + 0.5 (1 − m) / m)``, the default's ``alpha0`` with the mode moved to
+    ``m`` (``m ≈ 0.05`` is the default ``Beta(1.5, 10)``; the mean is ``≈ 2.6 m``, so a lower
+    start also samples lower activations); sigmoid: ``a0 = m``. A lower start suits bodies whose
+    muscles are strong for their segments, where the default's 0.05 already pulls the body away
+    from its posture (:func:`grouping.learn.baselines.choose_rest_activation` picks it).
+    """
+    m = float(activation)
+    if not 0.0 < m < 0.5:
+        raise ValueError(f"the starting activation must be in (0, 0.5), got {activation}")
+    if name == "beta":
+        return {"alpha0": 1.5, "beta0": 1.0 + 0.5 * (1.0 - m) / m}
+    if name == "sigmoid":
+        return {"a0": m}
+    raise ValueError(f"a starting activation needs action_dist 'beta' or 'sigmoid', not {name!r}")
 
 
 def log_prob_per_action(dist: Distribution, actions: th.Tensor) -> th.Tensor:

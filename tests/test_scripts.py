@@ -106,6 +106,27 @@ def test_train_linear_learning_rate_reaches_zero(tmp_path):
     assert rates == pytest.approx([0.0015, 0.001, 0.0005])
 
 
+def test_train_activation_init_auto_records_its_choice(tmp_path):
+    """--activation-init auto: the start is the best constant activation, recorded with the scores;
+    the policy's deterministic action at initialisation is that activation."""
+    import torch
+    from stable_baselines3 import PPO
+
+    _run("train.py", "--env", "musclegym/ArmPose-v0", "--obs", "full", "--activation-init", "auto",
+         "--steps", "128", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
+         "--eval-episodes", "1", "--out", "runs", "--no-progress", cwd=tmp_path)
+    run = tmp_path / "runs" / "ArmPose-v0__ppo_full-startauto__0"
+    summary = json.loads((run / "summary.json").read_text())
+    scores = {float(a): r for a, r in summary["activation_start_scores"].items()}
+    assert summary["activation_start"] == max(scores, key=scores.get) and len(scores) == 4
+    dist = PPO.load(run / "model.zip", device="cpu").policy.action_dist  # rebuilt from the saved kwargs
+    dist.proba_distribution(torch.zeros(1, dist.n_params))  # a network output of 0: the start
+    assert np.allclose(dist.mode().numpy(), summary["activation_start"], atol=1e-5)
+    err = _run("train.py", "--env", "musclegym/ArmReach-v1", "--action-space", "commands", "--advantage", "shared",
+               "--activation-init", "0.01", "--out", "runs2", cwd=tmp_path, fail=True, timeout=120)
+    assert "--activation-init needs PPO over muscle activations" in err and not (tmp_path / "runs2").exists()
+
+
 def test_train_rejects_an_unknown_choice(tmp_path):
     assert "dqn" in _run("train.py", "--algo", "dqn", cwd=tmp_path, fail=True, timeout=120)
 

@@ -70,6 +70,21 @@ def test_dynamic_babbling_tracks_and_is_seeded(arm):
     assert 0.005 < np.std(noisy - a) < 0.02
 
 
+def test_dynamic_babbling_averages_its_readings(arm):
+    """``readings`` encoder readings a sample, each with its own noise: the noise of their mean
+    is noise_std / √readings (the noise never feeds back into the controller, so the motion is
+    the same with and without it)."""
+    clean = babble_dynamic(arm, 40, seed=2, config=DynamicConfig(noise_std=0.0, readings=4))
+    noisy = babble_dynamic(arm, 40, seed=2, config=DynamicConfig(noise_std=0.01, readings=4))
+    assert np.std(noisy - clean) == pytest.approx(0.005, rel=0.15)
+    last = babble_dynamic(arm, 40, seed=2, config=DynamicConfig(noise_std=0.0, readings=1))
+    lo, hi = babbling_ranges(arm)
+    # the mean of the last readings is near the last reading, not equal (the body still moves)
+    assert 0 < np.max(np.abs(clean - last)) < 0.2 * np.max(hi - lo)
+    with pytest.raises(ValueError, match="readings"):
+        babble_dynamic(arm, 4, config=DynamicConfig(readings=0))
+
+
 def test_dynamic_babbling_threads_are_deterministic(arm):
     cfg = DynamicConfig(n_envs=2)
     a = babble_dynamic(arm, 10, seed=5, config=cfg)

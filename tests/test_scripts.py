@@ -359,6 +359,26 @@ def test_bench_synthetic(tmp_path):
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_bench_synthetic_dynamic_babbling(tmp_path):
+    """--dynamic-samples: the body is also babbled dynamically (its settings from --dynamic.*)
+    and grouped as the dynamic mode does, in rows named METHOD@dynamicN with the babbling time."""
+    out = tmp_path / "b"
+    _run("bench/bench_synthetic.py", "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples", "2000",
+         "--methods", "new", "--dynamic-samples", "60", "--dynamic.readings", "3", "--dynamic-combine", "additive",
+         "--no-real-models", "--n-jobs", "1", "--out", str(out))
+    data = json.loads(out.with_suffix(".json").read_text())
+    (row,) = data["rows"]
+    assert set(row["scores"]) == {"new", "new@dynamic60"}
+    assert row["scores"]["new@dynamic60"]["babbling_seconds"] > 0 and "babbling_seconds" not in row["scores"]["new"]
+    assert data["args"]["dynamic"]["readings"] == 3 and data["args"]["dynamic_combine"] == "additive"
+    assert "| new@dynamic60 | 0.4 | 1 |" in out.with_suffix(".md").read_text()
+
+
+def test_dev_dynamic_refuses_report_seeds():
+    err = _run("dev/dev_dynamic.py", "--first-seed", "999", "--seeds", "2", fail=True)
+    assert "development seeds only" in err
+
+
 def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     """An interrupted benchmark keeps the bodies it finished: a row in <out>.partial.jsonl is
     reused (not recomputed), a row for other methods is not, and the partial file goes at the end."""

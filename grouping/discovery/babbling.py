@@ -70,7 +70,10 @@ class DynamicConfig:
     max_tension: float = 0.6
     """Highest command (fraction of peak force) so antagonists do not fight."""
     noise_std: float = 0.001
-    """Encoder noise (std, model length units) added to the recorded lengths."""
+    """Encoder noise (std, model length units) of one reading of a muscle's length."""
+    readings: int = 1
+    """Encoder readings averaged into one sample, one per control tick at the end of the target
+    period (each with its own noise: the mean's noise is ``noise_std / √readings``)."""
     range_margin: float = 0.1
     """Fraction of each muscle's kinematic length range excluded at both ends for targets."""
     timestep: float | str | None = "auto"
@@ -157,23 +160,30 @@ def _dynamic_worker(model: mujoco.MjModel, n_samples: int, seed_seq: np.random.S
     dt = model.opt.timestep
     steps_per_ctrl = max(1, int(round(1.0 / (cfg.control_hz * dt))))
     ctrls_per_target = max(1, int(round(cfg.target_period / (steps_per_ctrl * dt))))
+    readings = min(int(cfg.readings), ctrls_per_target)
     out = np.empty((n_samples, len(ids)))
+    read = np.zeros(len(ids))
     resets = stalls = still = 0
     for s in range(n_samples):
         target = rng.uniform(lo, hi)
-        for _ in range(ctrls_per_target):
+        read[:] = 0.0
+        for c in range(ctrls_per_target):
             err = (data.actuator_length[ids] - target) / span
             f = np.clip(cfg.min_tension + cfg.kp * err, cfg.min_tension, cfg.max_tension)
             data.ctrl[ids] = ctrl_lo + f * ctrl_span
             mujoco.mj_step(model, data, nstep=steps_per_ctrl)
-        if not np.all(np.isfinite(data.qpos)) or data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number:
+            if readings > 1 and c >= ctrls_per_target - readings:
+                read += data.actuator_length[ids]
+        resets_now = not np.all(np.isfinite(data.qpos)) or data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number
+        if resets_now:
             resets += 1
             mujoco.mj_resetData(model, data)
             if model.nkey:
                 mujoco.mj_resetDataKeyframe(model, data, 0)
             mujoco.mj_forward(model, data)
         mujoco.mj_fwdPosition(model, data)
-        out[s] = data.actuator_length[ids]
+        # the mean of the last readings (the last one is the settled length itself)
+        out[s] = read / readings if readings > 1 and not resets_now else data.actuator_length[ids]
         if s and np.all(np.abs(out[s] - out[s - 1]) <= 1e-3 * span):
             still += 1
         else:
@@ -194,8 +204,8 @@ def _dynamic_worker(model: mujoco.MjModel, n_samples: int, seed_seq: np.random.S
     if stalls:
         logger.info("dynamic babbling: restarted %d time(s) from a random posture after %d "
                     "targets without motion", stalls, cfg.stall_targets)
-    if cfg.noise_std > 0:
-        out += rng.normal(0.0, cfg.noise_std, size=out.shape)
+    if cfg.noise_std > 0:  # the mean of `readings` independent readings' noise
+        out += rng.normal(0.0, cfg.noise_std / np.sqrt(readings), size=out.shape)
     return out
 
 
@@ -227,6 +237,8 @@ def babble_dynamic(model: mujoco.MjModel, n_samples: int, seed: int | None = 0,
     cfg = config or DynamicConfig()
     if cfg.target_period <= 0 or cfg.control_hz <= 0:
         raise ValueError("target_period and control_hz must be positive")
+    if int(cfg.readings) < 1:
+        raise ValueError(f"readings must be ≥ 1, got {cfg.readings}")
     if not 0 <= cfg.min_tension <= cfg.max_tension <= 1:
         raise ValueError(f"need 0 ≤ min_tension ≤ max_tension ≤ 1, got {cfg.min_tension}, {cfg.max_tension}")
     model = _copy_model(model)

@@ -14,6 +14,13 @@ with the true number of groups N (and, for the new default, with N chosen automa
 * ``paper_plus`` / ``paper``: AutoEncoder + Algorithm 1 (β × 0.3 and 10 restarts / the literal
   settings) — slow, only on bodies of at most ``--paper-max-muscles`` muscles.
 
+With ``--dynamic-samples`` each body is also babbled dynamically (the physics mode of
+``musclegym group --mode dynamic``: :class:`~grouping.discovery.babbling.DynamicConfig`'s
+defaults, its encoder noise included) once per sample count, and grouped by
+``--dynamic-methods`` with the dynamic mode's affinity and overlap
+(:data:`grouping.discovery.pipeline.AUTO_BY_MODE`); those rows are named ``METHOD@dynamicN``
+(e.g. ``new@dynamic3000``) and carry the babbling's seconds.
+
 Scores: PC, mA1, A1, ARI and the membership recall/precision MR/MP against the generator's
 truth made identifiable (:func:`grouping.discovery.truth.identifiable_truth`: joint groups with
 identical muscle sets count once; the same truth where there are none), and the chosen N
@@ -30,10 +37,13 @@ import json
 import logging
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
+
+from grouping.discovery.babbling import DynamicConfig
 
 logger = logging.getLogger("bench_synthetic")
 
@@ -64,6 +74,17 @@ class Args:
     samples: int = 20_000
     """Posture babbling samples per body."""
     methods: tuple[str, ...] = ("new", "new_auto", "partition", "dynsyn", "paper_plus")
+    """Methods on the posture babbling."""
+    dynamic_samples: tuple[int, ...] = ()
+    """Also babble dynamically with each of these sample counts (e.g. 3000 10000 30000)."""
+    dynamic_methods: tuple[str, ...] = ("new",)
+    """Methods on the dynamic babbling (new / new_auto: the dynamic mode's affinity and overlap)."""
+    dynamic: DynamicConfig = field(default_factory=lambda: DynamicConfig())
+    """Dynamic babbling's settings (the defaults of musclegym group --mode dynamic)."""
+    dynamic_combine: Literal["additive", "gated", "mean"] | None = None
+    """new / new_auto on dynamic babbling: this affinity instead of the dynamic mode's."""
+    dynamic_overlap: Literal["ica", "none"] | None = None
+    """new / new_auto on dynamic babbling: this overlap instead of the dynamic mode's."""
     paper_max_muscles: int = 50
     """Run paper / paper_plus only on bodies with at most this many muscles."""
     paper_seeds: int = 1
@@ -84,13 +105,19 @@ REAL_MODELS = {  # ../shared/models/README.md: load options
 }
 
 
-def _grouper(method: str, n_groups, names):
-    from grouping.discovery.estimator import PRESETS, MuscleGrouper
+DYNAMIC = "@dynamic"
+"""Suffix of a method on dynamic babbling: ``new@dynamic3000``."""
 
+
+def _grouper(method: str, n_groups, names, mode: str = "posture", settings: dict | None = None):
+    from grouping.discovery.estimator import PRESETS, MuscleGrouper
+    from grouping.discovery.pipeline import AUTO_BY_MODE
+
+    auto = {**AUTO_BY_MODE[mode], **(settings or {})}  # what musclegym group runs for this mode
     if method == "new":
-        return MuscleGrouper(n_groups=n_groups, muscle_names=names)
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, **auto)
     if method == "new_auto":
-        return MuscleGrouper(n_groups="auto", muscle_names=names)
+        return MuscleGrouper(n_groups="auto", muscle_names=names, **auto)
     if method == "partition":
         return MuscleGrouper(n_groups=n_groups, muscle_names=names, combine="gated", overlap="none")
     if method == "dynsyn":
@@ -103,7 +130,16 @@ def _grouper(method: str, n_groups, names):
     raise ValueError(f"unknown method {method!r}")
 
 
-def _score(model, truth: dict, samples: int, seed: int, methods, n_groups=None) -> dict:
+def _method_mode(method: str) -> tuple[str, str, int | None]:
+    """``"new@dynamic3000"`` → ``("new", "dynamic", 3000)``; ``"new"`` → ``("new", "posture", None)``."""
+    if DYNAMIC in method:
+        base, n = method.split(DYNAMIC)
+        return base, "dynamic", int(n)
+    return method, "posture", None
+
+
+def _score(model, truth: dict, samples: int, seed: int, methods, n_groups=None,
+           dynamic: DynamicConfig | None = None, dynamic_settings: dict | None = None) -> dict:
     from grouping.discovery.babbling import babble
     from grouping.discovery.metrics import all_rates
     from grouping.discovery.spatial import muscle_distances
@@ -111,16 +147,24 @@ def _score(model, truth: dict, samples: int, seed: int, methods, n_groups=None) 
     from musclegym.model import muscle_names
 
     names = muscle_names(model)
-    data = babble(model, samples, seed=seed)
+    datasets: dict = {}  # (mode, samples) → (babbling data, seconds), babbled once for all methods
     distances = muscle_distances(model)
     geometric = truth
     truth = identifiable_truth(truth)[0]  # scored against: identical muscle sets count once
     n_true = len(truth) if n_groups is None else n_groups
     out = {}
     for method in methods:
+        base, mode, n_dynamic = _method_mode(method)
+        key = (mode, n_dynamic or samples)
+        if key not in datasets:
+            start = time.perf_counter()
+            data = babble(model, key[1], mode=mode, seed=seed, dynamic=dynamic if mode == "dynamic" else None)
+            datasets[key] = (data, time.perf_counter() - start)
+        data, babble_s = datasets[key]
         start = time.perf_counter()
         try:
-            est = _grouper(method, n_true, names).set_params(random_state=seed)
+            est = _grouper(base, n_true, names, mode, dynamic_settings if mode == "dynamic" else None)
+            est.set_params(random_state=seed)
             est.fit(data.lengths, distances=distances)
         except ValueError as err:  # e.g. the paper's feasibility on a tiny body
             logger.warning("%s failed: %s", method, err)
@@ -130,10 +174,12 @@ def _score(model, truth: dict, samples: int, seed: int, methods, n_groups=None) 
         out[method].update(N=int(est.n_groups_), N_true=len(geometric), N_ident=len(truth),
                            unmoved=len(est.unmoved_),
                            seconds=round(time.perf_counter() - start, 2))
+        if mode == "dynamic":
+            out[method]["babbling_seconds"] = round(babble_s, 2)
     return out
 
 
-def _synthetic_row(p: float | str, size: int, seed: int, samples: int, methods) -> dict:
+def _synthetic_row(p: float | str, size: int, seed: int, samples: int, methods, **dynamic) -> dict:
     """One body: the generator's defaults at polyarticular fraction ``p``, or (``p`` a string)
     the :func:`~envs_assets.synthetic.realistic_spec` preset of that kind."""
     import mujoco
@@ -145,11 +191,11 @@ def _synthetic_row(p: float | str, size: int, seed: int, samples: int, methods) 
     xml, truth = make_synthetic_body(benchmark_spec(p, size, seed, n_unmoved=n_unmoved))
     model = mujoco.MjModel.from_xml_string(xml)  # the generated body references no files
     groups = truth["groups"]
-    scores = _score(model, groups, samples, seed, methods)
+    scores = _score(model, groups, samples, seed, methods, **dynamic)
     return {"kind": "synthetic", "p": p, "size": size, "seed": seed, "methods": list(methods), "scores": scores}
 
 
-def _real_row(rel: str, kwargs: dict, samples: int, methods) -> dict | None:
+def _real_row(rel: str, kwargs: dict, samples: int, methods, **dynamic) -> dict | None:
     from grouping.discovery.truth import derive_truth
     from musclegym.model import load_model
 
@@ -158,7 +204,12 @@ def _real_row(rel: str, kwargs: dict, samples: int, methods) -> dict | None:
         return None
     model = load_model(path, **kwargs)
     truth = derive_truth(model)
-    return {"kind": "real", "model": rel, "scores": _score(model, truth, samples, 0, methods)}
+    return {"kind": "real", "model": rel, "scores": _score(model, truth, samples, 0, methods, **dynamic)}
+
+
+def _all_methods(args: Args) -> list[str]:
+    """The posture methods, then each dynamic method at each dynamic sample count."""
+    return list(args.methods) + [f"{m}{DYNAMIC}{n}" for n in args.dynamic_samples for m in args.dynamic_methods]
 
 
 def _cells(args: Args) -> list[tuple]:
@@ -168,7 +219,7 @@ def _cells(args: Args) -> list[tuple]:
         for p in (args.presets or args.p):
             for k in range(n_seeds):
                 seed = args.first_seed + k
-                methods = [m for m in args.methods if not m.startswith("paper")]
+                methods = [m for m in _all_methods(args) if not m.startswith("paper")]
                 if size <= args.paper_max_muscles and k < args.paper_seeds:
                     methods += [m for m in args.methods if m.startswith("paper")]
                 jobs.append((p, size, seed, methods))
@@ -277,10 +328,15 @@ def main(argv: list[str] | None = None) -> int:
     from musclegym.io import atomic_write_json, atomic_write_text
 
     args = tyro.cli(Args, args=argv)
+    for method in args.dynamic_methods:
+        if method.startswith("paper") or DYNAMIC in method:
+            raise SystemExit(f"--dynamic-methods: {method!r} is not one of new, new_auto, partition, dynsyn")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     for name in ("grouping", "musclegym", "envs_assets"):
         logging.getLogger(name).setLevel(logging.ERROR)
     jobs = _cells(args)
+    settings = {k: v for k, v in (("combine", args.dynamic_combine), ("overlap", args.dynamic_overlap)) if v}
+    dynamic = dict(dynamic=args.dynamic, dynamic_settings=settings)
     start = time.perf_counter()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -293,7 +349,8 @@ def main(argv: list[str] | None = None) -> int:
     with tqdm(total=len(jobs), initial=len(done), desc="bodies", unit="body") as bar, \
             open(partial, "a" if args.resume else "w") as log:
         for row in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(
-                delayed(_synthetic_row)(p, size, seed, args.samples, methods) for p, size, seed, methods in todo):
+                delayed(_synthetic_row)(p, size, seed, args.samples, methods, **dynamic)
+                for p, size, seed, methods in todo):
             rows.append(row)
             log.write(json.dumps(row) + "\n")
             log.flush()
@@ -301,17 +358,18 @@ def main(argv: list[str] | None = None) -> int:
             logger.info("p=%s size=%d seed=%d: %s", row["p"], row["size"], row["seed"],
                         ", ".join(f"{m} PC={s['PC']:.3f} mA1={s['mA1']:.2f} N={s['N']}/{s['N_true']}"
                                   for m, s in row["scores"].items()))
+    methods = _all_methods(args)
     if args.real_models:
         for rel, kw in REAL_MODELS.items():
-            row = _real_row(rel, kw, max(args.samples, 20_000), args.methods)
+            row = _real_row(rel, kw, max(args.samples, 20_000), methods, **dynamic)
             if row is not None:
                 rows.append(row)
-    table = _aggregate(rows, args.methods)
-    md = _markdown(table, rows, args.methods, args)
+    table = _aggregate(rows, methods)
+    md = _markdown(table, rows, methods, args)
     atomic_write_json(out.with_suffix(".json"), {"args": dataclasses.asdict(args), "rows": rows,
                                                  "seconds": round(time.perf_counter() - start, 1)})
     atomic_write_text(out.with_suffix(".md"), md)
-    _figure(table, args.methods, out.with_suffix(".png"))
+    _figure(table, methods, out.with_suffix(".png"))
     partial.unlink()
     logger.info("wrote %s.{json,md,png} in %.0f s", out, time.perf_counter() - start)
     return 0

@@ -363,6 +363,10 @@ def test_bench_synthetic_dynamic_babbling(tmp_path):
     """--dynamic-samples: the body is also babbled dynamically (its settings from --dynamic.*)
     and grouped as the dynamic mode does, in rows named METHOD@dynamicN with the babbling time."""
     out = tmp_path / "b"
+    scored = {"PC": 0.123, "mA1": 0.5, "A1": 0.5, "ARI": 0.1, "N": 3, "N_true": 3, "unmoved": 0, "seconds": 0.0}
+    other_settings = {"kind": "synthetic", "p": 0.4, "size": 16, "seed": 1000, "methods": ["new", "new@dynamic60"],
+                      "scores": {"new": scored, "new@dynamic60": scored}, "dynamic_setting": None}
+    out.with_suffix(".partial.jsonl").write_text(json.dumps(other_settings) + "\n")  # not reused: other settings
     _run("bench/bench_synthetic.py", "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples", "2000",
          "--methods", "new", "--dynamic-samples", "60", "--dynamic.readings", "3", "--dynamic-combine", "additive",
          "--no-real-models", "--n-jobs", "1", "--out", str(out))
@@ -371,6 +375,7 @@ def test_bench_synthetic_dynamic_babbling(tmp_path):
     assert set(row["scores"]) == {"new", "new@dynamic60"}
     assert row["scores"]["new@dynamic60"]["babbling_seconds"] > 0 and "babbling_seconds" not in row["scores"]["new"]
     assert data["args"]["dynamic"]["readings"] == 3 and data["args"]["dynamic_combine"] == "additive"
+    assert row["scores"]["new@dynamic60"]["PC"] != 0.123 and row["dynamic_setting"]["dynamic"]["readings"] == 3
     assert "| new@dynamic60 | 0.4 | 1 |" in out.with_suffix(".md").read_text()
 
 

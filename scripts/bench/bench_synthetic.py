@@ -303,8 +303,9 @@ def _figure(table: dict, methods, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _load_partial(path: Path, jobs: list[tuple], resume: bool) -> dict[tuple, dict]:
-    """Rows of an interrupted run, by (p, size, seed), when they scored the methods this run asks for."""
+def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None) -> dict[tuple, dict]:
+    """Rows of an interrupted run, by (p, size, seed), when they scored the methods this run asks
+    for (with the same dynamic babbling settings, where it babbles dynamically)."""
     done: dict[tuple, dict] = {}
     if not (resume and path.is_file()):
         return done
@@ -315,7 +316,7 @@ def _load_partial(path: Path, jobs: list[tuple], resume: bool) -> dict[tuple, di
         except json.JSONDecodeError:  # a line cut short by the interruption
             continue
         key = (row["p"], row["size"], row["seed"])
-        if key in wanted and wanted[key] <= set(row["methods"]):
+        if key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting:
             done[key] = row
     return done
 
@@ -341,7 +342,9 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_suffix(".partial.jsonl")
-    done = _load_partial(partial, jobs, args.resume)
+    # what the dynamic rows depend on beyond their names (None without dynamic babbling)
+    dynamic_setting = ({"dynamic": dataclasses.asdict(args.dynamic), **settings} if args.dynamic_samples else None)
+    done = _load_partial(partial, jobs, args.resume, dynamic_setting)
     if done:
         logger.info("resuming: %d of %d bodies already scored in %s", len(done), len(jobs), partial)
     rows = list(done.values())
@@ -351,6 +354,7 @@ def main(argv: list[str] | None = None) -> int:
         for row in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(
                 delayed(_synthetic_row)(p, size, seed, args.samples, methods, **dynamic)
                 for p, size, seed, methods in todo):
+            row["dynamic_setting"] = dynamic_setting
             rows.append(row)
             log.write(json.dumps(row) + "\n")
             log.flush()

@@ -323,6 +323,8 @@ def main(argv: list[str] | None = None) -> dict:
                                              or args.action_dist == "gaussian"):
         raise SystemExit("--activation-init needs PPO over muscle activations with --action-dist beta or sigmoid "
                          "(commands start at their neutral values: --command-init)")
+    if isinstance(args.activation_init, float) and not 0.0 < args.activation_init < 0.5:
+        raise SystemExit(f"--activation-init must be in (0, 0.5) or auto, got {args.activation_init}")
     variant = variant_name(args)
     run_name = args.run_name or f"{args.env.split('/')[-1]}__{args.algo}_{variant}__{args.seed}"
     run_dir = Path(args.out) / run_name

@@ -125,6 +125,9 @@ def test_train_activation_init_auto_records_its_choice(tmp_path):
     err = _run("train.py", "--env", "musclegym/ArmReach-v1", "--action-space", "commands", "--advantage", "shared",
                "--activation-init", "0.01", "--out", "runs2", cwd=tmp_path, fail=True, timeout=120)
     assert "--activation-init needs PPO over muscle activations" in err and not (tmp_path / "runs2").exists()
+    err = _run("train.py", "--env", "musclegym/ArmPose-v0", "--activation-init", "0.7", "--out", "runs2", cwd=tmp_path,
+               fail=True, timeout=120)
+    assert "--activation-init must be in (0, 0.5) or auto, got 0.7" in err and not (tmp_path / "runs2").exists()
 
 
 def test_train_rejects_an_unknown_choice(tmp_path):

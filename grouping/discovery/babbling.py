@@ -19,7 +19,9 @@ Two modes, both working on any model with muscle or tendon actuators (bundled bo
   and force–velocity curves then shape the delivered force, as a real actuator's would); for
   other tendon actuators ``f`` is mapped onto the actuator's ``ctrlrange``. The lengths are
   recorded once per target, at the end of its period, with Gaussian encoder noise
-  (``noise_std``, model length units; 1 mm for metre models). If the simulation diverges the
+  (``noise_std``, model length units; 1 mm for metre models); ``readings > 1`` records the mean
+  of that many readings, one per control tick at the end of the period, each with its own
+  noise. If the simulation diverges the
   environment is reset to its reference pose; if it stops moving for ``stall_targets``
   targets (e.g. trapped at a joint limit) it restarts from a random posture; both are logged.
 

@@ -16,10 +16,10 @@ The session of record (docs/results.md, "Dynamic babbling (item 6)") ran, each w
     python scripts/dev/dev_dynamic.py --seeds 2 --babbling full_tension low_tension full_r10 low_r10 mid_r10 --groupers gated_none additive_ica
     python scripts/dev/dev_dynamic.py --seeds 2 --babbling full_r25 full_r10_m0 full_r10_kp2 --groupers additive_ica
     python scripts/dev/dev_dynamic.py --seeds 2 --babbling floor0_r10_m0 --groupers additive_ica gated_none
+    python scripts/dev/dev_dynamic.py --seeds 2 --babbling floor002_full_r10_m0 --groupers additive_ica
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import os
@@ -44,6 +44,7 @@ BABBLING: dict[str, dict] = {
     "full_r10_m0": dict(min_tension=0.0, max_tension=1.0, readings=10, range_margin=0.0),
     "full_r10_kp2": dict(min_tension=0.0, max_tension=1.0, readings=10, kp=2.0),
     "floor0_r10_m0": dict(min_tension=0.0, readings=10, range_margin=0.0),
+    "floor002_full_r10_m0": dict(min_tension=0.02, max_tension=1.0, readings=10, range_margin=0.0),
     "low_r10": dict(min_tension=0.0, max_tension=0.2, kp=1.0, readings=10),
     "mid_r10": dict(min_tension=0.0, max_tension=0.4, kp=2.0, readings=10),
     "posture_noise0": dict(mode="posture", noise_std=0.0),

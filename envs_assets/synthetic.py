@@ -97,7 +97,7 @@ import numpy as np
 logger = logging.getLogger(__name__)
 
 __all__ = ["SyntheticBodySpec", "make_synthetic_body", "write_synthetic_body", "default_n_groups",
-           "PRESETS", "realistic_spec", "benchmark_spec", "SynthArgs", "run", "main"]
+           "PRESETS", "realistic_spec", "benchmark_spec", "benchmark_body", "SynthArgs", "run", "main"]
 
 BASE_CHILD_PROB = 0.15  # a link (other than link001) hangs from the base with this probability
 MIN_AXIS_DISTANCE = 0.012  # m: sites keep at least this distance from the hinge axes they cross
@@ -251,6 +251,14 @@ def benchmark_spec(cell: float | str, n_muscles: int, seed: int, **overrides) ->
     if isinstance(cell, str):
         return realistic_spec(n_muscles, seed, kind=cell, **overrides)
     return SyntheticBodySpec(n_muscles=n_muscles, poly_fraction=cell, seed=seed, **overrides)
+
+
+def benchmark_body(cell: float | str, n_muscles: int, seed: int) -> tuple[mujoco.MjModel, dict]:
+    """The compiled body of one grouping-benchmark cell (:func:`benchmark_spec`) and its
+    ``groups.json`` document, with one unmoved muscle per 50 (at least one), as
+    ``scripts/bench/bench_synthetic.py`` and the development scripts score it."""
+    xml, truth = make_synthetic_body(benchmark_spec(cell, n_muscles, seed, n_unmoved=max(1, n_muscles // 50)))
+    return mujoco.MjModel.from_xml_string(xml), truth  # the generated body references no files
 
 
 # --------------------------------------------------------------------------------------------

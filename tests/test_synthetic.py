@@ -272,6 +272,15 @@ def test_benchmark_spec_is_the_default_generator_or_a_preset():
     assert benchmark_spec("hand", 40, 3) == realistic_spec(40, 3, kind="hand")
 
 
+def test_benchmark_body_has_one_unmoved_muscle_per_50():
+    from envs_assets.synthetic import benchmark_body, benchmark_spec
+
+    for size, unmoved in ((30, 1), (120, 2)):
+        model, truth = benchmark_body(0.4, size, 7)
+        assert model.nu == size and truth["n_unmoved"] == unmoved
+        assert truth == make_synthetic_body(benchmark_spec(0.4, size, 7, n_unmoved=unmoved))[1]
+
+
 def test_groups_json_with_unmoved_muscles_is_a_grouping_for_training(tmp_path):
     """`musclegym synth`'s groups.json (unmoved muscles as {muscle: why}) is read as any grouping:
     scripts/train.py --grouping takes it."""

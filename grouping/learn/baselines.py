@@ -85,8 +85,7 @@ def choose_rest_activation(env: gym.Env, candidates: Sequence[float] = REST_ACTI
             raise ValueError(f"choose_rest_activation: candidate {a} not in (0, 0.5)")
         const = np.full(n, float(a), dtype=np.float32)
         scores[float(a)] = float(evaluate(env, lambda obs, c=const: c, seeds)["return_mean"])
-    best = max(scores, key=lambda a: (scores[a], -list(scores).index(a)))
-    return best, scores
+    return max(scores, key=scores.get), scores  # max keeps the first of equal scores
 
 
 def reference_returns(env_id: str, seeds: Sequence[int] = EVAL_SEEDS, *, env_kwargs: dict[str, Any] | None = None,

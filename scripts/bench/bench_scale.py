@@ -296,7 +296,6 @@ def _summary(rows: list[dict]) -> None:
             for s in sizes))
 
 
-
 def after_babbling_ratio(rows: list[dict], size: int) -> float | None:
     """Seconds of the stages after babbling (connections, partition, metrics) over babbling's, at
     one size; None where a stage is missing or skipped."""

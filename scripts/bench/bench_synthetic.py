@@ -182,16 +182,11 @@ def _score(model, truth: dict, samples: int, seed: int, methods, n_groups=None,
 def _synthetic_row(p: float | str, size: int, seed: int, samples: int, methods, **dynamic) -> dict:
     """One body: the generator's defaults at polyarticular fraction ``p``, or (``p`` a string)
     the :func:`~envs_assets.synthetic.realistic_spec` preset of that kind."""
-    import mujoco
-
-    from envs_assets.synthetic import benchmark_spec, make_synthetic_body
+    from envs_assets.synthetic import benchmark_body
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    n_unmoved = max(1, size // 50)
-    xml, truth = make_synthetic_body(benchmark_spec(p, size, seed, n_unmoved=n_unmoved))
-    model = mujoco.MjModel.from_xml_string(xml)  # the generated body references no files
-    groups = truth["groups"]
-    scores = _score(model, groups, samples, seed, methods, **dynamic)
+    model, truth = benchmark_body(p, size, seed)
+    scores = _score(model, truth["groups"], samples, seed, methods, **dynamic)
     return {"kind": "synthetic", "p": p, "size": size, "seed": seed, "methods": list(methods), "scores": scores}
 
 
@@ -337,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger(name).setLevel(logging.ERROR)
     jobs = _cells(args)
     settings = {k: v for k, v in (("combine", args.dynamic_combine), ("overlap", args.dynamic_overlap)) if v}
-    dynamic = dict(dynamic=args.dynamic, dynamic_settings=settings)
+    dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings=settings)
     start = time.perf_counter()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -352,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
     with tqdm(total=len(jobs), initial=len(done), desc="bodies", unit="body") as bar, \
             open(partial, "a" if args.resume else "w") as log:
         for row in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(
-                delayed(_synthetic_row)(p, size, seed, args.samples, methods, **dynamic)
+                delayed(_synthetic_row)(p, size, seed, args.samples, methods, **dynamic_kwargs)
                 for p, size, seed, methods in todo):
             row["dynamic_setting"] = dynamic_setting
             rows.append(row)
@@ -365,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
     methods = _all_methods(args)
     if args.real_models:
         for rel, kw in REAL_MODELS.items():
-            row = _real_row(rel, kw, max(args.samples, 20_000), methods, **dynamic)
+            row = _real_row(rel, kw, max(args.samples, 20_000), methods, **dynamic_kwargs)
             if row is not None:
                 rows.append(row)
     table = _aggregate(rows, methods)

@@ -108,9 +108,7 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
 
 
 def _synthetic(p: float | str, size: int, seed: int, samples: int) -> dict:
-    import mujoco
-
-    from envs_assets.synthetic import benchmark_spec, make_synthetic_body
+    from envs_assets.synthetic import benchmark_body
     from grouping.discovery.truth import identifiable_truth
     from grouping.discovery.babbling import babble
     from grouping.discovery.spatial import muscle_distances
@@ -118,10 +116,8 @@ def _synthetic(p: float | str, size: int, seed: int, samples: int) -> dict:
     from musclegym.model import muscle_names
 
     logging.disable(logging.WARNING)
-    n_unmoved = max(1, size // 50)
-    xml, truth = make_synthetic_body(benchmark_spec(p, size, seed, n_unmoved=n_unmoved))
+    model, truth = benchmark_body(p, size, seed)
     truth["groups"] = identifiable_truth(truth["groups"])[0]  # identical muscle sets count once
-    model = mujoco.MjModel.from_xml_string(xml)  # the generated body references no files
     names = muscle_names(model)
     X = babble(model, samples, seed=seed).lengths
     moved, _ = split_unmoved(X, names)

@@ -75,13 +75,11 @@ class Args:
 
 
 def _body(kind: str, size: int, seed: int):
-    import mujoco
-
-    from envs_assets.synthetic import benchmark_spec, make_synthetic_body
+    from envs_assets.synthetic import benchmark_body
     from grouping.discovery.truth import identifiable_truth
 
-    xml, truth = make_synthetic_body(benchmark_spec(kind, size, seed, n_unmoved=max(1, size // 50)))
-    return mujoco.MjModel.from_xml_string(xml), identifiable_truth(truth["groups"])[0]
+    model, truth = benchmark_body(kind, size, seed)
+    return model, identifiable_truth(truth["groups"])[0]
 
 
 def _lengths(model, kind, size, seed, variant, samples, cache: Path) -> tuple[np.ndarray, float]:

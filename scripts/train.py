@@ -85,6 +85,8 @@ class Args:
     """Reach tasks: the sites to bring to targets (default: the env's)."""
     env_kwarg: list[str] = dataclasses.field(default_factory=list)
     """More env keywords, each KEY=VALUE (VALUE parsed as JSON when it parses, e.g. fix_lengthrange=true)."""
+    train_env_kwarg: list[str] = dataclasses.field(default_factory=list)
+    """Env keywords of the training envs only, each KEY=VALUE (reward shaping, e.g. precision_weight=0.5): every evaluation, and scripts/evaluate.py, runs the task without them."""
     algo: Literal["ppo", "sac"] = "ppo"
     """Learning algorithm."""
     obs: Literal["full", "grouped"] = "grouped"
@@ -224,8 +226,9 @@ class SeededEvalCallback(BaseCallback):
             self._evaluate()
 
 
-def env_kwargs(args: Args) -> dict:
-    """``gym.make`` keywords of the run's env (training and evaluation alike)."""
+def env_kwargs(args: Args, training: bool = False) -> dict:
+    """``gym.make`` keywords of the run's env: the task (evaluation), and with ``training`` the
+    training envs' (the task's, then ``--train-env-kwarg``)."""
     kwargs: dict = {"observe_error": True} if args.observe_error and "Pose" in args.env else {}
     if args.body is not None:
         kwargs["body"] = args.body
@@ -237,6 +240,8 @@ def env_kwargs(args: Args) -> dict:
         kwargs["max_episode_steps"] = args.episode_steps
     try:
         kwargs.update(parse_key_values(args.env_kwarg))
+        if training:
+            kwargs.update(parse_key_values(args.train_env_kwarg))
     except ValueError as err:
         raise SystemExit(str(err)) from None
     return kwargs
@@ -248,7 +253,7 @@ def make_envs(args: Args, n_envs: int, seed: int, monitor_dir: str | None, wrapp
     if wrapper_kwargs is not None:  # the command action space, the same weights in every env
         wrapper, wrapper_kwargs = GroupCommandAction, dict(wrapper_kwargs)
     return make_vec_env(args.env, n_envs=n_envs, seed=seed, vec_env_cls=vec_cls, monitor_dir=monitor_dir,
-                        env_kwargs=env_kwargs(args), wrapper_class=wrapper, wrapper_kwargs=wrapper_kwargs)
+                        env_kwargs=env_kwargs(args, training=True), wrapper_class=wrapper, wrapper_kwargs=wrapper_kwargs)
 
 
 def resolve_layout(args: Args, env: gym.Env) -> tuple[GroupLayout, str]:
@@ -293,6 +298,8 @@ def variant_name(args: Args) -> str:
         parts.append("sde")
     if args.lr_schedule != "constant":
         parts.append(f"lr{args.lr_schedule}")
+    if args.train_env_kwarg:
+        parts.append("shaped")
     if args.activation_init is not None:
         parts.append(f"start{args.activation_init}" if args.activation_init == "auto" else f"start{args.activation_init:g}")
     if args.grouping_control != "none":
@@ -336,10 +343,10 @@ def main(argv: list[str] | None = None) -> dict:
 
     # the groups, and the command action space, are resolved once on a probe env of the run's
     # configuration (an unknown body, site or muscle fails here, before any run file is written)
-    try:
-        probe = gym.make(args.env, **env_kwargs(args))
+    try:  # the training configuration: a bad --train-env-kwarg fails here too
+        probe = gym.make(args.env, **env_kwargs(args, training=True))
     except Exception as err:  # gym.make re-raises the env's own errors: name them, no traceback
-        raise SystemExit(f"--env {args.env} {env_kwargs(args)}: {type(err).__name__}: {err}") from None
+        raise SystemExit(f"--env {args.env} {env_kwargs(args, training=True)}: {type(err).__name__}: {err}") from None
     body = probe.unwrapped.body
     layout = grouping_source = None
     if args.obs == "grouped" or args.action_space == "commands":
@@ -356,6 +363,13 @@ def main(argv: list[str] | None = None) -> dict:
         rest_activation, rest_scores = choose_rest_activation(probe)
         logging.info("--activation-init auto: %g (constant activations' mean returns: %s)", rest_activation,
                      ", ".join(f"{a:g}: {r:.2f}" for a, r in rest_scores.items()))
+    if args.train_env_kwarg:  # shaping may change the reward, not what the policy sees or does
+        task = gym.make(args.env, **env_kwargs(args))
+        same = task.observation_space == probe.observation_space and task.action_space == probe.action_space
+        task.close()
+        if not same:
+            raise SystemExit(f"--train-env-kwarg {' '.join(args.train_env_kwarg)}: changes the observation or action "
+                             "space, so the policy could not be evaluated on the task; shape only the reward")
     probe.close()
     run_dir.mkdir(parents=True, exist_ok=True)  # after every input check: a failed start leaves nothing
 
@@ -447,7 +461,7 @@ def main(argv: list[str] | None = None) -> dict:
         "advantage_used": getattr(model, "advantage_used", None),
         "eval_return_mean": eval_mean, "eval_return_std": eval_std, "eval_success": eval_success,
         "n_actions": int(np.prod(vec_env.action_space.shape)), "n_muscles": int(layout_muscles(vec_env)),
-        "env_kwargs": env_kwargs(args), "commands": command_config, "load_average": list(os.getloadavg()),
+        "env_kwargs": env_kwargs(args), "train_env_kwargs": env_kwargs(args, training=True), "commands": command_config, "load_average": list(os.getloadavg()),
         "activation_start": rest_activation, "activation_start_scores": rest_scores,
         "command": " ".join([os.path.basename(sys.executable), "scripts/train.py",
                              *(argv if argv is not None else sys.argv[1:])]),

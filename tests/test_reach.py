@@ -75,8 +75,27 @@ def test_far_threshold_ends_the_episode():
     assert not env.step(np.zeros(env.action_space.shape, dtype=np.float32))[2]
 
 
+def test_precision_term_is_the_mean_per_hand_exponential_and_off_by_default():
+    action = np.full(74, 0.1, dtype=np.float32)
+    plain, shaped = gym.make("musclegym/MusashiReach-v1"), gym.make("musclegym/MusashiReach-v1", precision_weight=0.5)
+    plain.reset(seed=4)
+    shaped.reset(seed=4)
+    for _ in range(3):
+        _, r_plain, *_, info_plain = plain.step(action)
+        _, r_shaped, *_, info = shaped.step(action)
+    u = shaped.unwrapped
+    d = np.linalg.norm(u.data.site_xpos[u._hand_ids] - u.target_pos, axis=1)
+    assert len(d) == 2 and d[0] != d[1]  # two hands, different distances: the mean is per hand
+    expected = 0.5 * np.mean(np.exp(-d / 0.05))
+    assert info["reward_precision"] == pytest.approx(expected, rel=1e-12) and expected > 0
+    assert info_plain["reward_precision"] == 0.0  # every registered version: off
+    assert r_shaped == pytest.approx(r_plain + expected, rel=1e-12)  # the same physics, one more term
+    assert r_shaped == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")), rel=1e-12)
+
+
 @pytest.mark.parametrize("bad", [dict(target_range=0.0), dict(target_range=1.5), dict(far_threshold=-1.0),
-                                 dict(observe_error="yes")])
+                                 dict(observe_error="yes"), dict(precision_weight=-0.1),
+                                 dict(precision_weight=0.5, success_threshold=0.0)])
 def test_v1_rejects_bad_arguments(bad):
     with pytest.raises((ValueError, TypeError), match=next(iter(bad))):
         gym.make("musclegym/ArmReach-v1", **bad)

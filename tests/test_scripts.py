@@ -15,6 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from script_loader import load_script
@@ -128,6 +129,34 @@ def test_train_activation_init_auto_records_its_choice(tmp_path):
     err = _run("train.py", "--env", "musclegym/ArmPose-v0", "--activation-init", "0.7", "--out", "runs2", cwd=tmp_path,
                fail=True, timeout=120)
     assert "--activation-init must be in (0, 0.5) or auto, got 0.7" in err and not (tmp_path / "runs2").exists()
+
+
+def test_train_env_kwarg_shapes_training_and_never_the_evaluation(tmp_path):
+    """--train-env-kwarg: the training envs get the keyword (their monitored returns include the
+    shaping term), every evaluation runs the task without it; a keyword that changes what the
+    policy sees is refused before any file is written."""
+    import musclegym  # noqa: F401  (registers the env ids)
+    from grouping.learn.evaluation import evaluate, model_policy
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    _run("train.py", "--env", "musclegym/ArmReach-v1", "--obs", "full", "--train-env-kwarg", "precision_weight=5",
+         "--steps", "128", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
+         "--eval-episodes", "2", "--out", "runs", "--no-progress", cwd=tmp_path)
+    run = tmp_path / "runs" / "ArmReach-v1__ppo_full-shaped__0"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["train_env_kwargs"] == {"precision_weight": 5} and summary["env_kwargs"] == {}
+    task = gym.make("musclegym/ArmReach-v1")
+    norm = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make("musclegym/ArmReach-v1")]))
+    norm.training = False
+    again = evaluate(task, model_policy(PPO.load(run / "model.zip", device="cpu"), norm), [100, 101])
+    assert again["return_mean"] == pytest.approx(summary["eval_return_mean"], rel=1e-9)  # the unshaped task
+    shaped = gym.make("musclegym/ArmReach-v1", precision_weight=5.0)
+    assert evaluate(shaped, model_policy(PPO.load(run / "model.zip", device="cpu"), norm), [100, 101])[
+        "return_mean"] > again["return_mean"] + 0.01  # so the check above could tell them apart
+    err = _run("train.py", "--env", "musclegym/ArmReach-v1", "--train-env-kwarg", "observe_error=false",
+               "--out", "runs2", cwd=tmp_path, fail=True, timeout=120)
+    assert "changes the observation or action space" in err and not (tmp_path / "runs2").exists()
 
 
 def test_train_rejects_an_unknown_choice(tmp_path):

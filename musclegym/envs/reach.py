@@ -53,6 +53,10 @@ class ReachEnv(MuscleEnv):
     * ``reward_distance = -distance_weight · mean_h(d_h)``
     * ``reward_ctrl = -ctrl_cost_weight · mean_i(a_i²)``
     * ``reward_success = success_bonus`` when every ``d_h < success_threshold``, else 0
+    * ``reward_precision = precision_weight · mean_h exp(−d_h / success_threshold)`` (0 unless
+      ``precision_weight > 0``): a graded, per-hand term that grows sharply inside the last few
+      centimetres, where ``reward_distance`` changes little; a training-time shaping, off in
+      every registered version (``scripts/train.py --train-env-kwarg precision_weight=0.5``)
 
     The reward is their sum; each is in ``info`` with ``distance`` (mean ``d_h``) and
     ``success``.
@@ -80,6 +84,7 @@ class ReachEnv(MuscleEnv):
     | `target_range` | float | `1.0` | fraction of each joint's range around the reset posture the target posture is drawn from, in (0, 1] |
     | `observe_error` | bool | `False` | add the `hand_error` block |
     | `far_threshold` | float or None | `None` | end the episode when the mean hand distance exceeds it (m) |
+    | `precision_weight` | float | `0.0` | weight of the per-hand precision term `reward_precision` |
 
     ## Version History
     * v1: targets the body can reach *and hold*: ``target_range=0.3`` (the model-based
@@ -102,18 +107,22 @@ class ReachEnv(MuscleEnv):
         target_range: float = 1.0,
         observe_error: bool = False,
         far_threshold: float | None = None,
+        precision_weight: float = 0.0,
         **kwargs: Any,
     ):
         utils.EzPickle.__init__(
             self, body=body, hand_sites=hand_sites, distance_weight=distance_weight,
             ctrl_cost_weight=ctrl_cost_weight, success_bonus=success_bonus,
             success_threshold=success_threshold, target_range=target_range, observe_error=observe_error,
-            far_threshold=far_threshold, **kwargs,
+            far_threshold=far_threshold, precision_weight=precision_weight, **kwargs,
         )
         for name, value in (("distance_weight", distance_weight), ("ctrl_cost_weight", ctrl_cost_weight),
-                            ("success_bonus", success_bonus), ("success_threshold", success_threshold)):
+                            ("success_bonus", success_bonus), ("success_threshold", success_threshold),
+                            ("precision_weight", precision_weight)):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if precision_weight > 0 and success_threshold == 0:
+            raise ValueError("precision_weight > 0 needs success_threshold > 0 (its length scale)")
         if not (math.isfinite(target_range) and 0 < target_range <= 1):
             raise ValueError(f"target_range must be in (0, 1], got {target_range!r}")
         if far_threshold is not None and not (math.isfinite(far_threshold) and far_threshold > 0):
@@ -132,6 +141,7 @@ class ReachEnv(MuscleEnv):
         self._ctrl_cost_weight = float(ctrl_cost_weight)
         self._success_bonus = float(success_bonus)
         self._success_threshold = float(success_threshold)
+        self._precision_weight = float(precision_weight)
         MuscleEnv.__init__(self, body=body, **kwargs)
         m = self.model
         self._hand_ids = np.array([m.site(name).id for name in self.hand_sites], dtype=int)
@@ -222,14 +232,18 @@ class ReachEnv(MuscleEnv):
         reward_distance = -self._distance_weight * mean_dist
         reward_ctrl = -self._w_ctrl * float(action @ action)
         reward_success = self._success_bonus if success else 0.0
+        reward_precision = 0.0
+        if self._precision_weight > 0:
+            reward_precision = self._precision_weight * float(np.exp(-dist / self._success_threshold).mean())
         info = {
             "reward_distance": reward_distance,
             "reward_ctrl": reward_ctrl,
             "reward_success": reward_success,
+            "reward_precision": reward_precision,
             "distance": mean_dist,
             "success": success,
         }
-        return reward_distance + reward_ctrl + reward_success, info
+        return reward_distance + reward_ctrl + reward_success + reward_precision, info
 
     def step(self, action):
         obs, reward, terminated, truncated, info = super().step(action)

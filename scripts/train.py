@@ -70,6 +70,7 @@ from grouping.learn.policies import (
     count_parameters,
 )
 from grouping.learn.ppo import GroupedPPO
+from grouping.learn.vecenv import SliceVecEnv
 from grouping.learn.wrappers import GroupLayout
 from musclegym.io import atomic_write_json, parse_key_values
 from musclegym.model import body_groups_path
@@ -133,8 +134,8 @@ class Args:
     """Environment steps to train for (all envs together)."""
     n_envs: int = 8
     """Training environments per learner."""
-    vec: Literal["dummy", "subproc"] = "dummy"
-    """VecEnv: dummy (one process) or subproc (one process per env)."""
+    vec: Literal["dummy", "subproc", "slice"] = "dummy"
+    """VecEnv: dummy (one process), subproc (one process per env) or slice (one slice of envs per CPU, the first in this process: grouping.learn.vecenv.SliceVecEnv, the fastest of the three for one run alone on an idle machine; with compare.py's two runs at a time, dummy)."""
     learning_rate: float = 1e-3
     """Adam learning rate."""
     lr_schedule: Literal["constant", "linear"] = "constant"
@@ -248,7 +249,7 @@ def env_kwargs(args: Args, training: bool = False) -> dict:
 
 
 def make_envs(args: Args, n_envs: int, seed: int, monitor_dir: str | None, wrapper_kwargs: dict | None = None):
-    vec_cls = SubprocVecEnv if args.vec == "subproc" and n_envs > 1 else DummyVecEnv
+    vec_cls = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv, "slice": SliceVecEnv}[args.vec] if n_envs > 1 else DummyVecEnv
     wrapper = None
     if wrapper_kwargs is not None:  # the command action space, the same weights in every env
         wrapper, wrapper_kwargs = GroupCommandAction, dict(wrapper_kwargs)

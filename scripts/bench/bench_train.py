@@ -1,7 +1,8 @@
 """Training throughput: end-to-end PPO env steps/s (rollouts and updates) next to the raw ``env.step`` rate.
 
 For each VecEnv kind (``DummyVecEnv``: all envs in this process; ``SubprocVecEnv``: one process
-per env) and each number of envs it measures, in one run:
+per env; ``SliceVecEnv``: one slice of envs per CPU, the first in this process) and each number of
+envs it measures, in one run:
 
 * ``raw``  — ``VecEnv.step`` with random activations (no policy, no learning): the ceiling;
 * ``full`` — SB3's PPO with the dense policy (``ActivationActorCriticPolicy``), end to end;
@@ -38,6 +39,7 @@ from tqdm.auto import tqdm
 import musclegym  # noqa: F401  (registers the ids)
 from grouping.learn.policies import ActivationActorCriticPolicy, GroupedActorCriticPolicy, grouped_policy_kwargs
 from grouping.learn.ppo import GroupedPPO
+from grouping.learn.vecenv import SliceVecEnv
 from musclegym.io import atomic_write_json
 from musclegym.model import body_groups_path
 
@@ -48,8 +50,8 @@ class Args:
     """Gymnasium id of the musclegym environment."""
     n_envs: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 4, 8])
     """Numbers of envs per learner."""
-    vec: list[str] = dataclasses.field(default_factory=lambda: ["dummy", "subproc"])
-    """VecEnv kinds: dummy and/or subproc (subproc is skipped for 1 env)."""
+    vec: list[str] = dataclasses.field(default_factory=lambda: ["dummy", "subproc", "slice"])
+    """VecEnv kinds: dummy, subproc and/or slice (subproc and slice are skipped for 1 env)."""
     policies: list[str] = dataclasses.field(default_factory=lambda: ["full", "grouped-per_group"])
     """Learners: full, grouped-per_group, grouped-shared (PPO), sac-full (SAC)."""
     steps: int = 4096
@@ -74,7 +76,7 @@ class Args:
 
 def _venv(args: Args, n: int, vec: str):
     kwargs = {"observe_error": True} if args.observe_error and "Pose" in args.env else {}
-    cls = SubprocVecEnv if vec == "subproc" else DummyVecEnv
+    cls = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv, "slice": SliceVecEnv}[vec]
     return make_vec_env(args.env, n_envs=n, seed=args.seed, vec_env_cls=cls, env_kwargs=kwargs)
 
 
@@ -146,9 +148,9 @@ def main(argv: list[str] | None = None) -> dict:
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(1)
     bad = [p for p in args.policies if p not in ("full", "grouped-per_group", "grouped-shared", "sac-full")]
-    if bad or any(v not in ("dummy", "subproc") for v in args.vec):
+    if bad or any(v not in ("dummy", "subproc", "slice") for v in args.vec):
         raise SystemExit(f"unknown policy/vec in {args.policies} / {args.vec}")
-    configs = [(vec, n) for vec in args.vec for n in args.n_envs if not (vec == "subproc" and n == 1)]
+    configs = [(vec, n) for vec in args.vec for n in args.n_envs if not (vec != "dummy" and n == 1)]
     rows = []
     cpus = os.cpu_count() or 1
     bar = tqdm(total=1 + len(configs) * (1 + len(args.policies)), desc="bench_train", unit="run")

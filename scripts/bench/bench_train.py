@@ -12,6 +12,9 @@ envs it measures, in one run:
 Each learner's cell gives its env steps/s, its ratio to the **ceiling** (the raw rate of one env
 in one process × the CPUs: what every core stepping the env would give) and the share of its
 wall time spent in updates (``model.train``), so the cost of learning and of rollouts read apart.
+It also runs one env in each of CPUs processes at once: their summed rate over the ceiling is
+what this machine's cores give together (shared caches, a virtual machine's stolen time), the
+most any VecEnv could reach here.
 
 Every PPO run uses a rollout of ``--rollout`` env steps per update (``n_steps = rollout / n_envs``),
 ``--batch-size`` minibatches, ``--n-epochs`` epochs, one torch thread, and trains ``--steps``
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import multiprocessing as mp
 import os
 import time
 from dataclasses import dataclass
@@ -96,6 +100,13 @@ def raw_rate(args: Args, n: int, vec: str) -> float:
     return rate
 
 
+def concurrent_rate(args: Args, processes: int) -> float:
+    """Summed raw rate of ``processes`` one-env processes stepping at the same time."""
+    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+    with ctx.Pool(processes) as pool:
+        return float(sum(pool.starmap(raw_rate, [(args, 1, "dummy")] * processes)))
+
+
 def _timed_updates(model) -> list[float]:
     """Wrap ``model.train`` (the update SB3's ``learn`` calls) to add up its wall time."""
     spent = [0.0]
@@ -155,6 +166,7 @@ def main(argv: list[str] | None = None) -> dict:
     cpus = os.cpu_count() or 1
     bar = tqdm(total=1 + len(configs) * (1 + len(args.policies)), desc="bench_train", unit="run")
     ceiling = raw_rate(args, 1, "dummy") * cpus  # every core stepping one env
+    together = concurrent_rate(args, cpus)
     bar.update()
     for vec, n in configs:
         row = {"vec": vec, "n_envs": n}
@@ -168,7 +180,8 @@ def main(argv: list[str] | None = None) -> dict:
     bar.close()
     header = ["vec", "n_envs", "raw env.step/s (× ceiling)",
               *[f"{p} steps/s (× ceiling, update share)" for p in args.policies], "load avg (1 min)"]
-    lines = [f"ceiling: one env's raw env.step rate × {cpus} CPUs = {ceiling:,.0f} steps/s",
+    lines = [f"ceiling: one env's raw env.step rate × {cpus} CPUs = {ceiling:,.0f} steps/s; one env in each of "
+             f"{cpus} processes at once: {together:,.0f} steps/s ({together / ceiling:.2f} × ceiling)",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         cells = [r["vec"], str(r["n_envs"]), f"{r['raw']:,.0f} ({r['raw'] / ceiling:.2f})",
@@ -179,7 +192,8 @@ def main(argv: list[str] | None = None) -> dict:
                  f"{args.n_epochs} epochs, {args.action_dist} actions, one torch thread; "
                  f"{os.cpu_count()} CPUs; load average at the end {os.getloadavg()}")
     print("\n".join(lines))  # a benchmark script: the table is its output
-    result = {"args": dataclasses.asdict(args), "rows": rows, "cpus": cpus, "ceiling": ceiling}
+    result = {"args": dataclasses.asdict(args), "rows": rows, "cpus": cpus, "ceiling": ceiling,
+              "concurrent_one_env_rate": together}
     if args.out:
         atomic_write_json(args.out, result)
     return result

@@ -257,6 +257,16 @@ def test_compare_reach_variants(tmp_path):
     assert summary["args"]["learning_rate"] == 3e-4 and summary["args"]["seed"] == 2
 
 
+def test_every_built_in_variant_is_a_valid_train_command():
+    """compare.py's built-in variants parse as train.py flags, and each is listed in its docstring."""
+    compare, train = load_script("compare.py"), load_script("train.py")
+    for name, flags in compare.VARIANT_FLAGS.items():
+        train.parse_args(list(flags))  # tyro exits on an unknown flag or value
+        assert f"``{name}``" in compare.__doc__, name
+    args = train.parse_args(["--env", "musclegym/ArmReach-v1", *compare.VARIANT_FLAGS["commands-precision"]])
+    assert train.env_kwargs(args) == {} and train.env_kwargs(args, training=True) == {"precision_weight": 0.5}
+
+
 def test_readme_ppo_check(tmp_path):
     """The README's PPO check (it replaced ppo_smoke.py) is a train.py command: run it as written,
     with a tiny budget, and it evaluates the same episodes before and after training."""

@@ -27,7 +27,9 @@ co-contraction command per group, with an optional per-muscle residual that ``--
 ramps in). ``--grouping-control random|singletons`` replaces the groups by random groups of the
 same sizes or by one muscle per group (:mod:`grouping.learn.controls`), the controls that show
 whether the groups matter. Any body: ``--env musclegym/Reach-v1 --body model.xml --hand-sites
-tip`` (``--env-kwarg KEY=VALUE`` passes any other env keyword, VALUE read as JSON when it parses).
+tip`` (``--env-kwarg KEY=VALUE`` passes any other env keyword, VALUE read as JSON when it parses;
+``--train-env-kwarg KEY=VALUE`` one for the training envs only, a reward shaping such as Reach's
+``precision_weight=0.5``: every evaluation scores the task without it).
 
 Examples::
 
@@ -135,7 +137,7 @@ class Args:
     n_envs: int = 8
     """Training environments per learner."""
     vec: Literal["dummy", "subproc", "slice"] = "dummy"
-    """VecEnv: dummy (one process), subproc (one process per env) or slice (one slice of envs per CPU, the first in this process: grouping.learn.vecenv.SliceVecEnv, the fastest of the three for one run alone on an idle machine; with compare.py's two runs at a time, dummy)."""
+    """VecEnv: dummy (one process), subproc (one process per env) or slice (one slice of envs per CPU, the first in this process: grouping.learn.vecenv.SliceVecEnv; the best raw VecEnv rate of the three, end to end within the noise of dummy, docs/results.md). The same envs learn the same with each."""
     learning_rate: float = 1e-3
     """Adam learning rate."""
     lr_schedule: Literal["constant", "linear"] = "constant"
@@ -462,7 +464,8 @@ def main(argv: list[str] | None = None) -> dict:
         "advantage_used": getattr(model, "advantage_used", None),
         "eval_return_mean": eval_mean, "eval_return_std": eval_std, "eval_success": eval_success,
         "n_actions": int(np.prod(vec_env.action_space.shape)), "n_muscles": int(layout_muscles(vec_env)),
-        "env_kwargs": env_kwargs(args), "train_env_kwargs": env_kwargs(args, training=True), "commands": command_config, "load_average": list(os.getloadavg()),
+        "env_kwargs": env_kwargs(args), "train_env_kwargs": env_kwargs(args, training=True),
+        "commands": command_config, "load_average": list(os.getloadavg()),
         "activation_start": rest_activation, "activation_start_scores": rest_scores,
         "command": " ".join([os.path.basename(sys.executable), "scripts/train.py",
                              *(argv if argv is not None else sys.argv[1:])]),

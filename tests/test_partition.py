@@ -309,3 +309,61 @@ def test_correlation_float32_path_matches_float64(monkeypatch):
     X[:, 17] = 1.5
     with pytest.raises(BabblingError, match="'m17' has constant length"):
         functional.correlation_affinity(X, names)
+
+
+def _best_single_move(A, labels, min_size):
+    """Brute force: the normalized cut after the best single move (or the cut as it is)."""
+    from grouping.discovery.partition import normalized_cut
+
+    best = normalized_cut(A, labels)
+    for i in range(len(labels)):
+        if (labels == labels[i]).sum() <= min_size:
+            continue
+        for g in range(labels.max() + 1):
+            if g != labels[i]:
+                moved = labels.copy()
+                moved[i] = g
+                best = min(best, normalized_cut(A, moved))
+    return best
+
+
+def test_refine_makes_the_best_single_move_and_stops_at_a_local_minimum():
+    from grouping.discovery.partition import normalized_cut, refine_normalized_cut
+
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        m = int(rng.integers(4, 20))
+        A = rng.random((m, m))
+        A = (A + A.T) / 2
+        if rng.random() < 0.5:
+            np.fill_diagonal(A, 0.0)
+        G = int(rng.integers(2, 5))
+        labels = np.concatenate([np.arange(G), rng.integers(0, G, m - G)])
+        one, moves = refine_normalized_cut(A, labels, min_size=1, max_moves=1)
+        assert moves <= 1 and normalized_cut(A, one) == pytest.approx(_best_single_move(A, labels, 1), abs=1e-12)
+        done, _ = refine_normalized_cut(A, labels, min_size=2)
+        assert normalized_cut(A, done) <= normalized_cut(A, labels) + 1e-12
+        assert normalized_cut(A, done) == pytest.approx(_best_single_move(A, done, 2), abs=1e-12)  # no move left
+        sizes_before = np.bincount(labels, minlength=G)
+        sizes_after = np.bincount(done, minlength=G)
+        assert np.all(sizes_after >= np.minimum(sizes_before, 2))  # never below min_size (or emptied)
+
+
+def test_refine_moves_the_muscle_left_on_the_wrong_side():
+    """Two planted blocks; muscle 0 belongs to block A but is labelled B: one move puts it back."""
+    from grouping.discovery.estimator import MuscleGrouper
+    from grouping.discovery.partition import refine_normalized_cut
+
+    A = np.full((8, 8), 0.05)
+    A[:4, :4] = A[4:, 4:] = 1.0
+    np.fill_diagonal(A, 0.0)
+    wrong = np.array([1, 0, 0, 0, 1, 1, 1, 1])
+    labels, moves = refine_normalized_cut(A, wrong)
+    assert moves == 1 and labels.tolist() == [0, 0, 0, 0, 1, 1, 1, 1]
+    right, moves = refine_normalized_cut(A, labels)
+    assert moves == 0 and right.tolist() == labels.tolist()
+    # through the estimator: the same affinity given as functional weights, function only
+    X = np.random.default_rng(0).normal(size=(50, 8))
+    grouper = MuscleGrouper(2, connections="func", refine=True, overlap="none", random_state=0)
+    grouper.fit(X, functional_weights=A)
+    assert grouper.refine_moves_ == 0 and sorted(map(sorted, grouper.primary_.values())) == [[0, 1, 2, 3], [4, 5, 6, 7]]

@@ -46,6 +46,7 @@ from grouping.discovery.partition import (
     evaluate_objective,
     labels_to_groups,
     normalized_cut,
+    refine_normalized_cut,
     paper_partition,
 )
 
@@ -123,6 +124,11 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             clustering runs once: its restarts differed only in ARPACK's start vector).
         restart_select: Algorithm 1's restarts: ``objective`` keeps the best run,
             ``consensus`` cuts the muscles by how often two share a group over the runs.
+        refine: the partitioners other than ``paper``: then move one muscle at a time to
+            another group while that lowers the normalized cut of the affinity, keeping every
+            group at ≥ min_x muscles (:func:`grouping.discovery.partition.refine_normalized_cut`;
+            spectral clustering rounds a relaxation of that cut, and can leave a muscle on the
+            wrong side of a boundary).
         epochs: AutoEncoder epochs; None = enough for ~16,000 updates (20 at 100,000 samples,
             ~670 at 3000), between 20 and 3000; early-stopping patience then grows to epochs/20.
         patience: AutoEncoder early-stopping patience in epochs; None disables it (the paper).
@@ -173,6 +179,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         affinity_: the M × M muscle affinity of the non-paper partitioners; None for paper.
         score_: Algorithm 1's objective for the paper method; the mean within-group affinity
             for the others. restart_scores_: one score per restart.
+        refine_moves_: muscles moved by ``refine`` (0 without it; None for ``paper``).
         connection_: the fitted AutoEncoder (or None).
 
     Every fit resets all of them.
@@ -208,6 +215,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "beta_scale": [Interval(Real, 0, None, closed="left")],
         "n_restarts": [Interval(Integral, 1, None, closed="left")],
         "restart_select": [StrOptions({"objective", "consensus"})],
+        "refine": ["boolean"],
         "epochs": [Interval(Integral, 1, None, closed="left"), None],
         "patience": [Interval(Integral, 1, None, closed="left"), None],
         "max_samples": [Interval(Integral, 2, None, closed="left"), None],
@@ -229,7 +237,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE,
                  n_iter: int = 30000, alpha: float = 10.0, min_x: int = 2, min_z: int = 1,
                  use_abs: bool = True, distance_noise_std: float = 0.1, beta_scale: float = 0.3,
-                 n_restarts: int = 10, restart_select: str = "objective", epochs: int | None = None,
+                 n_restarts: int = 10, restart_select: str = "objective", refine: bool = False,
+                 epochs: int | None = None,
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
                  batch_size: int = 100, hidden: int = 300, overlap: str = "auto",
                  overlap_threshold: float = OVERLAP_THRESHOLD, overlap_distance: float = OVERLAP_DISTANCE,
@@ -253,6 +262,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.beta_scale = beta_scale
         self.n_restarts = n_restarts
         self.restart_select = restart_select
+        self.refine = refine
         self.epochs = epochs
         self.patience = patience
         self.max_samples = max_samples
@@ -438,7 +448,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
 
     def _fit_partition(self, W, n_groups: int, seeds: list[int]) -> np.ndarray:
         """Partition: primary labels of the moved muscles, 0.. in order of first appearance."""
-        self.latent_labels_ = None
+        self.latent_labels_ = self.refine_moves_ = None
         if self.method == "paper":
             labels = self._fit_paper(W, n_groups, seeds[3:-1])
         else:
@@ -546,6 +556,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.restart_scores_ = [-r[0] for r in results]
         best = int(np.argmin([r[0] for r in results]))
         labels = results[best][1]
+        self.refine_moves_ = 0
+        if self.refine:
+            labels, self.refine_moves_ = refine_normalized_cut(A, labels, min_size=int(self.min_x))
         self.score_ = _within_affinity(A, labels)
         return labels
 

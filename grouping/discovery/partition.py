@@ -67,6 +67,7 @@ __all__ = [
     "evaluate_objective",
     "muscle_affinity",
     "normalized_cut",
+    "refine_normalized_cut",
     "functional_affinity",
     "spatial_kernel",
     "spectral_embedding",
@@ -475,6 +476,63 @@ def normalized_cut(affinity: np.ndarray, labels: np.ndarray) -> float:
         inside = labels == g
         total += float(A[np.ix_(inside, ~inside)].sum()) / max(float(degree[inside].sum()), 1e-12)
     return total
+
+
+def refine_normalized_cut(affinity: np.ndarray, labels: np.ndarray, min_size: int = 2,
+                          max_moves: int | None = None) -> tuple[np.ndarray, int]:
+    """Lower the normalized cut of a partition by moving one muscle at a time; labels and moves.
+
+    Spectral clustering minimises a continuous relaxation of the normalized cut, and rounding
+    its embedding to labels can leave a muscle on the wrong side of a boundary (a muscle whose
+    strongest links are all in another group). Each step here makes the single move — one
+    muscle to another group — that lowers :func:`normalized_cut` the most, until no move lowers
+    it, a group would drop below ``min_size`` members (groups already smaller are never
+    emptied) or ``max_moves`` (default: the number of muscles) is reached. With
+    ``ncut = Σ_g (1 − assoc_g / vol_g)``, the change of every candidate move comes from the
+    ``M × G`` sums of each muscle's affinity to each group, so a step costs ``O(M·G)``.
+    """
+    A = np.asarray(affinity, dtype=float)
+    labels = np.asarray(labels, dtype=np.int64).copy()
+    m, G = len(labels), int(labels.max()) + 1
+    if G < 2:
+        return labels, 0
+    onehot = np.zeros((m, G))
+    onehot[np.arange(m), labels] = 1.0
+    to_group = A @ onehot  # S[i, g] = Σ_{j ∈ g} A_ij
+    degree = A.sum(axis=1)
+    self_link = np.diag(A).copy()
+    vol = onehot.T @ degree
+    assoc = (onehot * to_group).sum(axis=0)
+    sizes = onehot.sum(axis=0).astype(np.int64)
+    rows = np.arange(m)
+    moves, limit = 0, m if max_moves is None else int(max_moves)
+    while moves < limit:
+        a = labels
+        ratio = assoc / np.maximum(vol, 1e-12)
+        # leaving a: its association loses the muscle's links to the group (twice) but its self link
+        assoc_a = assoc[a] - 2 * to_group[rows, a] + self_link
+        vol_a = vol[a] - degree
+        gain_a = assoc_a / np.maximum(vol_a, 1e-12) - ratio[a]
+        # joining b
+        assoc_b = assoc[None, :] + 2 * to_group + self_link[:, None]
+        vol_b = vol[None, :] + degree[:, None]
+        gain_b = assoc_b / np.maximum(vol_b, 1e-12) - ratio[None, :]
+        change = -(gain_a[:, None] + gain_b)  # the normalized cut's change, muscle × target group
+        change[rows, a] = np.inf
+        change[sizes[a] <= min_size] = np.inf
+        i, b = np.unravel_index(int(np.argmin(change)), change.shape)
+        if not change[i, b] < -1e-12:
+            break
+        src = labels[i]
+        to_group[:, src] -= A[:, i]
+        to_group[:, b] += A[:, i]
+        assoc[src], vol[src] = assoc_a[i], vol_a[i]
+        assoc[b], vol[b] = assoc_b[i, b], vol_b[i, b]
+        sizes[src] -= 1
+        sizes[b] += 1
+        labels[i] = b
+        moves += 1
+    return labels, moves
 
 
 def baseline_partition(method: str, affinity: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:

@@ -7,6 +7,8 @@ with the true number of groups N (and, for the new default, with N chosen automa
 * ``new``: the default ``MuscleGrouper`` — spectral partition of the additive affinity + ICA-source
   overlap;
 * ``new_auto``: the same with ``n_groups="auto"``;
+* ``new_refine`` / ``new_auto_refine``: ``new`` / ``new_auto`` with ``refine=True`` (single
+  muscles moved while that lowers the normalized cut);
 * ``partition``: the default before issue 8 (spectral partition of the gated affinity,
   ``overlap="none"``);
 * ``dynsyn``: a DynSyn-style reference — |corr| of the lengths only, K-medoids (``kmedoids``
@@ -114,10 +116,10 @@ def _grouper(method: str, n_groups, names, mode: str = "posture", settings: dict
     from grouping.discovery.pipeline import AUTO_BY_MODE
 
     auto = {**AUTO_BY_MODE[mode], **(settings or {})}  # what musclegym group runs for this mode
-    if method == "new":
-        return MuscleGrouper(n_groups=n_groups, muscle_names=names, **auto)
-    if method == "new_auto":
-        return MuscleGrouper(n_groups="auto", muscle_names=names, **auto)
+    if method in ("new", "new_refine"):
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, refine=method == "new_refine", **auto)
+    if method in ("new_auto", "new_auto_refine"):
+        return MuscleGrouper(n_groups="auto", muscle_names=names, refine=method == "new_auto_refine", **auto)
     if method == "partition":
         return MuscleGrouper(n_groups=n_groups, muscle_names=names, combine="gated", overlap="none")
     if method == "dynsyn":

@@ -154,9 +154,10 @@ def test_train_env_kwarg_shapes_training_and_never_the_evaluation(tmp_path):
     shaped = gym.make("musclegym/ArmReach-v1", precision_weight=5.0)
     assert evaluate(shaped, model_policy(PPO.load(run / "model.zip", device="cpu"), norm), [100, 101])[
         "return_mean"] > again["return_mean"] + 0.01  # so the check above could tell them apart
-    err = _run("train.py", "--env", "musclegym/ArmReach-v1", "--train-env-kwarg", "observe_error=false",
-               "--out", "runs2", cwd=tmp_path, fail=True, timeout=120)
-    assert "changes the observation or action space" in err and not (tmp_path / "runs2").exists()
+    with pytest.raises(SystemExit, match="changes the observation or action space"):  # in-process: no second start-up
+        load_script("train.py").main(["--env", "musclegym/ArmReach-v1", "--train-env-kwarg", "observe_error=false",
+                                      "--out", str(tmp_path / "runs2")])
+    assert not (tmp_path / "runs2").exists()
 
 
 def test_train_rejects_an_unknown_choice(tmp_path):

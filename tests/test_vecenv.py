@@ -69,7 +69,7 @@ def test_steps_resets_and_infos_match_dummy_vec_env(n_slices):
 def test_ppo_learns_the_same_with_either_vec_env():
     """Same seed, same trajectories: PPO's parameters after two updates are identical."""
     params = []
-    for cls, kwargs in ((DummyVecEnv, {}), (SliceVecEnv, dict(n_slices=2))):
+    for cls, kwargs in ((DummyVecEnv, {}), (SliceVecEnv, dict(n_slices=2, start_method="fork"))):
         venv = make_vec_env(ENV, n_envs=4, seed=0, vec_env_cls=cls, vec_env_kwargs=kwargs)
         model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=2, seed=0, device="cpu")
         model.learn(256)
@@ -79,7 +79,7 @@ def test_ppo_learns_the_same_with_either_vec_env():
 
 
 def test_a_failing_worker_names_its_envs():
-    venv = SliceVecEnv([lambda: gym.make(ENV)] * 4, n_slices=2)
+    venv = SliceVecEnv([lambda: gym.make(ENV)] * 4, n_slices=2, start_method="fork")  # the default start: above
     try:
         venv.reset()
         with pytest.raises(RuntimeError, match=r"env_method failed in the worker of envs 2\.\.3: ValueError"):

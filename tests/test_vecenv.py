@@ -86,3 +86,12 @@ def test_a_failing_worker_names_its_envs():
             venv.env_method("step", np.full(3, np.nan, dtype=np.float32), indices=[3])
     finally:
         venv.close()
+
+
+def _broken_env():
+    raise ValueError("no such body: 'nobody'")
+
+
+def test_an_env_that_cannot_be_built_in_a_worker_is_named():
+    with pytest.raises(RuntimeError, match=r"making the envs failed in the worker of envs 2\.\.3: ValueError: no such body"):
+        SliceVecEnv([lambda: gym.make(ENV)] * 2 + [_broken_env] * 2, n_slices=2, start_method="fork")

@@ -63,8 +63,13 @@ def _worker(remote, parent_remote, env_fns: CloudpickleWrapper) -> None:
     import musclegym  # noqa: F401  (a spawned or forkserver worker starts with gymnasium's registry only)
 
     parent_remote.close()
-    venv = DummyVecEnv(env_fns.var)
-    remote.send((venv.observation_space, venv.action_space))
+    try:
+        venv = DummyVecEnv(env_fns.var)
+    except Exception as err:  # a bad env is named in the main process, not a silent dead worker
+        remote.send((False, err))
+        remote.close()
+        return
+    remote.send((True, (venv.observation_space, venv.action_space)))
     while True:
         try:
             cmd, data = remote.recv()
@@ -111,11 +116,21 @@ class SliceVecEnv(VecEnv):
             work_remote.close()
             self.remotes.append(remote)
             self.processes.append(process)
-        start, stop = self.bounds[0]
-        self.local = DummyVecEnv(env_fns[start:stop])
-        for remote in self.remotes:
-            remote.recv()  # the worker's spaces: it has built its envs
-        self.waiting = self.closed = False
+        self.waiting, self.closed = False, True  # closed until every slice has built its envs
+        try:
+            start, stop = self.bounds[0]
+            self.local = DummyVecEnv(env_fns[start:stop])
+            for i in range(1, len(self.bounds)):
+                self._receive(i, "making the envs")  # the worker's spaces: it has built its envs
+        except BaseException:
+            for remote, process in zip(self.remotes, self.processes):
+                try:
+                    remote.send(("close", None))
+                except OSError:  # that worker has already ended (the one that failed)
+                    pass
+                process.join(timeout=10)
+            raise
+        self.closed = False
         super().__init__(len(env_fns), self.local.observation_space, self.local.action_space)
 
     # -- slices ------------------------------------------------------------------------------

@@ -46,8 +46,8 @@ from grouping.discovery.partition import (
     evaluate_objective,
     labels_to_groups,
     normalized_cut,
-    refine_normalized_cut,
     paper_partition,
+    refine_normalized_cut,
 )
 
 logger = logging.getLogger(__name__)

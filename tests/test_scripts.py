@@ -311,11 +311,11 @@ def test_split_sizes_match_the_full_weight_count():
 @pytest.mark.slow
 def test_bench_train(tmp_path):
     out = _run("bench/bench_train.py", "--env", "musclegym/ArmPose-v0", "--n-envs", "1", "2", "--vec", "dummy",
-               "slice", "--policies", "full", "grouped-per_group", "sac-full", "--steps", "64", "--rollout", "64",
+               "--policies", "full", "grouped-per_group", "sac-full", "--steps", "64", "--rollout", "64",
                "--batch-size", "64", "--n-epochs", "1", "--raw-steps", "50", "--out", "bench.json", cwd=tmp_path)
     assert "raw env.step/s" in out and "load avg" in out and "ceiling" in out and "processes at once" in out
     result = json.loads((tmp_path / "bench.json").read_text())
-    assert [(r["vec"], r["n_envs"]) for r in result["rows"]] == [("dummy", 1), ("dummy", 2), ("slice", 2)]
+    assert [(r["vec"], r["n_envs"]) for r in result["rows"]] == [("dummy", 1), ("dummy", 2)]  # SliceVecEnv: test_vecenv
     assert result["ceiling"] > 0 and result["concurrent_one_env_rate"] > 0
     for r in result["rows"]:
         assert r["raw"] > 0 and r["full"] > 0 and r["grouped-per_group"] > 0 and r["sac-full"] > 0

@@ -102,7 +102,8 @@ def raw_rate(args: Args, n: int, vec: str) -> float:
 
 def concurrent_rate(args: Args, processes: int) -> float:
     """Summed raw rate of ``processes`` one-env processes stepping at the same time."""
-    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+    # fork where there is one: the children only step envs (no torch), and start in a fraction of the time
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     with ctx.Pool(processes) as pool:
         return float(sum(pool.starmap(raw_rate, [(args, 1, "dummy")] * processes)))
 

@@ -8,6 +8,8 @@ VENV ?= .venv
 # The tests have their own environment: Ray pins gymnasium 1.2.2, which must not downgrade the
 # newest gymnasium that `make run` installed into $(VENV).
 TEST_VENV ?= .venv-test
+# pytest-xdist workers of make test (the Ray tests share one: xdist_group "ray")
+TEST_WORKERS ?= 2
 # A CPU build of torch. Elsewhere than our CI machines, add the CPU wheel index, e.g.
 #   make run TORCH_INDEX="--index-url https://download.pytorch.org/whl/cpu"
 TORCH ?= torch==2.13.0
@@ -47,7 +49,7 @@ run: $(VENV)/.installed
 	$(BIN)/musclegym group $(BODY) --out $(OUT)/$(BODY).json
 
 test: $(TEST_VENV)/.installed-test
-	$(TEST_BIN)/python -m pytest -ra
+	$(TEST_BIN)/python -m pytest -ra -n $(TEST_WORKERS) --dist loadgroup
 
 # The version floors of pyproject.toml, installed exactly (tests/min-versions.txt), and the fast
 # tests of the library on them (envs, estimator, wrappers, policies, PPO, commands, Reach).

@@ -17,6 +17,7 @@ ARM_TRUTH = str(body_groups_path("arm"))
 ROOT = Path(__file__).resolve().parents[1]
 HAVE_RAY = importlib.util.find_spec("ray") is not None and importlib.util.find_spec("ray.rllib") is not None
 needs_ray = pytest.mark.skipif(not HAVE_RAY, reason="Ray RLlib is not installed (pip install 'musclegym[ray]')")
+pytestmark = pytest.mark.xdist_group("ray")  # one local Ray at a time under pytest-xdist
 
 
 def test_env_config_is_checked_and_agents_map_to_their_own_policy():

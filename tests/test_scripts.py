@@ -523,6 +523,7 @@ def test_train_rllib_defaults_mirror_train_py():
 
 @pytest.mark.skipif(not HAVE_RAY, reason="Ray RLlib is not installed (pip install 'musclegym[ray]')")
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")
 def test_train_rllib(tmp_path):
     _run("train_rllib.py", "--env", "musclegym/ArmPose-v0", "--steps", "400", "--train-batch-size", "200",
          "--minibatch-size", "50", "--n-epochs", "1", "--hidden", "8", "--eval-episodes", "1", "--num-cpus", "2",

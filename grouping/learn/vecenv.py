@@ -37,6 +37,15 @@ def slice_bounds(n_envs: int, n_slices: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:])]
 
 
+#: Commands that act on some envs of a slice: (the command's own arguments, local env indices).
+_PER_ENV = {
+    "get_attr": lambda venv, head, local: venv.get_attr(*head, indices=local),
+    "set_attr": lambda venv, head, local: venv.set_attr(*head, indices=local),
+    "env_method": lambda venv, head, local: venv.env_method(head[0], *head[1], indices=local, **head[2]),
+    "is_wrapped": lambda venv, head, local: venv.env_is_wrapped(*head, indices=local),
+}
+
+
 def _run(venv: DummyVecEnv, cmd: str, data: Any) -> Any:
     """One command on a slice's ``DummyVecEnv`` (the same code in the worker and in this process)."""
     if cmd == "step":  # the step, and the reset infos of the envs it reset
@@ -45,18 +54,11 @@ def _run(venv: DummyVecEnv, cmd: str, data: Any) -> Any:
         venv._seeds, venv._options = data  # what VecEnv.seed / set_options stored for these envs
         obs = venv.reset()
         return obs, list(venv.reset_infos)
-    if cmd == "get_attr":
-        return venv.get_attr(*data)
-    if cmd == "set_attr":
-        return venv.set_attr(*data)
-    if cmd == "env_method":
-        name, indices, args, kwargs = data
-        return venv.env_method(name, *args, indices=indices, **kwargs)
-    if cmd == "is_wrapped":
-        return venv.env_is_wrapped(*data)
+    if cmd in _PER_ENV:
+        return _PER_ENV[cmd](venv, *data)
     if cmd == "render":
         return venv.get_images()
-    raise NotImplementedError(f"SliceVecEnv: unknown command {cmd!r}")
+    raise ValueError(f"SliceVecEnv: unknown command {cmd!r}")  # a programming error, never a user's
 
 
 def _worker(remote, parent_remote, env_fns: CloudpickleWrapper) -> None:
@@ -219,22 +221,20 @@ class SliceVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [image for part in self._call("render", [None] * len(self.bounds)) for image in part]
 
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+    def _per_env(self, cmd: str, head: tuple, indices: VecEnvIndices) -> list[Any]:
+        """``cmd`` on the envs ``indices`` (global), slice by slice; their results in env order."""
         groups = self._by_slice(indices)
-        parts = self._call("get_attr", [(attr_name, local) for local in groups.values()], list(groups))
-        return [value for part in parts for value in part]
+        parts = self._call(cmd, [(head, local) for local in groups.values()], list(groups))
+        return [value for part in parts for value in (part or [])]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return self._per_env("get_attr", (attr_name,), indices)
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        groups = self._by_slice(indices)
-        self._call("set_attr", [(attr_name, value, local) for local in groups.values()], list(groups))
+        self._per_env("set_attr", (attr_name, value), indices)
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
-        groups = self._by_slice(indices)
-        parts = self._call("env_method", [(method_name, local, method_args, method_kwargs) for local in groups.values()],
-                           list(groups))
-        return [value for part in parts for value in part]
+        return self._per_env("env_method", (method_name, method_args, method_kwargs), indices)
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        groups = self._by_slice(indices)
-        parts = self._call("is_wrapped", [(wrapper_class, local) for local in groups.values()], list(groups))
-        return [value for part in parts for value in part]
+        return self._per_env("is_wrapped", (wrapper_class,), indices)

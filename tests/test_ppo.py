@@ -58,6 +58,26 @@ def test_distribution_stays_in_bounds_and_log_prob_is_finite_at_the_bounds(dist)
         th.testing.assert_close(dist.log_prob_per_action(x), dist.distribution.log_prob(x))
 
 
+def test_beta_closed_form_matches_torch_in_value_and_gradient():
+    # log-probability and entropy are computed in closed form (one log B(α, β) shared by both);
+    # they must be torch's Beta to float32 precision, gradients included, over a wide range of α, β
+    th.manual_seed(1)
+    params = (th.randn(500, 8) * 4).requires_grad_(True)
+    x = th.rand(500, 4).clamp(1e-3, 1 - 1e-3)
+    ours = BetaDistribution(4).proba_distribution(params)
+    theirs = th.distributions.Beta(ours.alpha, ours.beta)
+    th.testing.assert_close(ours.log_prob_per_action(x), theirs.log_prob(x), rtol=1e-5, atol=1e-4)
+    th.testing.assert_close(ours.entropy(), theirs.entropy().sum(-1), rtol=1e-5, atol=1e-4)
+    g_ours = th.autograd.grad((ours.log_prob(x) + ours.entropy()).sum(), params, retain_graph=True)[0]
+    g_theirs = th.autograd.grad((theirs.log_prob(x).sum(-1) + theirs.entropy().sum(-1)).sum(), params)[0]
+    th.testing.assert_close(g_ours, g_theirs, rtol=1e-4, atol=1e-4)
+    # a new minibatch gets its own log B(α, β), not the last one's
+    other = ours.proba_distribution(th.zeros(3, 8))
+    th.testing.assert_close(other.log_prob_per_action(th.full((3, 4), 0.05)),
+                            th.distributions.Beta(th.full((3, 4), 1.5), th.full((3, 4), 10.0)).log_prob(
+                                th.full((3, 4), 0.05)))
+
+
 def test_beta_initial_distribution_and_bad_arguments():
     d = BetaDistribution(3).proba_distribution(th.zeros(1, 6))
     th.testing.assert_close(d.alpha, th.full((1, 3), 1.5))

@@ -322,6 +322,12 @@ def test_bench_train(tmp_path):
         assert all(0 < r[f"{p}_update_share"] < 1 for p in ("full", "grouped-per_group", "sac-full"))
 
 
+def test_bench_update(tmp_path):
+    out = _run("bench/bench_update.py", "--env", "musclegym/ArmPose-v0", "--n-envs", "2", "--rollout", "64",
+               "--batch-size", "32", "--n-epochs", "1", "--repeats", "1", cwd=tmp_path)
+    assert "closed form" in out and "torch Beta" in out and "ratio torch Beta / closed form" in out
+
+
 def test_dev_affinity_fits_the_estimator():
     """dev_affinity.py scores MuscleGrouper itself: its default candidate is the default estimator's
     fit, on the partition and with the overlap (no stage rebuilt by hand that could drift)."""

@@ -76,6 +76,8 @@ class BetaDistribution(Distribution):
         self.alpha0, self.beta0, self.eps = alpha0, beta0, float(eps)
         # softplus^-1(a0 - 1): the network output 0 gives Beta(alpha0, beta0)
         self._offset = tuple(th.as_tensor(np.log(np.expm1(v - 1.0)), dtype=th.float32) for v in (a0, b0))
+        self._lbeta: th.Tensor | None = None
+        self._torch_beta: th.distributions.Beta | None = None
 
     @property
     def n_params(self) -> int:
@@ -90,20 +92,42 @@ class BetaDistribution(Distribution):
         off_a, off_b = (o.to(dtype=params.dtype, device=params.device) for o in self._offset)
         self.alpha = 1.0 + nn.functional.softplus(x_a + off_a)
         self.beta = 1.0 + nn.functional.softplus(x_b + off_b)
-        self.distribution = th.distributions.Beta(self.alpha, self.beta)
+        self._lbeta = None
+        self._torch_beta = None
         return self
+
+    @property
+    def distribution(self) -> th.distributions.Beta:
+        """torch's Beta with the same parameters, built on first use (sampling needs it; the
+        log-probability and the entropy are computed in closed form, see :meth:`log_prob_per_action`)."""
+        if self._torch_beta is None:
+            self._torch_beta = th.distributions.Beta(self.alpha, self.beta, validate_args=False)
+        return self._torch_beta
+
+    def _log_beta_function(self) -> th.Tensor:
+        # log B(α, β), shared by the log-probability and the entropy of one minibatch: PPO's update
+        # asks for both, and lgamma/digamma (with their gradients) were a third of its time
+        if self._lbeta is None:
+            self._lbeta = th.lgamma(self.alpha) + th.lgamma(self.beta) - th.lgamma(self.alpha + self.beta)
+        return self._lbeta
 
     def _clamp(self, actions: th.Tensor) -> th.Tensor:
         return actions.clamp(self.eps, 1.0 - self.eps)
 
     def log_prob_per_action(self, actions: th.Tensor) -> th.Tensor:
-        return self.distribution.log_prob(self._clamp(actions))
+        # the Beta density in closed form: the same value as torch's Beta, which goes through a
+        # two-component Dirichlet (stacking, then lgamma of both and of their sum again)
+        x = self._clamp(actions)
+        return (self.alpha - 1.0) * th.log(x) + (self.beta - 1.0) * th.log1p(-x) - self._log_beta_function()
 
     def log_prob(self, actions: th.Tensor) -> th.Tensor:
         return self.log_prob_per_action(actions).sum(dim=-1)
 
     def entropy(self) -> th.Tensor:
-        return self.distribution.entropy().sum(dim=-1)
+        a, b = self.alpha, self.beta
+        h = (self._log_beta_function() - (a - 1.0) * th.digamma(a) - (b - 1.0) * th.digamma(b)
+             + (a + b - 2.0) * th.digamma(a + b))
+        return h.sum(dim=-1)
 
     def sample(self) -> th.Tensor:
         return self._clamp(self.distribution.rsample())

@@ -1,0 +1,87 @@
+"""Benchmark: one PPO update (``model.train()``: ``n_epochs`` × minibatches) with the closed-form
+Beta of :class:`grouping.learn.distributions.BetaDistribution` vs torch's ``Beta`` (defined here:
+the same class with the log-probability and the entropy taken from ``torch.distributions.Beta``,
+as it was before the closed form), same model, same rollout, same gradients to float32 precision.
+
+    python scripts/bench/bench_update.py [--env musclegym/MusashiPose-v0] [--repeats 5]
+
+The two versions take turns on the same filled rollout buffer (a fresh copy of the model's
+parameters and optimiser each time), and the best of ``--repeats`` is kept for each, so a busy
+neighbour on a shared machine slows both alike. Prints both times and their ratio.
+"""
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass
+
+import torch
+import tyro
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
+
+import musclegym  # noqa: F401  (registers the ids)
+from grouping.learn.distributions import BetaDistribution
+from grouping.learn.policies import ActivationActorCriticPolicy
+
+
+@dataclass
+class Args:
+    env: str = "musclegym/MusashiPose-v0"
+    """Gymnasium id of the musclegym environment."""
+    n_envs: int = 8
+    rollout: int = 1024
+    """Env steps per update (all envs together)."""
+    batch_size: int = 256
+    n_epochs: int = 10
+    repeats: int = 5
+    """Timing repeats of each version (the best is kept)."""
+    seed: int = 0
+
+
+class TorchBetaDistribution(BetaDistribution):
+    """The reference: log-probability and entropy from ``torch.distributions.Beta``."""
+
+    def log_prob_per_action(self, actions: torch.Tensor) -> torch.Tensor:
+        return self.distribution.log_prob(self._clamp(actions))
+
+    def entropy(self) -> torch.Tensor:
+        return self.distribution.entropy().sum(dim=-1)
+
+
+def timed_update(model: PPO, dist_class: type, state: dict) -> float:
+    model.policy.load_state_dict(state["policy"])
+    model.policy.optimizer.load_state_dict(state["optimizer"])
+    model.policy.action_dist.__class__ = dist_class
+    t0 = time.perf_counter()
+    model.train()
+    return time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = tyro.cli(Args, args=argv)
+    torch.set_num_threads(1)
+    venv = VecNormalize(make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed))
+    model = PPO(ActivationActorCriticPolicy, venv, policy_kwargs=dict(action_dist="beta"),
+                n_steps=args.rollout // args.n_envs, batch_size=args.batch_size, n_epochs=args.n_epochs,
+                seed=args.seed, verbose=0, device="cpu")
+    model.learn(args.rollout)  # fills the rollout buffer (and runs one update)
+    state = {"policy": copy.deepcopy(model.policy.state_dict()),
+             "optimizer": copy.deepcopy(model.policy.optimizer.state_dict())}
+    times = {"closed form": [], "torch Beta": []}
+    for _ in range(args.repeats):
+        times["closed form"].append(timed_update(model, BetaDistribution, state))
+        times["torch Beta"].append(timed_update(model, TorchBetaDistribution, state))
+    best = {k: min(v) for k, v in times.items()}
+    steps = args.n_epochs * -(-args.rollout // args.batch_size)
+    print(f"{args.env}: one PPO update = {steps} minibatch steps of {args.batch_size} "
+          f"({args.n_epochs} epochs over {args.rollout} env steps), dense Beta policy, one torch thread")
+    for k, v in best.items():
+        print(f"  {k:12s} {v * 1e3:7.1f} ms  ({v / steps * 1e3:.2f} ms per minibatch)")
+    print(f"  ratio torch Beta / closed form: {best['torch Beta'] / best['closed form']:.2f}x")
+    return best
+
+
+if __name__ == "__main__":
+    main()

@@ -31,6 +31,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import tyro  # noqa: E402
 
 from envs_assets.synthetic import SynthArgs  # noqa: E402
+from grouping.discovery.babbling import DynamicConfig  # noqa: E402
 from grouping.discovery.pipeline import GroupingConfig  # noqa: E402
 from musclegym.io import check_output_path  # noqa: E402
 
@@ -67,7 +68,9 @@ class BabbleCommand:
     seed: int = 0
     """random seed"""
     noise: float | None = None
-    """length noise std in model units (default 0 posture / 0.001 dynamic)"""
+    """length noise std in model units (default 0 posture / 0.001 dynamic; in dynamic mode it sets --dynamic.noise-std)"""
+    dynamic: DynamicConfig = field(default_factory=DynamicConfig)
+    """settings of dynamic babbling (--mode dynamic only)"""
     out: str | None = None
     """output .npz (default: <body>_<mode>.npz)"""
     no_progress: bool = False
@@ -92,6 +95,8 @@ class GroupCommand:
     """hide progress bars"""
     paper_schedule: bool = False
     """the paper's AutoEncoder schedule: 300 epochs, lr 1e-3, no early stopping (slow)"""
+    dynamic: DynamicConfig = field(default_factory=DynamicConfig)
+    """settings of dynamic babbling (--mode dynamic only): targets, tension limits, noise, readings"""
     paper: bool = False
     """the paper's method, literally (the preset 'paper'): --functional autoencoder --method paper --paper-schedule --restarts 1 --beta-scale 1 --overlap none"""
     fixes: Annotated[ModelFixes, tyro.conf.OmitArgPrefixes] = field(default_factory=ModelFixes)
@@ -104,15 +109,26 @@ def _error(command: str, err: BaseException) -> int:
     return 2
 
 
+def _check_dynamic_flags(dynamic: DynamicConfig, mode: str, data: str | None = None) -> None:
+    """--dynamic.* settings that would be silently ignored are an error, named."""
+    changed = [f"--dynamic.{f.name.replace('_', '-')}" for f in dataclasses.fields(dynamic)
+               if getattr(dynamic, f.name) != f.default]
+    if changed and (mode != "dynamic" or data is not None):
+        why = "--data gives recorded lengths (the file says how they were babbled)" if data is not None \
+            else f"--mode is {mode}"
+        raise ValueError(f"{', '.join(changed)} set dynamic babbling, but {why}; use them with --mode dynamic")
+
+
 def run_babble(args: BabbleCommand) -> int:
     try:
-        from grouping.discovery.babbling import DynamicConfig, babble
+        from grouping.discovery.babbling import babble
         from grouping.discovery.babbling_data import save_babbling
 
+        _check_dynamic_flags(args.dynamic, args.mode)
         dyn = None
         noise = 0.0
         if args.mode == "dynamic":
-            dyn = DynamicConfig() if args.noise is None else DynamicConfig(noise_std=args.noise)
+            dyn = args.dynamic if args.noise is None else dataclasses.replace(args.dynamic, noise_std=args.noise)
         elif args.noise is not None:
             noise = args.noise
         if args.samples is not None and args.samples < 1:
@@ -159,6 +175,8 @@ def run_group(args: GroupCommand) -> int:
         apply_presets(args)
         cfg.model_kwargs = args.fixes.kwargs()
         cfg.progress = not args.no_progress
+        _check_dynamic_flags(args.dynamic, cfg.mode, cfg.data)
+        cfg.dynamic = args.dynamic
         result = run_grouping(args.body, cfg)
         model = load_model(args.body, **cfg.model_kwargs) if not args.no_plot else None
         path, png = write_result(result, out, model=model, plot=not args.no_plot)

@@ -80,6 +80,29 @@ def test_group_auto_settings_follow_the_babbling_mode(tmp_path, mode, combine, o
     config = json.loads(out.read_text())["config"]
     assert (config["combine"], config["overlap"]) == (combine, overlap)
 
+def test_dynamic_settings_on_the_command_line(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["group", "arm", "--mode", "dynamic", "--samples", "60", "--dynamic.readings", "3",
+                 "--dynamic.max-tension", "0.5", "--out", str(out), "--no-plot", "--no-progress"]) == 0
+    dynamic = json.loads(out.read_text())["config"]["dynamic"]
+    assert dynamic["readings"] == 3 and dynamic["max_tension"] == 0.5 and dynamic["kp"] == 4.0
+    # posture mode records no dynamic settings, and refuses them instead of ignoring them
+    assert main(["group", "arm", "--samples", "1500", "--out", str(out), "--no-plot", "--no-progress"]) == 0
+    assert "dynamic" not in json.loads(out.read_text())["config"]
+    out.unlink()
+    _fails(capsys, ["group", "arm", "--dynamic.kp", "2", "--out", str(out), *FAST], "--dynamic.kp", out)
+    _fails(capsys, ["group", "arm", "--mode", "dynamic", "--dynamic.readings", "0",
+                    "--out", str(out), *FAST], "readings must be ≥ 1", out)
+    npz = tmp_path / "b.npz"
+    _fails(capsys, ["babble", "arm", "--dynamic.readings", "2", "--out", str(npz)], "--mode is posture", npz)
+    assert main(["babble", "arm", "--mode", "dynamic", "--samples", "20", "--dynamic.readings", "2",
+                 "--noise", "0.002", "--out", str(npz), "--no-progress"]) == 0
+    from grouping.discovery.babbling_data import load_babbling
+
+    recorded = load_babbling(npz).config["dynamic"]
+    assert recorded["readings"] == 2 and recorded["noise_std"] == 0.002
+
+
 @pytest.mark.slow
 def test_group_musashi_default_reaches_the_measured_scores(tmp_path):
     # `musclegym group musashi` (the defaults: posture, 100,000 samples, |corr| + additive spatial

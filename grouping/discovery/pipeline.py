@@ -143,6 +143,8 @@ class GroupingConfig:
     """A muscle distance matrix (.npy/.csv) instead of the model's path centres."""
     truth: str | None = None
     """A ground-truth groups.json to score against (default: the bundled one, or derived)."""
+    dynamic: Annotated[DynamicConfig, tyro.conf.Suppress] = field(default_factory=DynamicConfig)
+    """Settings of dynamic babbling (mode dynamic only; ``musclegym group --dynamic.*``)."""
     grouper: Annotated[GrouperParams, tyro.conf.OmitArgPrefixes] = field(default_factory=_grouper_params)
     """The MuscleGrouper hyperparameters (their defaults are the estimator's; --groups differs:
     without a value it is the number of ground-truth groups)."""
@@ -222,7 +224,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
         start = time.perf_counter()
         trial_data = data if data is not None else babble(
             model, n_samples, mode=cfg.mode, seed=seed, progress=cfg.progress, model_name=body,
-            dynamic=DynamicConfig() if cfg.mode == "dynamic" else None, dtype=dtype)
+            dynamic=cfg.dynamic if cfg.mode == "dynamic" else None, dtype=dtype)
         babble_s = time.perf_counter() - start
         est = clone(estimator).set_params(random_state=seed)
         est.fit(trial_data.lengths, distances=distances)
@@ -261,6 +263,8 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
                                     "epochs_run": len(est.connection_.test_loss_)}
         trials.append(trial)
     config = {k: v for k, v in asdict(cfg).items() if k not in ("progress", "grouper")}
+    if mode != "dynamic" or data is not None:
+        del config["dynamic"]  # not used (recorded data carries its own settings): say nothing about it
     config.update(params)
     config.update(n_groups=n_groups, n_latent=est.n_latent_, epochs=estimator.epochs if estimator.epochs is not None else "auto", samples=None if data is not None else n_samples,
         truth_source=truth_source, estimator=repr(clone(estimator).set_params(muscle_names=None)))

@@ -189,9 +189,9 @@ class SeededEvalCallback(BaseCallback):
     ``eval_env`` (one env, reset with ``seeds`` in turn), observations normalised with the
     training ``VecNormalize``'s current statistics (not updated); scripts/evaluate.py runs the
     same evaluator on the saved run. Every evaluation is appended to ``csv_path``
-    (``step,return_mean,return_std,success``): ``success`` is the share of episodes whose last
-    step has ``info["success"]`` (Reach: every hand within the success threshold at the
-    episode's end; Pose: the RMS length error below it).
+    (``step,return_mean,return_std,success,reached``): ``success`` is the share of episodes whose
+    last step has ``info["success"]`` (Reach: every hand within the success threshold at the
+    episode's end; Pose: the RMS length error below it), ``reached`` the share with it at any step.
     """
 
     def __init__(self, eval_env: gym.Env, seeds, csv_path: Path, eval_freq: int, normalizer=None):
@@ -200,7 +200,7 @@ class SeededEvalCallback(BaseCallback):
         self.eval_freq, self.normalizer = int(eval_freq), normalizer
         self.seconds = 0.0  # wall time spent evaluating
         self.results: list[dict] = []  # one evaluate() summary per evaluation
-        self.csv_path.write_text("step,return_mean,return_std,success\n")
+        self.csv_path.write_text("step,return_mean,return_std,success,reached\n")
 
     def _evaluate(self) -> None:
         start = time.perf_counter()
@@ -210,7 +210,7 @@ class SeededEvalCallback(BaseCallback):
         self.results.append(result)
         with open(self.csv_path, "a") as f:
             f.write(f"{self.num_timesteps},{result['return_mean']:.6f},{result['return_std']:.6f},"
-                    f"{result['success']:.4f}\n")
+                    f"{result['success']:.4f},{result['reached']:.4f}\n")
 
     def _on_training_start(self) -> None:
         self._evaluate()  # the untrained policy
@@ -450,11 +450,12 @@ def main(argv: list[str] | None = None) -> dict:
     if args.normalize:
         vec_env.save(str(run_dir / "vecnormalize.pkl"))
 
-    eval_mean = eval_std = eval_success = None
+    eval_mean = eval_std = eval_success = eval_reached = None
     eval_seconds = 0.0
     if callback is not None:
         last = callback.results[-1]
         eval_mean, eval_std, eval_success = last["return_mean"], last["return_std"], last["success"]
+        eval_reached = last["reached"]
         eval_seconds = callback.seconds
     summary = {
         "args": dataclasses.asdict(args), "run_name": run_name, "variant": variant, "body": body,
@@ -463,6 +464,7 @@ def main(argv: list[str] | None = None) -> dict:
         "steps_per_second": model.num_timesteps / max(seconds - eval_seconds, 1e-9),
         "advantage_used": getattr(model, "advantage_used", None),
         "eval_return_mean": eval_mean, "eval_return_std": eval_std, "eval_success": eval_success,
+        "eval_reached": eval_reached,
         "n_actions": int(np.prod(vec_env.action_space.shape)), "n_muscles": int(layout_muscles(vec_env)),
         "env_kwargs": env_kwargs(args), "train_env_kwargs": env_kwargs(args, training=True),
         "commands": command_config, "load_average": list(os.getloadavg()),

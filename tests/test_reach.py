@@ -178,6 +178,7 @@ class _EndSuccessEnv(gym.Env):
 def test_success_rate_counts_only_each_episodes_last_step():
     result = run_controller(_EndSuccessEnv(), "zero", seeds=[10, 11, 12, 13, 15])
     assert result["success"] == pytest.approx(2 / 5)  # 10 and 12 end in success; 11, 13, 15 do not
+    assert result["reached"] == 1.0  # ... but 11, 13 and 15 had it at steps 1-2 and lost it
     assert result["returns"] == [3.0, 2.0, 3.0, 2.0, 2.0]
 
 

@@ -64,7 +64,7 @@ def test_train(tmp_path, algo, obs, advantage):
         assert (run / name).is_file(), name
     rows = (run / "eval.csv").read_text().splitlines()
     assert [r.split(",")[0] for r in rows] == ["step", "0", "128", "256"]
-    assert rows[0] == "step,return_mean,return_std,success"
+    assert rows[0] == "step,return_mean,return_std,success,reached"
     assert any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
     if algo == "ppo" and obs == "grouped":
         assert summary["advantage_used"] == advantage

@@ -58,11 +58,13 @@ def _policy(env: gym.Env, controller: str, rng: np.random.Generator, gain: float
 def run_controller(env: gym.Env, controller: str, seeds: Sequence[int], *, seed: int = 0, gain: float = 2.0,
                    bias: float = 0.05) -> dict[str, Any]:
     """One reference controller on the episodes reset with ``seeds`` (:func:`~grouping.learn.evaluation.evaluate`):
-    ``mean``/``std``/``returns`` of the return, the mean ``final_error`` and the ``success`` rate."""
+    ``mean``/``std``/``returns`` of the return, the mean ``final_error``, the ``success`` rate and
+    the share of episodes ``reached`` (success at some step)."""
     result = evaluate(env, _policy(env, controller, np.random.default_rng(seed), gain, bias), seeds)
     final = result["final_error_mean"]
     return dict(mean=result["return_mean"], std=result["return_std"], returns=result["returns"],
-                final_error=float("nan") if final is None else final, success=result["success"])
+                final_error=float("nan") if final is None else final, success=result["success"],
+                reached=result["reached"])
 
 
 def choose_rest_activation(env: gym.Env, candidates: Sequence[float] = REST_ACTIVATIONS,

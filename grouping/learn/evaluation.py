@@ -9,8 +9,9 @@ and the same numbers everywhere.
 
 Per episode (:func:`run_episode`): the return, the length, ``success`` (``info["success"]`` at
 the episode's last step: Reach, every hand within the success threshold; Pose, the RMS length
-error below it), the share of steps with success, and the task's error (``info["length_error"]``
-on Pose, ``info["distance"]`` on Reach) at the end and on average.
+error below it), ``reached`` (success at any step: a policy that gets there and drifts away
+again has ``reached`` without ``success``), the share of steps with success, and the task's
+error (``info["length_error"]`` on Pose, ``info["distance"]`` on Reach) at the end and on average.
 """
 from __future__ import annotations
 
@@ -65,6 +66,7 @@ def run_episode(env: gym.Env, act: Policy, seed: int, *, frames: list | None = N
     return {
         "seed": int(seed), "return": total, "length": length,
         "success": successes[-1] if successes else False,
+        "reached": any(successes),
         "success_rate": float(np.mean(successes)) if successes else 0.0,
         "error_name": error_key,
         "final_error": errors[-1] if errors else None,
@@ -82,7 +84,7 @@ def evaluate(env: gym.Env, act: Policy, seeds: Sequence[int], *, progress: bool 
 
     Returns the episodes (:func:`run_episode`) and their summary: ``return_mean``,
     ``return_std``, ``returns``, ``success`` (share of episodes that end in success),
-    ``success_rate_mean``, ``error_name``, ``final_error_mean``, ``mean_error_mean``,
+    ``reached`` (share of episodes with success at some step), ``success_rate_mean``, ``error_name``, ``final_error_mean``, ``mean_error_mean``,
     ``length_mean``.
     """
     if len(seeds) == 0:
@@ -98,6 +100,7 @@ def evaluate(env: gym.Env, act: Policy, seeds: Sequence[int], *, progress: bool 
         "return_mean": float(np.mean(returns)), "return_std": float(np.std(returns)),
         "length_mean": float(np.mean([e["length"] for e in episodes])),
         "success": float(np.mean([e["success"] for e in episodes])),
+        "reached": float(np.mean([e["reached"] for e in episodes])),
         "success_rate_mean": float(np.mean([e["success_rate"] for e in episodes])),
         "error_name": episodes[0]["error_name"],
         "final_error_mean": _mean([e["final_error"] for e in episodes]),

@@ -227,6 +227,13 @@ def eval_curve(eval_csv: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.asarray(success, dtype=float))
 
 
+def reached_text(reached: list[float | None]) -> str:
+    """`` (reached 85 %)``: the final evaluation's episodes with success at some step, when every run recorded it."""
+    if not reached or any(r is None for r in reached):
+        return ""
+    return f" (reached {100 * float(np.mean(reached)):.0f} %)"
+
+
 def first_reach(steps: np.ndarray, values: np.ndarray, level: float) -> float | None:
     """First checkpoint step with ``values >= level`` (None: never)."""
     hit = np.nonzero(values >= level)[0]
@@ -338,6 +345,8 @@ def main(argv: list[str] | None = None) -> dict:
             flags=variants[v], finals=finals.tolist(), final_mean=float(finals.mean()),
             final_std=float(finals.std()) if len(finals) > 1 else None, best_final=float(finals.max()),
             success_finals=sc[:, -1].tolist(), success_mean=float(sc[:, -1].mean()),
+            # success at some step of the final evaluation's episodes (runs from before it was recorded: None)
+            reached_finals=[s.get("eval_reached") for s in summaries[v]],
             start_mean=float(c[:, 0].mean()), mean_curve=c.mean(axis=0),
             parameters=int(first["parameters"]), actor_parameters=int(first["actor_parameters"]),
             actions=int(first.get("n_actions", 0)), muscles=int(first.get("n_muscles", 0)),
@@ -357,7 +366,7 @@ def main(argv: list[str] | None = None) -> dict:
     command = "python scripts/compare.py " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
     seeds_word = "1 seed" if args.seeds == 1 else f"{args.seeds} seeds"
     lines = [
-        f"| policy | final eval return ({seeds_word}) | final success | share of zero → {top or '—'} (mean; best run) | "
+        f"| policy | final eval return ({seeds_word}) | final success (reached at some step) | share of zero → {top or '—'} (mean; best run) | "
         f"steps to reach {baseline}'s final | actions / muscle | parameters (total) | parameters (actor) | "
         "wall s / run | train steps/s |",
         "|---|---|---|---|---|---|---|---|---|---|",
@@ -365,7 +374,8 @@ def main(argv: list[str] | None = None) -> dict:
     for v in variants:
         s = stats[v]
         lines.append(
-            f"| {v} | {_mean_sd(s['finals'])} | {_mean_sd([100 * x for x in s['success_finals']], '.0f', ' %')} | "
+            f"| {v} | {_mean_sd(s['finals'])} | {_mean_sd([100 * x for x in s['success_finals']], '.0f', ' %')}"
+            f"{reached_text(s['reached_finals'])} | "
             f"{_share(s['share_of_top_mean'])}; {_share(s['share_of_top'])} | "
             f"{reach_text(s['steps_to_baseline_final'], s['start_mean'], level, args.steps)} | "
             f"{s['actions_per_muscle']:.2f} | {s['parameters']:,} | {s['actor_parameters']:,} | "

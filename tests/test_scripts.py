@@ -249,8 +249,10 @@ def test_compare_reach_variants(tmp_path):
     assert sorted(p.name for p in (tmp_path / "cmp" / "runs").iterdir()) == \
         ["ArmReach-v1__commands__2", "ArmReach-v1__full-lr__2"]  # --first-seed 2: seed 2 only
     assert "*oracle controller* (no learning)" in table and "100 %" in table
-    assert "(1 seed) %" not in table and " % (1 seed) |" in table  # the unit stays with the number
+    assert "(1 seed) %" not in table and " % (1 seed) (reached " in table  # the unit stays with the number
     result = json.loads((tmp_path / "cmp" / "results.json").read_text())
+    assert all(0 <= r <= 1 for v in ("commands", "full-lr") for r in result[v]["reached_finals"])
+    assert all(r >= s for r, s in zip(result["commands"]["reached_finals"], result["commands"]["success_finals"]))
     assert result["full-lr"]["flags"] == ["--obs", "full", "--learning-rate", "3e-4"]
     assert result["commands"]["actions_per_muscle"] < 1.0 and result["full-lr"]["actions_per_muscle"] == 1.0
     assert (tmp_path / "cmp" / "curves.csv").read_text().splitlines()[0] == "variant,seed,step,return,success"

@@ -75,15 +75,15 @@ class DynamicConfig:
     """Encoder noise (std, model length units) of one reading of a muscle's length."""
     readings: int = 1
     """Encoder readings averaged into one sample, one per control tick at the end of the target
-    period (each with its own noise: the mean's noise is ``noise_std / √readings``)."""
+    period (each with its own noise: the mean's noise is noise_std / √readings)."""
     range_margin: float = 0.1
     """Fraction of each muscle's kinematic length range excluded at both ends for targets."""
     timestep: float | str | None = "auto"
-    """Physics timestep. ``"auto"``: ``coarse_timestep`` if a short probe at it is stable (no
+    """Physics timestep. "auto": coarse_timestep if a short probe at it is stable (no
     divergence, lengths within 10 % of the kinematic ranges), else the model's own; None
     keeps the model's; a number forces it."""
     coarse_timestep: float = 0.01
-    """The timestep ``"auto"`` tries first (bundled bodies: 5x fewer steps than their 2 ms)."""
+    """The timestep "auto" tries first (bundled bodies: 5x fewer steps than their 2 ms)."""
     gravity: bool = True
     """Keep the model's gravity (False zeroes it)."""
     stall_targets: int = 3

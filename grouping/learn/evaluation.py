@@ -84,8 +84,8 @@ def evaluate(env: gym.Env, act: Policy, seeds: Sequence[int], *, progress: bool 
 
     Returns the episodes (:func:`run_episode`) and their summary: ``return_mean``,
     ``return_std``, ``returns``, ``success`` (share of episodes that end in success),
-    ``reached`` (share of episodes with success at some step), ``success_rate_mean``, ``error_name``, ``final_error_mean``, ``mean_error_mean``,
-    ``length_mean``.
+    ``reached`` (share of episodes with success at some step), ``success_rate_mean``,
+    ``error_name``, ``final_error_mean``, ``mean_error_mean``, ``length_mean``.
     """
     if len(seeds) == 0:
         raise ValueError("evaluate needs at least one seed")

@@ -104,6 +104,11 @@ class BetaDistribution(Distribution):
             self._torch_beta = th.distributions.Beta(self.alpha, self.beta, validate_args=False)
         return self._torch_beta
 
+    @distribution.setter
+    def distribution(self, value: th.distributions.Beta | None) -> None:
+        # older SB3 releases (the version floor) set ``self.distribution = None`` in Distribution.__init__
+        self._torch_beta = value
+
     def _log_beta_function(self) -> th.Tensor:
         # log B(α, β), shared by the log-probability and the entropy of one minibatch: PPO's update
         # asks for both, and lgamma/digamma (with their gradients) were a third of its time

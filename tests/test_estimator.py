@@ -58,7 +58,7 @@ def test_group_help_is_plain_text_and_says_what_no_groups_value_does(capsys, mon
 
     from grouping.cli import main
 
-    monkeypatch.setenv("COLUMNS", "300")  # rich wraps less
+    monkeypatch.setenv("COLUMNS", "120")  # one column of options (wider, older tyro sets sections side by side)
     with pytest.raises(SystemExit) as exit_:
         main(["group", "--help"])
     assert exit_.value.code == 0

@@ -365,8 +365,9 @@ def main(argv: list[str] | None = None) -> dict:
 
     command = "python scripts/compare.py " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
     seeds_word = "1 seed" if args.seeds == 1 else f"{args.seeds} seeds"
+    reached_header = " (reached at some step)" if any(reached_text(stats[v]["reached_finals"]) for v in variants) else ""
     lines = [
-        f"| policy | final eval return ({seeds_word}) | final success (reached at some step) | share of zero → {top or '—'} (mean; best run) | "
+        f"| policy | final eval return ({seeds_word}) | final success{reached_header} | share of zero → {top or '—'} (mean; best run) | "
         f"steps to reach {baseline}'s final | actions / muscle | parameters (total) | parameters (actor) | "
         "wall s / run | train steps/s |",
         "|---|---|---|---|---|---|---|---|---|---|",

@@ -8,9 +8,10 @@ mean return matches its ``eval_return_mean``; 10000 × 5 for runs that do not re
 deterministic actions unless ``--no-deterministic``, and writes into ``--out`` (default
 ``MODEL_DIR/eval``):
 
-* ``eval.json``       — per episode: return, length, final and mean success, final and mean error
-  (Pose: RMS normalised muscle-length error ``info["length_error"]``; Reach: hand–target distance
-  ``info["distance"]``), and their means over the episodes;
+* ``eval.json``       — per episode: return, length, final and mean success, the first step with
+  success, final and mean error (Pose: RMS normalised muscle-length error
+  ``info["length_error"]``; Reach: hand–target distance ``info["distance"]``), the episode sum of
+  each reward term (``info["reward_*"]``), and their means over the episodes;
 * ``episode<k>.gif``  — (or ``.mp4`` with ``--video mp4``, which needs imageio + imageio-ffmpeg)
   episode ``--video-episode`` rendered offscreen (``render_mode="rgb_array"``; headless with
   ``MUJOCO_GL=egl``) with the target drawn: Reach's target spheres are in the scene, Pose's target
@@ -301,6 +302,8 @@ def main(argv: list[str] | None = None) -> dict:
         **{k: evaluation[k] for k in ("return_mean", "return_std", "length_mean")},
         "success_mean": evaluation["success"], "reached_mean": evaluation["reached"],
         "success_rate_mean": evaluation["success_rate_mean"],
+        "first_success_step_mean": evaluation["first_success_step_mean"],
+        "reward_terms_mean": evaluation["reward_terms_mean"],
         **{k: evaluation[k] for k in ("error_name", "final_error_mean", "mean_error_mean")},
         "episodes": episodes, "video": str(video_path) if video_path else None,
         "video_frames": len(frames) if video_path else 0,
@@ -312,6 +315,9 @@ def main(argv: list[str] | None = None) -> dict:
     logger.info("%s on %s: return %.3f ± %.3f over %d episode(s), final success %.0f %%, final %s %s",
                 algo, env_id, result["return_mean"], result["return_std"], len(episodes), 100 * result["success_mean"],
                 result["error_name"], "n/a" if err is None else f"{err:.4f}")
+    if result["reward_terms_mean"]:  # what the return is made of (Gymnasium's info["reward_*"])
+        logger.info("reward terms, episode sums averaged: %s", ", ".join(
+            f"{k.removeprefix('reward_')} {v:+.3f}" for k, v in result["reward_terms_mean"].items()))
     return result
 
 

@@ -9,6 +9,7 @@ import pytest
 import musclegym
 from grouping.learn.baselines import reference_returns, run_controller
 from grouping.learn.controls import control_groups, random_groups_like, singleton_groups
+from grouping.learn.evaluation import evaluate, run_episode
 from musclegym.controllers import ComputedMuscleControl, length_tracking_action, target_lengths
 from musclegym.kinematics import muscle_lengths_at, scalar_joints
 
@@ -172,14 +173,36 @@ class _EndSuccessEnv(gym.Env):
         self.t += 1
         last = self.t == 3
         success = not (last and self.episode % 2 == 1)
-        return np.zeros(1, np.float32), 1.0 if success else 0.0, False, last, {"success": success}
+        # two reward terms that sum to the reward; the first step has no success in episode 15
+        success = success and not (self.episode == 15 and self.t == 1)
+        info = {"success": success, "reward_bonus": 1.0 if success else 0.0, "reward_step": -0.5, "distance": 0.1 * self.t}
+        return np.zeros(1, np.float32), info["reward_bonus"] + info["reward_step"], False, last, info
 
 
 def test_success_rate_counts_only_each_episodes_last_step():
     result = run_controller(_EndSuccessEnv(), "zero", seeds=[10, 11, 12, 13, 15])
     assert result["success"] == pytest.approx(2 / 5)  # 10 and 12 end in success; 11, 13, 15 do not
     assert result["reached"] == 1.0  # ... but 11, 13 and 15 had it at steps 1-2 and lost it
-    assert result["returns"] == [3.0, 2.0, 3.0, 2.0, 2.0]
+    assert result["returns"] == [1.5, 0.5, 1.5, 0.5, -0.5]
+    # 15 first had success at its step 2, the others at step 1; the terms are episode sums, averaged
+    assert result["first_success_step"] == pytest.approx((1 + 1 + 1 + 1 + 2) / 5)
+    assert result["reward_terms"] == pytest.approx({"reward_bonus": (3 + 2 + 3 + 2 + 1) / 5, "reward_step": -1.5})
+    assert sum(result["reward_terms"].values()) == pytest.approx(result["mean"])
+    assert result["final_error"] == pytest.approx(0.3)
+
+
+def test_an_episode_without_success_has_no_first_success_step():
+    episode = run_episode(_EndSuccessEnv(), lambda obs: np.zeros(2, np.float32), seed=0)
+    assert episode["first_success_step"] == 1
+    never = evaluate(_NeverEnv(), lambda obs: np.zeros(2, np.float32), [0, 1])
+    assert never["first_success_step_mean"] is None and never["reached"] == 0.0
+    assert never["reward_terms_mean"] == {}  # an env that reports no reward_* terms
+
+
+class _NeverEnv(_EndSuccessEnv):
+    def step(self, action):
+        self.t += 1
+        return np.zeros(1, np.float32), -1.0, False, self.t == 2, {}
 
 
 def test_reference_returns_rank_the_controllers_on_reach_v1():

@@ -59,12 +59,15 @@ def run_controller(env: gym.Env, controller: str, seeds: Sequence[int], *, seed:
                    bias: float = 0.05) -> dict[str, Any]:
     """One reference controller on the episodes reset with ``seeds`` (:func:`~grouping.learn.evaluation.evaluate`):
     ``mean``/``std``/``returns`` of the return, the mean ``final_error``, the ``success`` rate and
-    the share of episodes ``reached`` (success at some step)."""
+    the share of episodes ``reached`` (success at some step), ``first_success_step`` (mean over
+    those), ``reward_terms`` (each ``info["reward_*"]`` term's episode sum, averaged) and the
+    ``episodes`` themselves (:func:`~grouping.learn.evaluation.run_episode`)."""
     result = evaluate(env, _policy(env, controller, np.random.default_rng(seed), gain, bias), seeds)
     final = result["final_error_mean"]
     return dict(mean=result["return_mean"], std=result["return_std"], returns=result["returns"],
                 final_error=float("nan") if final is None else final, success=result["success"],
-                reached=result["reached"])
+                reached=result["reached"], first_success_step=result["first_success_step_mean"],
+                reward_terms=result["reward_terms_mean"], episodes=result["episodes"])
 
 
 def choose_rest_activation(env: gym.Env, candidates: Sequence[float] = REST_ACTIVATIONS,

@@ -10,8 +10,12 @@ and the same numbers everywhere.
 Per episode (:func:`run_episode`): the return, the length, ``success`` (``info["success"]`` at
 the episode's last step: Reach, every hand within the success threshold; Pose, the RMS length
 error below it), ``reached`` (success at any step: a policy that gets there and drifts away
-again has ``reached`` without ``success``), the share of steps with success, and the task's
-error (``info["length_error"]`` on Pose, ``info["distance"]`` on Reach) at the end and on average.
+again has ``reached`` without ``success``), the share of steps with success, the step it first
+had success (``first_success_step``, 1-based), the task's error (``info["length_error"]`` on
+Pose, ``info["distance"]`` on Reach) at the end and on average, and the episode's sum of every
+reward term the env reports (``info["reward_*"]``, Gymnasium's convention): ``reward_terms``, so
+that a return can be split into what it is made of (on Reach: how much is lost to distance, how
+much to bonus steps missed).
 """
 from __future__ import annotations
 
@@ -52,11 +56,15 @@ def run_episode(env: gym.Env, act: Policy, seed: int, *, frames: list | None = N
         frames.append(render())
     total, length, successes, errors, done = 0.0, 0, [], [], False
     error_key = None
+    terms: dict[str, float] = {}
     while not done:
         obs, reward, terminated, truncated, info = env.step(act(obs))
         total += float(reward)
         length += 1
         successes.append(bool(info.get("success", False)))
+        for key, value in info.items():
+            if key.startswith("reward_"):
+                terms[key] = terms.get(key, 0.0) + float(value)
         error_key = error_key or next((k for k in ERROR_KEYS if k in info), None)
         if error_key:
             errors.append(float(info[error_key]))
@@ -68,9 +76,11 @@ def run_episode(env: gym.Env, act: Policy, seed: int, *, frames: list | None = N
         "success": successes[-1] if successes else False,
         "reached": any(successes),
         "success_rate": float(np.mean(successes)) if successes else 0.0,
+        "first_success_step": successes.index(True) + 1 if any(successes) else None,
         "error_name": error_key,
         "final_error": errors[-1] if errors else None,
         "mean_error": float(np.mean(errors)) if errors else None,
+        "reward_terms": terms,
     }
 
 
@@ -85,7 +95,9 @@ def evaluate(env: gym.Env, act: Policy, seeds: Sequence[int], *, progress: bool 
     Returns the episodes (:func:`run_episode`) and their summary: ``return_mean``,
     ``return_std``, ``returns``, ``success`` (share of episodes that end in success),
     ``reached`` (share of episodes with success at some step), ``success_rate_mean``,
-    ``error_name``, ``final_error_mean``, ``mean_error_mean``, ``length_mean``.
+    ``first_success_step_mean`` (over the episodes that had success; None if none did),
+    ``error_name``, ``final_error_mean``, ``mean_error_mean``, ``length_mean`` and
+    ``reward_terms_mean`` (each ``info["reward_*"]`` term's episode sum, averaged over episodes).
     """
     if len(seeds) == 0:
         raise ValueError("evaluate needs at least one seed")
@@ -105,4 +117,7 @@ def evaluate(env: gym.Env, act: Policy, seeds: Sequence[int], *, progress: bool 
         "error_name": episodes[0]["error_name"],
         "final_error_mean": _mean([e["final_error"] for e in episodes]),
         "mean_error_mean": _mean([e["mean_error"] for e in episodes]),
+        "first_success_step_mean": _mean([e["first_success_step"] for e in episodes]),
+        "reward_terms_mean": {k: float(np.mean([e["reward_terms"].get(k, 0.0) for e in episodes]))
+                              for k in sorted({k for e in episodes for k in e["reward_terms"]})},
     }

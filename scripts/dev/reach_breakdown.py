@@ -1,0 +1,116 @@
+"""Development tool: what a Reach run's return is made of, beside the target-posture oracle's (issue 14).
+
+For each run folder of scripts/train.py, the run's own evaluation episodes (its ``eval_seed`` and
+``eval_episodes``, deterministic actions, as :mod:`scripts.evaluate` runs them) are split into
+the env's reward terms (``info["reward_*"]``, summed over each episode and averaged), and the same
+is done for the oracle on the same episodes and env keywords. The gap to the oracle's return is
+then the sum of three rows: the distance term, the success bonus (steps with every hand inside
+the threshold, before the first arrival and after it) and the activation cost.
+
+Prints a markdown table (and writes it to ``--out``, with the command that made it).
+
+    python scripts/dev/reach_breakdown.py runs/musashi_reach_600k/runs/* --out out/breakdown.md
+"""
+from __future__ import annotations
+
+import logging
+import shlex
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+import tyro
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import evaluate as evaluate_script  # noqa: E402  (scripts/evaluate.py: the run's own evaluation)
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class Args:
+    runs: Annotated[list[Path], tyro.conf.Positional]
+    """scripts/train.py run folders (model.zip, summary.json) of a Reach task."""
+    out: Path | None = None
+    """Also write the table here (markdown)."""
+
+
+def _success_steps(episodes: list[dict]) -> float:
+    """Mean number of steps with success per episode."""
+    return sum(e["success_rate"] * e["length"] for e in episodes) / len(episodes)
+
+
+def _row(name: str, ev: dict, oracle: dict | None) -> str:
+    terms = ev["reward_terms"]
+    bonus_steps = _success_steps(ev["episodes"])
+    cells = [name, f"{ev['return']:+.2f}", f"{terms.get('reward_distance', 0.0):+.2f}", f"{bonus_steps:.1f}",
+             "—" if ev["first"] is None else f"{ev['first']:.1f}", f"{100 * ev['reached']:.0f} / {100 * ev['success']:.0f} %",
+             f"{100 * ev['final_error']:.2f}"]
+    if oracle is None:
+        return "| " + " | ".join(cells + ["", "", "", ""]) + " |"
+    gap = oracle["return"] - ev["return"]
+    o_terms = oracle["reward_terms"]
+    bonus = o_terms.get("reward_success", 0.0) / max(_success_steps(oracle["episodes"]), 1e-12)  # per step
+    lost_distance = o_terms.get("reward_distance", 0.0) - terms.get("reward_distance", 0.0)
+    lost_ctrl = o_terms.get("reward_ctrl", 0.0) - terms.get("reward_ctrl", 0.0)
+    # the bonus the run misses by arriving later than the oracle, episode by episode (never
+    # arriving: the whole episode late); the rest of the lost bonus is steps it spent outside
+    # the threshold after it had arrived
+    late = bonus * sum(max(0, _first(e) - _first(o)) for e, o in zip(ev["episodes"], oracle["episodes"])) / len(ev["episodes"])
+    lost_bonus = o_terms.get("reward_success", 0.0) - terms.get("reward_success", 0.0)
+    cells += [f"{gap:.2f}", f"{lost_distance:.2f}", f"{late:.2f} + {lost_bonus - late:.2f}", f"{lost_ctrl:.2f}"]
+    return "| " + " | ".join(cells) + " |"
+
+
+def _first(episode: dict) -> int:
+    """The step an episode first had success; one past its end when it never did."""
+    return episode["first_success_step"] or episode["length"] + 1
+
+
+def _summary(result: dict) -> dict:
+    return {"episodes": result["episodes"], "return": result["return_mean"], "reward_terms": result["reward_terms_mean"],
+            "first": result["first_success_step_mean"], "reached": result["reached_mean"],
+            "success": result["success_mean"], "final_error": result["final_error_mean"]}
+
+
+def main(argv: list[str] | None = None) -> str:
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    import gymnasium as gym
+
+    from grouping.learn.baselines import run_controller
+    from musclegym.io import atomic_write_text
+
+    rows, oracles = [], {}
+    for run in args.runs:
+        with tempfile.TemporaryDirectory() as tmp:
+            result = evaluate_script.main([str(run), "--video", "none", "--out", tmp])
+        if "reward_distance" not in result["reward_terms_mean"]:
+            raise SystemExit(f"{run}: {result['env']} reports no reward_distance term: not a Reach task")
+        key = (result["env"], repr(sorted(result["env_kwargs"].items())), tuple(result["seeds"]))
+        if key not in oracles:  # one oracle per env configuration and episode set
+            env = gym.make(result["env"], **result["env_kwargs"])
+            ref = run_controller(env, "oracle", result["seeds"])
+            env.close()
+            oracles[key] = {"episodes": ref["episodes"], "return": ref["mean"], "reward_terms": ref["reward_terms"],
+                            "first": ref["first_success_step"], "reached": ref["reached"], "success": ref["success"],
+                            "final_error": ref["final_error"]}
+            rows.append(_row(f"oracle ({result['env'].split('/')[-1]})", oracles[key], None))
+        rows.append(_row(run.name, _summary(result), oracles[key]))
+    header = ("| run | return | distance term | bonus steps | first step within | reached / success | final distance (cm) "
+              "| gap to the oracle | of it: distance | bonus: late arrival + left the target | activation cost |\n"
+              "|---|---|---|---|---|---|---|---|---|---|---|")
+    table = header + "\n" + "\n".join(rows) + "\n"
+    print(table)
+    if args.out is not None:
+        command = shlex.join(["python", "scripts/dev/reach_breakdown.py", *(argv if argv is not None else sys.argv[1:])])
+        atomic_write_text(args.out, table + f"\nCommand: `{command}`\n")
+    return table
+
+
+if __name__ == "__main__":
+    main()

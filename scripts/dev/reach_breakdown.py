@@ -4,8 +4,9 @@ For each run folder of scripts/train.py, the run's own evaluation episodes (its 
 ``eval_episodes``, deterministic actions, as :mod:`scripts.evaluate` runs them) are split into
 the env's reward terms (``info["reward_*"]``, summed over each episode and averaged), and the same
 is done for the oracle on the same episodes and env keywords. The gap to the oracle's return is
-then the sum of three rows: the distance term, the success bonus (steps with every hand inside
-the threshold, before the first arrival and after it) and the activation cost.
+then the sum of its columns: the distance term; the success bonus (paid while every hand is
+inside the threshold), lost in episodes the run never arrives in, by arriving later than the
+oracle, and by leaving the target after arriving; and the activation cost.
 
 Prints a markdown table (and writes it to ``--out``, with the command that made it).
 
@@ -51,18 +52,21 @@ def _row(name: str, ev: dict, oracle: dict | None) -> str:
              "—" if ev["first"] is None else f"{ev['first']:.1f}", f"{100 * ev['reached']:.0f} / {100 * ev['success']:.0f} %",
              f"{100 * ev['final_error']:.2f}"]
     if oracle is None:
-        return "| " + " | ".join(cells + ["", "", "", ""]) + " |"
+        return "| " + " | ".join(cells + [""] * 6) + " |"
     gap = oracle["return"] - ev["return"]
     o_terms = oracle["reward_terms"]
     bonus = o_terms.get("reward_success", 0.0) / max(_success_steps(oracle["episodes"]), 1e-12)  # per step
     lost_distance = o_terms.get("reward_distance", 0.0) - terms.get("reward_distance", 0.0)
     lost_ctrl = o_terms.get("reward_ctrl", 0.0) - terms.get("reward_ctrl", 0.0)
-    # the bonus the run misses by arriving later than the oracle, episode by episode (never
-    # arriving: the whole episode late); the rest of the lost bonus is steps it spent outside
-    # the threshold after it had arrived
-    late = bonus * sum(max(0, _first(e) - _first(o)) for e, o in zip(ev["episodes"], oracle["episodes"])) / len(ev["episodes"])
+    # the oracle's bonus in the episodes the run never arrives in; the bonus it misses by
+    # arriving later than the oracle, episode by episode; the rest of the lost bonus is steps
+    # it spent outside the threshold after it had arrived (negative: fewer than the oracle)
+    pairs = list(zip(ev["episodes"], oracle["episodes"]))
+    never = sum(o["reward_terms"].get("reward_success", 0.0) for e, o in pairs if not e["reached"]) / len(pairs)
+    late = bonus * sum(max(0, _first(e) - _first(o)) for e, o in pairs if e["reached"]) / len(pairs)
     lost_bonus = o_terms.get("reward_success", 0.0) - terms.get("reward_success", 0.0)
-    cells += [f"{gap:.2f}", f"{lost_distance:.2f}", f"{late:.2f} + {lost_bonus - late:.2f}", f"{lost_ctrl:.2f}"]
+    cells += [f"{gap:.2f}", f"{lost_distance:.2f}", f"{never:.2f}", f"{late:.2f}", f"{lost_bonus - never - late:.2f}",
+              f"{lost_ctrl:.2f}"]
     return "| " + " | ".join(cells) + " |"
 
 
@@ -88,7 +92,7 @@ def main(argv: list[str] | None = None) -> str:
     rows, oracles = [], {}
     for run in args.runs:
         with tempfile.TemporaryDirectory() as tmp:
-            result = evaluate_script.main([str(run), "--video", "none", "--out", tmp])
+            result = evaluate_script.main([str(run), "--video", "none", "--no-progress", "--out", tmp])
         if "reward_distance" not in result["reward_terms_mean"]:
             raise SystemExit(f"{run}: {result['env']} reports no reward_distance term: not a Reach task")
         key = (result["env"], repr(sorted(result["env_kwargs"].items())), tuple(result["seeds"]))
@@ -102,8 +106,8 @@ def main(argv: list[str] | None = None) -> str:
             rows.append(_row(f"oracle ({result['env'].split('/')[-1]})", oracles[key], None))
         rows.append(_row(run.name, _summary(result), oracles[key]))
     header = ("| run | return | distance term | bonus steps | first step within | reached / success | final distance (cm) "
-              "| gap to the oracle | of it: distance | bonus: late arrival + left the target | activation cost |\n"
-              "|---|---|---|---|---|---|---|---|---|---|---|")
+              "| gap to the oracle | of it: distance | bonus: never arrived | arrived later | left the target "
+              "| activation cost |\n" + "|---" * 13 + "|")
     table = header + "\n" + "\n".join(rows) + "\n"
     print(table)
     if args.out is not None:

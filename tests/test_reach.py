@@ -94,6 +94,31 @@ def test_precision_term_is_the_mean_per_hand_exponential_and_off_by_default():
     assert r_shaped == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")), rel=1e-12)
 
 
+def test_a_missing_hand_site_lists_the_most_distal_sites_not_all():
+    """musashi has more named sites than are listed: the error names the count and the sites with
+    the most joints between them and the world, and stays short."""
+    from musclegym.envs.reach import MAX_LISTED_SITES
+    from musclegym.model import ModelLoadError, load_model
+
+    with pytest.raises(ModelLoadError, match="no site.s. lefthand; did you mean 'left_hand'") as err:
+        gym.make("musclegym/Reach-v1", body="musashi", hand_sites=("lefthand",))
+    message = str(err.value)
+    model = load_model("musashi")
+    named = [model.site(i).name for i in range(model.nsite) if model.site(i).name]
+    assert f"it has {len(named)} named sites; the most distal: " in message and len(named) > MAX_LISTED_SITES
+    listed = message.split("the most distal: ")[1].split(", ")
+    assert len(listed) == MAX_LISTED_SITES and set(listed) <= set(named)
+
+    def joints_above(site):
+        body, n = int(model.site(site).bodyid[0]), 0
+        while body > 0:
+            n, body = n + int(model.body_jntnum[body]), int(model.body_parentid[body])
+        return n
+
+    assert min(map(joints_above, listed)) >= max(joints_above(n) for n in named if n not in listed)
+    assert "left_hand" in listed and len(message) < 1000
+
+
 @pytest.mark.parametrize("bad", [dict(target_range=0.0), dict(target_range=1.5), dict(far_threshold=-1.0),
                                  dict(observe_error="yes"), dict(precision_weight=-0.1),
                                  dict(precision_weight=0.5, success_threshold=0.0)])

@@ -20,6 +20,36 @@ __all__ = ["ReachEnv", "DEFAULT_HAND_SITES"]
 DEFAULT_HAND_SITES = (("left_hand", "right_hand"), ("hand",))
 
 
+#: a model with more named sites than this gets the most distal ones listed, not all
+MAX_LISTED_SITES = 12
+
+
+def _site_choices(spec: mujoco.MjSpec) -> str:
+    """The model's named sites for an error message: all of them when there are few, else the
+    count and the most distal ones (most joints between them and the world, then farthest from
+    it at the model's reference posture): a muscle model can have a thousand path sites, and
+    the distal ones are where a hand or fingertip would be."""
+    names = [s.name for s in spec.sites if s.name]
+    if not names:
+        return "the model has no named sites"
+    if len(names) <= MAX_LISTED_SITES:
+        return f"its sites are {', '.join(names)}"
+    model = spec.copy().compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+
+    def joints_above(body: int) -> int:
+        n = 0
+        while body > 0:
+            n += int(model.body_jntnum[body])
+            body = int(model.body_parentid[body])
+        return n
+
+    ranked = sorted(names, key=lambda n: (-joints_above(int(model.site(n).bodyid[0])),
+                                          -float(np.linalg.norm(data.site(n).xpos - data.xpos[1 if model.nbody > 1 else 0])), n))
+    return (f"it has {len(names)} named sites; the most distal: {', '.join(ranked[:MAX_LISTED_SITES])}")
+
+
 class ReachEnv(MuscleEnv):
     """
     ## Description
@@ -164,8 +194,7 @@ class ReachEnv(MuscleEnv):
             if missing:
                 raise ModelLoadError(
                     f"{self._model_path}: no site(s) {', '.join(missing)}"
-                    f"{did_you_mean(missing[0], [n for n in names if n])}; sites are "
-                    f"{', '.join(n for n in names if n) or '(none)'}"
+                    f"{did_you_mean(missing[0], [n for n in names if n])}; {_site_choices(spec)}"
                 )
             hands = self._requested_hands
         else:
@@ -176,7 +205,7 @@ class ReachEnv(MuscleEnv):
             else:
                 raise ModelLoadError(
                     f"{self._model_path}: no hand site ('hand' or 'left_hand'/'right_hand'); pass "
-                    f"hand_sites=(...) with some of: {', '.join(n for n in names if n) or '(none)'}"
+                    f"hand_sites=(...): {_site_choices(spec)}"
                 )
         if not hands:
             raise ValueError("hand_sites must name at least one site")

@@ -120,6 +120,28 @@ def test_choose_n_groups_reweighting_separates_groups_glued_by_polyarticular_mus
     assert n == 3 and crit["first_pass"] == 2 and crit["gap"] > 0.5
 
 
+def test_choose_n_groups_second_pass_settings():
+    # the glued example above: weights to the power 0 are all 1, so the second pass is the first
+    share = np.zeros((18, 6))
+    for g in range(3):
+        share[2 * g:2 * g + 2, 2 * g:2 * g + 2] = 0.5
+    share[6:, 0:4] = 0.25
+    assert choose_n_groups(share, reweight_power=0.0)[0] == choose_n_groups(share, reweight=False)[0] == 2
+    assert choose_n_groups(share, reweight_power=4.0)[0] == 3
+    assert choose_n_groups(share, reweight_clusters=3)[0] == 3
+
+
+def test_largest_gap_as_difference_or_ratio_of_heights():
+    from grouping.discovery.overlap import _largest_gap
+
+    Z = np.zeros((4, 4))
+    Z[:, 2] = [0.05, 0.1, 0.9, 1.0]  # merge heights; cutting between 0.9 and 0.1 leaves 3 clusters
+    assert _largest_gap(Z, 1, 5)[0] == 3  # the largest difference, 0.8
+    # as ratios: 0.9 / 0.1 = 9 for 3 clusters, but 0.05 / GAP_FLOOR = 50 for 5 (every source apart)
+    assert _largest_gap(Z, 1, 5, log_heights=True)[0] == 5
+    assert _largest_gap(Z, 1, 4, log_heights=True)[0] == 3
+
+
 def test_near_groups_and_the_spatial_test_of_extra_memberships():
     # muscles on a line: group 0 at x = 0, 1, 2; group 1 at x = 3, 4; muscle 5 (group 1) far away at x = 20
     x = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 20.0])

@@ -73,6 +73,10 @@ EXPLAINED_VARIANCE = 0.999
 REWEIGHT_CLUSTERS = 2
 """Automatic N, second pass: muscles are weighted by their concentration over this many × N₁
 source clusters (:func:`choose_n_groups`)."""
+REWEIGHT_POWER = 2.0
+"""... weighted by their largest cluster share to this power."""
+GAP_FLOOR = 1e-3
+"""Dendrogram heights below this count as this where gaps are taken as ratios (``log_heights``)."""
 MAX_SAMPLES = 20_000
 MAX_SOURCES = 400
 DENSE_MAX_MUSCLES = 2000
@@ -162,9 +166,11 @@ def source_linkage(share: np.ndarray, muscle_weights: np.ndarray | None = None) 
     return linkage(squareform(D, checks=False), method="average")
 
 
-def _largest_gap(Z: np.ndarray, lo: int, hi: int) -> tuple[int, float, np.ndarray]:
+def _largest_gap(Z: np.ndarray, lo: int, hi: int, log_heights: bool = False) -> tuple[int, float, np.ndarray]:
     h = np.sort(Z[:, 2])[::-1]  # n_src - 1 heights
     h_ext = np.append(h, 0.0)  # cutting below every merge: n_src clusters
+    if log_heights:  # the largest ratio of successive heights instead of the largest difference
+        h_ext = np.log(np.maximum(h_ext, GAP_FLOOR))
     # N clusters <=> cut between h[N-2] and h[N-1]; N = 1 <=> above h[0]
     gaps = {n: float(h_ext[n - 2] - h_ext[n - 1]) for n in range(max(lo, 2), hi + 1)}
     if not gaps:
@@ -174,7 +180,8 @@ def _largest_gap(Z: np.ndarray, lo: int, hi: int) -> tuple[int, float, np.ndarra
 
 
 def choose_n_groups(share: np.ndarray, max_groups: int | None = None, min_groups: int = 1,
-                    reweight: bool = True) -> tuple[int, dict]:
+                    reweight: bool = True, reweight_clusters: int = REWEIGHT_CLUSTERS,
+                    reweight_power: float = REWEIGHT_POWER, log_heights: bool = False) -> tuple[int, dict]:
     """The number of groups: the largest drop in the sources' dendrogram heights.
 
     Cutting the dendrogram below its ``k`` highest merges leaves ``k + 1`` clusters; ``k`` is
@@ -183,10 +190,11 @@ def choose_n_groups(share: np.ndarray, max_groups: int | None = None, min_groups
     With ``reweight`` (the default) this runs twice. Polyarticular muscles load on the sources
     of every group they span, so where many muscles are polyarticular the sources of adjacent
     groups look alike and merge (too few groups). The first pass gives ``N₁``; the sources are
-    cut into ``REWEIGHT_CLUSTERS × N₁`` clusters (finer than the groups, so merged neighbours
-    come apart), each muscle is weighted by ``(largest part of its variance in one cluster)²``
-    — near 1 for a muscle that moves with one joint group, small for one spread over several —
-    and the second pass on the weighted profiles gives N.
+    cut into ``reweight_clusters × N₁`` clusters (finer than the groups, so merged neighbours
+    come apart), each muscle is weighted by ``(largest part of its variance in one cluster) **
+    reweight_power`` — near 1 for a muscle that moves with one joint group, small for one spread
+    over several — and the second pass on the weighted profiles gives N. ``log_heights`` takes
+    the largest ratio of successive heights instead of their largest difference.
 
     Returns:
         (N, {"criterion": "ica_source_gap", "gap": ..., "heights": [...], "first_pass": N₁}).
@@ -200,13 +208,13 @@ def choose_n_groups(share: np.ndarray, max_groups: int | None = None, min_groups
     if n_src < 2 or hi <= 1:
         return 1, {"criterion": "ica_source_gap", "gap": 0.0, "heights": []}
     Z = source_linkage(share)
-    n, gap, h = _largest_gap(Z, lo, hi)
+    n, gap, h = _largest_gap(Z, lo, hi, log_heights)
     crit = {"criterion": "ica_source_gap"}
     if reweight:
         crit["first_pass"] = n
-        cl = fcluster(Z, min(n_src, REWEIGHT_CLUSTERS * n), criterion="maxclust") - 1
+        cl = fcluster(Z, min(n_src, int(reweight_clusters) * n), criterion="maxclust") - 1
         mass = np.stack([share[:, cl == k].sum(axis=1) for k in range(int(cl.max()) + 1)], axis=1)
-        n, gap, h = _largest_gap(source_linkage(share, mass.max(axis=1) ** 2), lo, hi)
+        n, gap, h = _largest_gap(source_linkage(share, mass.max(axis=1) ** reweight_power), lo, hi, log_heights)
     crit.update(gap=round(gap, 4), heights=[round(float(x), 4) for x in h[: min(len(h), max(n + 5, 10))]])
     return int(n), crit
 

@@ -181,6 +181,17 @@ def test_train_commands_then_evaluate(tmp_path):
     # one evaluator (grouping.learn.evaluation) for train.py's checkpoints and evaluate.py: the same numbers
     assert result["return_mean"] == summary["eval_return_mean"]
     assert result["success_mean"] == summary["eval_success"]
+    # the return is the sum of the env's reward terms, episode by episode
+    assert sum(result["reward_terms_mean"].values()) == pytest.approx(result["return_mean"], rel=1e-9, abs=1e-9)
+    assert set(result["reward_terms_mean"]) >= {"reward_distance", "reward_ctrl", "reward_success"}
+    # reach_breakdown.py: the gap to the oracle is the sum of its parts (cells rounded to 0.01)
+    table = _run("dev/reach_breakdown.py", str(run), "--out", "breakdown.md", cwd=tmp_path)
+    oracle_row, run_row = [r for r in table.splitlines() if r.startswith("| oracle") or r.startswith(f"| {run.name}")]
+    assert (tmp_path / "breakdown.md").read_text().startswith(table.strip())
+    cells = [c.strip() for c in run_row.strip("|").split("|")]
+    gap, parts = float(cells[7]), [float(c) for c in cells[8:13]]
+    assert gap == pytest.approx(sum(parts), abs=0.03)
+    assert float(cells[1]) == pytest.approx(result["return_mean"], abs=0.006)
 
 
 @pytest.mark.thirdparty
@@ -428,6 +439,20 @@ def test_bench_synthetic_dynamic_babbling(tmp_path):
     assert data["args"]["dynamic"]["readings"] == 3 and data["args"]["dynamic_combine"] == "additive"
     assert row["scores"]["new@dynamic60"]["PC"] != 0.123 and row["dynamic_setting"]["dynamic"]["readings"] == 3
     assert "| new@dynamic60 | 0.4 | 1 |" in out.with_suffix(".md").read_text()
+
+
+def test_dev_auto_n(tmp_path):
+    """dev_auto_n.py: one preset body and one default-generator body; its first candidate is the
+    estimator's own choice (the script checks it), every candidate gives an N."""
+    out = tmp_path / "auto_n.json"
+    stdout = _run("dev/dev_auto_n.py", "--seeds", "1", "--presets", "hand", "--preset-sizes", "20", "--p", "0.4",
+                  "--default-sizes", "16", "--samples", "3000", "--out", str(out), timeout=240)
+    data = json.loads(out.read_text())
+    dev = load_script("dev/dev_auto_n.py")
+    assert [r["cell"] for r in data["rows"]] == ["hand", 0.4]
+    assert all(set(r["N"]) == {name for name, _ in dev.CANDIDATES} and r["N_ident"] >= 1 for r in data["rows"])
+    assert data["table"] in stdout and "| default (2 clusters, power 2) |" in stdout
+    assert "keep development seeds below 100" in _run("dev/dev_auto_n.py", "--first-seed", "1000", fail=True)
 
 
 def test_dev_dynamic_refuses_report_seeds():

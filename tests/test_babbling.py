@@ -93,6 +93,20 @@ def test_dynamic_babbling_threads_are_deterministic(arm):
     np.testing.assert_array_equal(a, b)
 
 
+def test_dynamic_babbling_centres_each_simulation_on_the_overall_mean(arm):
+    centred = babble_dynamic(arm, 10, seed=5, config=DynamicConfig(n_envs=2))
+    raw = babble_dynamic(arm, 10, seed=5, config=DynamicConfig(n_envs=2, center_runs=False))
+    halves = np.split(raw, 2)  # 5 samples each, as the two simulations recorded them
+    # each simulation moved by its own offset (its mean onto the overall one), nothing else
+    for got, part in zip(np.split(centred, 2), halves):
+        np.testing.assert_allclose(got - part, np.broadcast_to(raw.mean(0) - part.mean(0), part.shape), atol=1e-12)
+        np.testing.assert_allclose(got.mean(0), raw.mean(0), atol=1e-12)
+    assert not np.allclose(halves[0].mean(0), halves[1].mean(0))  # so the test could fail
+    one = DynamicConfig(n_envs=1)
+    np.testing.assert_array_equal(babble_dynamic(arm, 6, seed=5, config=one),
+                                  babble_dynamic(arm, 6, seed=5, config=DynamicConfig(n_envs=1, center_runs=False)))
+
+
 @needs_shared
 @pytest.mark.thirdparty
 def test_babbling_coupled_and_locked_joints():

@@ -91,6 +91,11 @@ class DynamicConfig:
     trapped at a joint limit), restart from a random posture — as an operator would."""
     n_envs: int = 1
     """Independent simulations (threads), each recording an equal share of the samples."""
+    center_runs: bool = True
+    """With n_envs > 1, shift each simulation's lengths so that its mean is the mean of all
+    samples. Simulations started alike settle in different regions of the posture space (on
+    musashi the two halves' mean lengths differ 15× more than one simulation's halves do), and
+    that shift between them would read as a correlation of every muscle it moves."""
 
 
 def babbling_ranges(model: mujoco.MjModel, n: int = 2000, seed: int = 0,
@@ -266,7 +271,11 @@ def babble_dynamic(model: mujoco.MjModel, n_samples: int, seed: int | None = 0,
                 futures = [pool.submit(_dynamic_worker, model, n, sq, cfg, lo, hi, bar)
                            for n, sq in zip(shares, seqs)]
                 parts = [f.result() for f in futures]
-    return np.concatenate(parts, axis=0)
+    out = np.concatenate(parts, axis=0)
+    if cfg.center_runs and len(parts) > 1:
+        overall = out.mean(axis=0)
+        out = np.concatenate([p - p.mean(axis=0) + overall for p in parts], axis=0)
+    return out
 
 
 def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:

@@ -94,7 +94,8 @@ class DynamicConfig:
     center_runs: bool = True
     """With n_envs > 1, shift each simulation's lengths so that its mean is the mean of all
     samples. Simulations started alike settle in different regions of the posture space (on
-    musashi the two halves' mean lengths differ 15× more than one simulation's halves do), and
+    musashi two simulations' mean lengths differ over ten times more than the two halves of one
+    simulation's samples do), and
     that shift between them would read as a correlation of every muscle it moves."""
 
 

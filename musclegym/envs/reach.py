@@ -27,8 +27,8 @@ MAX_LISTED_SITES = 12
 def _site_choices(spec: mujoco.MjSpec) -> str:
     """The model's named sites for an error message: all of them when there are few, else the
     count and the most distal ones (most joints between them and the world, then farthest from
-    it at the model's reference posture): a muscle model can have a thousand path sites, and
-    the distal ones are where a hand or fingertip would be."""
+    the model's first body at its reference posture): a muscle model can have a thousand path
+    sites, and the distal ones are where a hand or fingertip would be."""
     names = [s.name for s in spec.sites if s.name]
     if not names:
         return "the model has no named sites"

@@ -509,9 +509,10 @@ def test_dev_affinity_and_refuses_report_seeds(tmp_path):
 
 def test_dev_overlap_threshold_and_refuses_report_seeds(tmp_path):
     out = tmp_path / "dev.json"
-    stdout = _run("dev/dev_overlap_threshold.py", "--sizes", "24", "--p", "0.6", "--seeds", "1", "--samples", "3000",
-                  "--thresholds", "0.05", "0.3", "--n-jobs", "1", "--out", str(out))
-    (row,) = json.loads(out.read_text())["rows"]
+    stdout = _run("dev/dev_overlap_threshold.py", "--sizes", "24", "--p", "0.6", "hand", "--seeds", "1", "--samples",
+                  "3000", "--thresholds", "0.05", "0.3", "--n-jobs", "1", "--out", str(out))
+    row, preset = json.loads(out.read_text())["rows"]
+    assert (row["p"], preset["p"]) == (0.6, "hand") and "hand: " in stdout  # a preset by its name
     low, high = row["out"]["0.05"], row["out"]["0.3"]
     assert all(0.0 <= v <= 1.0 for v in (*low.values(), *high.values()))
     assert low["MR"] >= high["MR"]  # a lower share threshold adds memberships (and, on this body, recall)

@@ -1,8 +1,10 @@
 """Development experiment: which share makes a polyarticular muscle a member of a second group?
 (issue 16, overlap recall; docs/grouping.md §5.)
 
-For each synthetic development body (seeds 0–99 only), ``MuscleGrouper`` is fitted once with its
-defaults (true N); then the overlap stage alone
+For each synthetic development body (seeds 0–99 only; ``--p`` takes polyarticular fractions of
+the default generator and the realistic presets' names, ``hand``, ``shoulder``, ``generic``),
+``MuscleGrouper`` is fitted once with its defaults (the identifiable N, scored against the
+identifiable truth: joint groups with identical muscle sets count once); then the overlap stage alone
 (:func:`grouping.discovery.overlap.overlapping_groups`, with the fitted ICA memberships, the
 partition, the path distances and the lengths — its distance and dependence tests as in the
 estimator) is re-run at each candidate ``overlap_threshold``. Each grouping is scored on membership
@@ -30,28 +32,28 @@ class Args:
     """First synthetic body seed (keep within the development range 0–99)."""
     seeds: int = 6
     sizes: tuple[int, ...] = (50, 200)
-    p: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8)
+    p: tuple[float | str, ...] = (0.2, 0.4, 0.6, 0.8)
+    """Polyarticular fractions of the default generator, or realistic preset names."""
     samples: int = 20_000
     thresholds: tuple[float, ...] = THRESHOLDS
     n_jobs: int = 2
     out: str = "out/dev_overlap.json"
 
 
-def _body(p: float, size: int, seed: int, samples: int, thresholds) -> dict:
-    import mujoco
-
-    from envs_assets.synthetic import benchmark_spec, make_synthetic_body
+def _body(p: float | str, size: int, seed: int, samples: int, thresholds) -> dict:
+    from envs_assets.synthetic import benchmark_body
     from grouping.discovery.babbling import babble
     from grouping.discovery.estimator import MuscleGrouper
     from grouping.discovery.metrics import all_rates
     from grouping.discovery.overlap import overlap_memberships, overlapping_groups
     from grouping.discovery.spatial import muscle_distances
+    from grouping.discovery.truth import identifiable_truth
     from grouping.discovery.validate import split_unmoved
     from musclegym.model import muscle_names
 
     logging.disable(logging.WARNING)
-    xml, truth = make_synthetic_body(benchmark_spec(p, size, seed))
-    model = mujoco.MjModel.from_xml_string(xml)  # the generated body references no files
+    model, truth = benchmark_body(p, size, seed)
+    truth = {"groups": identifiable_truth(truth["groups"])[0]}  # identical muscle sets count once
     names = muscle_names(model)
     X = babble(model, samples, seed=seed).lengths
     moved, _ = split_unmoved(X, names)
@@ -87,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
         for p in args.p:
             cs = [r["out"][t] for r in rows if r["p"] == p]
             cells.append(" / ".join(f"{np.mean([c[k] for c in cs]):.3f}" for k in SCORES))
-        print(f"  threshold {t:5s} " + "   ".join(f"p={p:.1f}: {c}" for p, c in zip(args.p, cells)))
+        print(f"  threshold {t:5s} " + "   ".join(f"{p if isinstance(p, str) else f'p={p:.1f}'}: {c}"
+                                                   for p, c in zip(args.p, cells)))
     atomic_write_json(args.out, {"args": dataclasses.asdict(args), "rows": rows})
     return 0
 

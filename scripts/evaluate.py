@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
 import logging
 import math
 import os
@@ -34,13 +33,14 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 import gymnasium as gym
 import numpy as np
 import tyro
 
-from grouping.learn.evaluation import evaluate, model_policy, run_episode
+from grouping.learn.evaluation import evaluate, run_episode
+from grouping.learn.runs import RunFolderError, load_run_policy, make_run_env, run_info
 
 logger = logging.getLogger("evaluate")
 
@@ -77,94 +77,6 @@ class Args:
     """Output folder (default: MODEL_DIR/eval)."""
     progress: bool = True
     """Show a progress bar over episodes."""
-
-
-def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise SystemExit(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
-
-
-def _run_info(args: Args) -> dict[str, Any]:
-    """Env id, ``gym.make`` keywords, algorithm class and evaluation seeds of the run folder.
-
-    From the arguments first, then ``summary.json`` (``args``, as scripts/train.py writes it),
-    then ``grouping.json``. The env keywords follow scripts/train.py: ``observe_error`` on Pose
-    tasks, ``frame_skip`` and ``episode_steps`` (→ ``max_episode_steps``) when the run set them,
-    or ``env_kwargs`` when the summary stores them.
-    """
-    summary_path = args.model_dir / "summary.json"
-    summary = _read_json(summary_path) if summary_path.is_file() else {}
-    saved = summary.get("args", {})
-    grouping = args.model_dir / "grouping.json"
-    env_id = args.env or saved.get("env") or (_read_json(grouping).get("env") if grouping.is_file() else None)
-    if not env_id:
-        raise SystemExit(f"{args.model_dir}: no summary.json or grouping.json names the env: pass --env")
-    algo = args.algo or saved.get("algo")
-    if algo is None:
-        raise SystemExit(f"{args.model_dir}: no summary.json names the algorithm: pass --algo ppo or --algo sac")
-    if algo not in ("ppo", "sac"):
-        raise SystemExit(f"{summary_path}: algo {algo!r} is neither ppo nor sac")
-    if "env_kwargs" in summary:
-        kwargs = dict(summary["env_kwargs"])
-    else:
-        kwargs = {"observe_error": True} if saved.get("observe_error") and "Pose" in env_id else {}
-        if saved.get("frame_skip") is not None:
-            kwargs["frame_skip"] = int(saved["frame_skip"])
-        if saved.get("episode_steps") is not None:
-            kwargs["max_episode_steps"] = int(saved["episode_steps"])
-    if args.max_episode_steps is not None:
-        kwargs["max_episode_steps"] = args.max_episode_steps
-    # GroupedPPO saved the per-group learners; --advantage joint is SB3's PPO over a grouped policy
-    grouped_ppo = (algo == "ppo" and saved.get("obs") == "grouped" and saved.get("advantage") != "joint"
-                   if "obs" in saved else str(summary.get("variant", "")).startswith("grouped"))
-    return {
-        "env": env_id, "algo": algo, "env_kwargs": kwargs, "grouped_ppo": grouped_ppo,
-        "commands": summary.get("commands"),
-        "seed": args.seed if args.seed is not None else int(saved.get("eval_seed", 10_000)),
-        "episodes": args.episodes if args.episodes is not None else int(saved.get("eval_episodes") or 5),
-    }
-
-
-def make_env(env_id: str, env_kwargs: dict, command_kwargs: dict | None = None, **extra) -> gym.Env:
-    """The run's env, under its :class:`~grouping.learn.commands.GroupCommandAction` when it had one."""
-    env = gym.make(env_id, **env_kwargs, **extra)
-    if command_kwargs is not None:
-        from grouping.learn.commands import GroupCommandAction
-
-        env = GroupCommandAction(env, **command_kwargs)
-    return env
-
-
-def load_run(model_dir: Path, env_id: str, algo: str, env_kwargs: dict | None = None, grouped_ppo: bool = False):
-    """The model and (if saved) the frozen VecNormalize of a scripts/train.py run folder."""
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    import grouping.learn.policies  # noqa: F401  (the grouped policy classes model.zip refers to)
-
-    env_kwargs = dict(env_kwargs or {})
-    path = model_dir / "model.zip"
-    if not path.is_file():
-        raise SystemExit(f"{path}: no such file (a scripts/train.py run folder holds model.zip)")
-    cls = SAC if algo == "sac" else PPO
-    if grouped_ppo:
-        from grouping.learn.ppo import GroupedPPO as cls  # per-group advantages: its own class
-    model = cls.load(path, device="cpu")
-    expected = gym.make(env_id, **env_kwargs).observation_space.shape
-    if model.observation_space.shape != expected:
-        raise SystemExit(f"{path}: the model observes shape {model.observation_space.shape}, "
-                         f"{env_id} with {env_kwargs} gives {expected}")
-    normalizer = None
-    stats = model_dir / "vecnormalize.pkl"
-    if stats.is_file():
-        normalizer = VecNormalize.load(str(stats), DummyVecEnv([lambda: gym.make(env_id, **env_kwargs)]))
-        normalizer.training = False
-        normalizer.norm_reward = False
-    else:
-        logger.info("%s: no vecnormalize.pkl, observations are used raw", model_dir)
-    return model, normalizer
 
 
 def draw_length_errors(frame: np.ndarray, errors: np.ndarray, full_scale: float = 0.5) -> np.ndarray:
@@ -251,29 +163,26 @@ def main(argv: list[str] | None = None) -> dict:
     from musclegym.io import atomic_write_json
 
     torch.set_num_threads(1)
-    if not args.model_dir.is_dir():
-        raise SystemExit(f"{args.model_dir}: no such run folder")
-    run = _run_info(args)
-    env_id, algo, make_kwargs, n_episodes, seed = run["env"], run["algo"], run["env_kwargs"], run["episodes"], run["seed"]
-    if n_episodes < 1:
-        raise SystemExit(f"--episodes must be ≥ 1, got {n_episodes}")
-    if args.frame_every < 1:
-        raise SystemExit(f"--frame-every must be ≥ 1, got {args.frame_every}")
-    if args.video != "none" and not 0 <= args.video_episode < n_episodes:
-        raise SystemExit(f"--video-episode {args.video_episode} is not one of the {n_episodes} episode(s)")
-    model, normalizer = load_run(args.model_dir, env_id, algo, make_kwargs, run["grouped_ppo"])
-    command_kwargs = None
-    if run["commands"]:  # the run acted through group commands: the same wrapper, the same weights
-        from grouping.learn.commands import command_wrapper_kwargs
-
-        probe = gym.make(env_id, **make_kwargs)
-        command_kwargs = command_wrapper_kwargs(probe.unwrapped.model, run["commands"])
-        probe.close()
+    overrides = dict(env=args.env, algo=args.algo, seed=args.seed, episodes=args.episodes,
+                     max_episode_steps=args.max_episode_steps)
+    try:
+        run = run_info(args.model_dir, **overrides)
+        n_episodes = run["episodes"]
+        if n_episodes < 1:
+            raise SystemExit(f"--episodes must be ≥ 1, got {n_episodes}")
+        if args.frame_every < 1:
+            raise SystemExit(f"--frame-every must be ≥ 1, got {args.frame_every}")
+        if args.video != "none" and not 0 <= args.video_episode < n_episodes:
+            raise SystemExit(f"--video-episode {args.video_episode} is not one of the {n_episodes} episode(s)")
+        # the run's env (under the same group-command wrapper when it had one) and its policy
+        run, env, act = load_run_policy(args.model_dir, args.deterministic, **overrides)
+    except RunFolderError as err:
+        raise SystemExit(str(err)) from None
+    env_id, algo, make_kwargs, seed = run["env"], run["algo"], run["env_kwargs"], run["seed"]
+    command_kwargs = run["command_kwargs"]
     out = args.out or args.model_dir / "eval"
     out.mkdir(parents=True, exist_ok=True)
 
-    env = make_env(env_id, make_kwargs, command_kwargs)
-    act = model_policy(model, normalizer, args.deterministic)
     evaluation = evaluate(env, act, range(seed, seed + n_episodes), progress=args.progress)
     episodes = evaluation["episodes"]
     env.close()
@@ -281,7 +190,7 @@ def main(argv: list[str] | None = None) -> dict:
     video_path = None
     if args.video != "none":
         os.environ.setdefault("MUJOCO_GL", "egl")
-        renv = make_env(env_id, make_kwargs, command_kwargs, render_mode="rgb_array", width=args.width,
+        renv = make_run_env(env_id, make_kwargs, command_kwargs, render_mode="rgb_array", width=args.width,
                         height=args.height)
         frames: list[np.ndarray] = []
         recorded = run_episode(renv, act, seed + args.video_episode, frames=frames, frame_every=args.frame_every,
@@ -297,7 +206,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     result = {
         "model_dir": str(args.model_dir), "env": env_id, "env_kwargs": make_kwargs, "algo": algo,
-        "model_class": type(model).__name__, "normalized": normalizer is not None,
+        "model_class": run["model_class"], "normalized": run["normalized"],
         "deterministic": args.deterministic, "seeds": evaluation["seeds"],
         **{k: evaluation[k] for k in ("return_mean", "return_std", "length_mean")},
         "success_mean": evaluation["success"], "reached_mean": evaluation["reached"],

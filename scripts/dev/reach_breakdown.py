@@ -1,7 +1,8 @@
 """Development tool: what a Reach run's return is made of, beside the target-posture oracle's (issue 14).
 
 For each run folder of scripts/train.py, the run's own evaluation episodes (its ``eval_seed`` and
-``eval_episodes``, deterministic actions, as :mod:`scripts.evaluate` runs them) are split into
+``eval_episodes``, deterministic actions, as scripts/evaluate.py runs them:
+:func:`grouping.learn.runs.load_run_policy`) are split into
 the env's reward terms (``info["reward_*"]``, summed over each episode and averaged), and the same
 is done for the oracle on the same episodes and env keywords. The gap to the oracle's return is
 then the sum of its columns: the distance term; the success bonus (paid while every hand is
@@ -17,17 +18,11 @@ from __future__ import annotations
 import logging
 import shlex
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
 import tyro
-
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts"))
-
-import evaluate as evaluate_script  # noqa: E402  (scripts/evaluate.py: the run's own evaluation)
 
 logger = logging.getLogger(__name__)
 
@@ -85,14 +80,25 @@ def main(argv: list[str] | None = None) -> str:
     args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     import gymnasium as gym
+    import torch
 
     from grouping.learn.baselines import run_controller
+    from grouping.learn.evaluation import evaluate
+    from grouping.learn.runs import RunFolderError, load_run_policy
     from musclegym.io import atomic_write_text
+
+    torch.set_num_threads(1)
 
     rows, oracles = [], {}
     for run in args.runs:
-        with tempfile.TemporaryDirectory() as tmp:
-            result = evaluate_script.main([str(run), "--video", "none", "--no-progress", "--out", tmp])
+        try:  # the run's own evaluation episodes, as scripts/evaluate.py runs them
+            info, env, act = load_run_policy(run)
+        except RunFolderError as err:
+            raise SystemExit(str(err)) from None
+        result = evaluate(env, act, range(info["seed"], info["seed"] + info["episodes"]))
+        env.close()
+        result.update(env=info["env"], env_kwargs=info["env_kwargs"], reached_mean=result["reached"],
+                      success_mean=result["success"])
         if "reward_distance" not in result["reward_terms_mean"]:
             raise SystemExit(f"{run}: {result['env']} reports no reward_distance term: not a Reach task")
         key = (result["env"], repr(sorted(result["env_kwargs"].items())), tuple(result["seeds"]))

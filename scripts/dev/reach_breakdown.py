@@ -24,8 +24,6 @@ from typing import Annotated
 
 import tyro
 
-logger = logging.getLogger(__name__)
-
 
 @dataclass
 class Args:
@@ -55,7 +53,7 @@ def _row(name: str, ev: dict, oracle: dict | None) -> str:
     lost_ctrl = o_terms.get("reward_ctrl", 0.0) - terms.get("reward_ctrl", 0.0)
     # the oracle's bonus in the episodes the run never arrives in; the bonus it misses by
     # arriving later than the oracle, episode by episode; the rest of the lost bonus is steps
-    # it spent outside the threshold after it had arrived (negative: fewer than the oracle)
+    # it spent outside the threshold after it had arrived (negative where the oracle spent more)
     pairs = list(zip(ev["episodes"], oracle["episodes"]))
     never = sum(o["reward_terms"].get("reward_success", 0.0) for e, o in pairs if not e["reached"]) / len(pairs)
     late = bonus * sum(max(0, _first(e) - _first(o)) for e, o in pairs if e["reached"]) / len(pairs)
@@ -72,8 +70,8 @@ def _first(episode: dict) -> int:
 
 def _summary(result: dict) -> dict:
     return {"episodes": result["episodes"], "return": result["return_mean"], "reward_terms": result["reward_terms_mean"],
-            "first": result["first_success_step_mean"], "reached": result["reached_mean"],
-            "success": result["success_mean"], "final_error": result["final_error_mean"]}
+            "first": result["first_success_step_mean"], "reached": result["reached"],
+            "success": result["success"], "final_error": result["final_error_mean"]}
 
 
 def main(argv: list[str] | None = None) -> str:
@@ -97,8 +95,7 @@ def main(argv: list[str] | None = None) -> str:
             raise SystemExit(str(err)) from None
         result = evaluate(env, act, range(info["seed"], info["seed"] + info["episodes"]))
         env.close()
-        result.update(env=info["env"], env_kwargs=info["env_kwargs"], reached_mean=result["reached"],
-                      success_mean=result["success"])
+        result.update(env=info["env"], env_kwargs=info["env_kwargs"])
         if "reward_distance" not in result["reward_terms_mean"]:
             raise SystemExit(f"{run}: {result['env']} reports no reward_distance term: not a Reach task")
         key = (result["env"], repr(sorted(result["env_kwargs"].items())), tuple(result["seeds"]))

@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> dict:
     if args.video != "none":
         os.environ.setdefault("MUJOCO_GL", "egl")
         renv = make_run_env(env_id, make_kwargs, command_kwargs, render_mode="rgb_array", width=args.width,
-                        height=args.height)
+                            height=args.height)
         frames: list[np.ndarray] = []
         recorded = run_episode(renv, act, seed + args.video_episode, frames=frames, frame_every=args.frame_every,
                                render=frame_renderer(renv))

@@ -1,4 +1,4 @@
-"""Atomic file writes, shared by every layer (envs, grouping, scripts).
+"""Atomic file writes, and a JSON reader that names the file, shared by every layer (envs, grouping, scripts).
 
 A write goes to a temporary file in the destination folder, then ``os.replace``: a crash or a
 bad input never leaves a half-written file. Files get the usual permissions (0666 less the
@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_savez", "check_output_path",
-           "parse_key_values"]
+           "parse_key_values", "read_json"]
 
 
 def _umask() -> int:
@@ -76,6 +76,20 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, Path):
         return str(obj)
     raise TypeError(f"cannot write {type(obj).__name__} to JSON")
+
+
+def read_json(path: str | os.PathLike, error: type[Exception] = ValueError) -> Any:
+    """The JSON in ``path``; a missing file, invalid JSON or a binary file raise ``error`` with a
+    message that names the file (and the line and column of a syntax error)."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{path}: no such file")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise error(f"{path}: not valid JSON ({err.msg} at line {err.lineno} column {err.colno})") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a text JSON file") from None
 
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:

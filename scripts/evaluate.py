@@ -163,10 +163,9 @@ def main(argv: list[str] | None = None) -> dict:
     from musclegym.io import atomic_write_json
 
     torch.set_num_threads(1)
-    overrides = dict(env=args.env, algo=args.algo, seed=args.seed, episodes=args.episodes,
-                     max_episode_steps=args.max_episode_steps)
     try:
-        run = run_info(args.model_dir, **overrides)
+        run = run_info(args.model_dir, env=args.env, algo=args.algo, seed=args.seed, episodes=args.episodes,
+                       max_episode_steps=args.max_episode_steps)
         n_episodes = run["episodes"]
         if n_episodes < 1:
             raise SystemExit(f"--episodes must be ≥ 1, got {n_episodes}")
@@ -175,7 +174,7 @@ def main(argv: list[str] | None = None) -> dict:
         if args.video != "none" and not 0 <= args.video_episode < n_episodes:
             raise SystemExit(f"--video-episode {args.video_episode} is not one of the {n_episodes} episode(s)")
         # the run's env (under the same group-command wrapper when it had one) and its policy
-        run, env, act = load_run_policy(args.model_dir, args.deterministic, **overrides)
+        run, env, act = load_run_policy(run, args.deterministic)
     except RunFolderError as err:
         raise SystemExit(str(err)) from None
     env_id, algo, make_kwargs, seed = run["env"], run["algo"], run["env_kwargs"], run["seed"]

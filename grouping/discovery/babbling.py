@@ -272,11 +272,10 @@ def babble_dynamic(model: mujoco.MjModel, n_samples: int, seed: int | None = 0,
                 futures = [pool.submit(_dynamic_worker, model, n, sq, cfg, lo, hi, bar)
                            for n, sq in zip(shares, seqs)]
                 parts = [f.result() for f in futures]
-    out = np.concatenate(parts, axis=0)
     if cfg.center_runs and len(parts) > 1:
-        overall = out.mean(axis=0)
-        out = np.concatenate([p - p.mean(axis=0) + overall for p in parts], axis=0)
-    return out
+        overall = sum(p.sum(axis=0) for p in parts) / n_samples
+        parts = [p - p.mean(axis=0) + overall for p in parts]
+    return np.concatenate(parts, axis=0)
 
 
 def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:

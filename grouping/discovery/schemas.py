@@ -5,13 +5,12 @@ Readers check the shape and name the file and field that is wrong; writing goes 
 """
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Literal
 
+from musclegym.io import read_json
 from musclegym.model import did_you_mean
 
 __all__ = [
@@ -40,15 +39,7 @@ class GroupingFileError(ValueError):
 
 
 def _read_json(path: str | os.PathLike) -> Any:
-    path = Path(path)
-    if not path.is_file():
-        raise GroupingFileError(f"{path}: no such file")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise GroupingFileError(f"{path}: not valid JSON ({err.msg} at line {err.lineno} column {err.colno})") from None
-    except UnicodeDecodeError:
-        raise GroupingFileError(f"{path}: not a text JSON file") from None
+    return read_json(path, GroupingFileError)
 
 
 def _check_group_mapping(groups: Any, where: str) -> dict[str, list[str]]:

@@ -30,7 +30,7 @@ import numpy as np
 from grouping.learn.evaluation import Policy, evaluate
 from musclegym.controllers import ComputedMuscleControl, length_tracking_action
 
-__all__ = ["EVAL_SEEDS", "choose_rest_activation", "reference_returns", "REFERENCE_CONTROLLERS",
+__all__ = ["EVAL_SEEDS", "choose_rest_activation", "controller_policy", "reference_returns", "REFERENCE_CONTROLLERS",
            "REST_ACTIVATIONS", "run_controller"]
 
 EVAL_SEEDS = tuple(range(100, 120))
@@ -41,7 +41,11 @@ REST_SEEDS = tuple(range(50_000, 50_005))
 REFERENCE_CONTROLLERS = ("zero", "random", "proportional", "oracle")
 
 
-def _policy(env: gym.Env, controller: str, rng: np.random.Generator, gain: float, bias: float) -> Policy:
+def controller_policy(env: gym.Env, controller: str, rng: np.random.Generator | None = None, gain: float = 2.0,
+                      bias: float = 0.05) -> Policy:
+    """``act(obs)`` of a reference controller on ``env`` (one of :data:`REFERENCE_CONTROLLERS`), for
+    :func:`~grouping.learn.evaluation.evaluate`; ``rng`` draws the random controller's actions."""
+    rng = rng if rng is not None else np.random.default_rng(0)
     n = env.action_space.shape[0]
     if controller == "zero":
         return lambda obs: np.zeros(n, dtype=np.float32)
@@ -60,14 +64,13 @@ def run_controller(env: gym.Env, controller: str, seeds: Sequence[int], *, seed:
     """One reference controller on the episodes reset with ``seeds`` (:func:`~grouping.learn.evaluation.evaluate`):
     ``mean``/``std``/``returns`` of the return, the mean ``final_error``, the ``success`` rate and
     the share of episodes ``reached`` (success at some step), ``first_success_step`` (mean over
-    those), ``reward_terms`` (each ``info["reward_*"]`` term's episode sum, averaged) and the
-    ``episodes`` themselves (:func:`~grouping.learn.evaluation.run_episode`)."""
-    result = evaluate(env, _policy(env, controller, np.random.default_rng(seed), gain, bias), seeds)
+    those) and ``reward_terms`` (each ``info["reward_*"]`` term's episode sum, averaged)."""
+    result = evaluate(env, controller_policy(env, controller, np.random.default_rng(seed), gain, bias), seeds)
     final = result["final_error_mean"]
     return dict(mean=result["return_mean"], std=result["return_std"], returns=result["returns"],
                 final_error=float("nan") if final is None else final, success=result["success"],
                 reached=result["reached"], first_success_step=result["first_success_step_mean"],
-                reward_terms=result["reward_terms_mean"], episodes=result["episodes"])
+                reward_terms=result["reward_terms_mean"])
 
 
 def choose_rest_activation(env: gym.Env, candidates: Sequence[float] = REST_ACTIVATIONS,

@@ -12,12 +12,13 @@ Problems with a folder raise :class:`RunFolderError` naming the file and what is
 """
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+
+from musclegym.io import read_json
 
 __all__ = ["RunFolderError", "command_kwargs_of", "load_run", "load_run_policy", "make_run_env", "run_info"]
 
@@ -29,10 +30,7 @@ class RunFolderError(ValueError):
 
 
 def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise RunFolderError(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
+    return read_json(path, RunFolderError)
 
 
 def run_info(model_dir: str | Path, *, env: str | None = None, algo: str | None = None, seed: int | None = None,
@@ -121,7 +119,9 @@ def load_run(model_dir: str | Path, env_id: str, algo: str, env_kwargs: dict | N
     if grouped_ppo:
         from grouping.learn.ppo import GroupedPPO as cls  # per-group advantages: its own class
     model = cls.load(path, device="cpu")
-    expected = gym.make(env_id, **env_kwargs).observation_space.shape
+    probe = gym.make(env_id, **env_kwargs)
+    expected = probe.observation_space.shape
+    probe.close()
     if model.observation_space.shape != expected:
         raise RunFolderError(f"{path}: the model observes shape {model.observation_space.shape}, "
                              f"{env_id} with {env_kwargs} gives {expected}")
@@ -136,15 +136,16 @@ def load_run(model_dir: str | Path, env_id: str, algo: str, env_kwargs: dict | N
     return model, normalizer
 
 
-def load_run_policy(model_dir: str | Path, deterministic: bool = True, **overrides):
-    """``(info, env, act)`` of a run folder: :func:`run_info` (``overrides`` are its keywords),
-    the run's env and its policy (:func:`~grouping.learn.evaluation.model_policy`), ready for
+def load_run_policy(info: dict[str, Any], deterministic: bool = True):
+    """``(info, env, act)`` of a run folder read by :func:`run_info` (``info``; a copy is returned
+    with the model's class, whether it normalised and its group-command keywords), the run's env
+    and its policy (:func:`~grouping.learn.evaluation.model_policy`), ready for
     :func:`~grouping.learn.evaluation.evaluate` on ``range(info["seed"], info["seed"] + info["episodes"])``."""
     from grouping.learn.evaluation import model_policy
 
     import musclegym  # noqa: F401  (registers the env ids)
 
-    info = run_info(model_dir, **overrides)
+    info = dict(info)
     model, normalizer = load_run(info["model_dir"], info["env"], info["algo"], info["env_kwargs"], info["grouped_ppo"])
     info["model_class"] = type(model).__name__
     info["normalized"] = normalizer is not None

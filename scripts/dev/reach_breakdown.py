@@ -69,6 +69,7 @@ def _first(episode: dict) -> int:
 
 
 def _summary(result: dict) -> dict:
+    """The parts of an :func:`~grouping.learn.evaluation.evaluate` result the table reads."""
     return {"episodes": result["episodes"], "return": result["return_mean"], "reward_terms": result["reward_terms_mean"],
             "first": result["first_success_step_mean"], "reached": result["reached"],
             "success": result["success"], "final_error": result["final_error_mean"]}
@@ -80,9 +81,9 @@ def main(argv: list[str] | None = None) -> str:
     import gymnasium as gym
     import torch
 
-    from grouping.learn.baselines import run_controller
+    from grouping.learn.baselines import controller_policy
     from grouping.learn.evaluation import evaluate
-    from grouping.learn.runs import RunFolderError, load_run_policy
+    from grouping.learn.runs import RunFolderError, load_run_policy, run_info
     from musclegym.io import atomic_write_text
 
     torch.set_num_threads(1)
@@ -90,23 +91,19 @@ def main(argv: list[str] | None = None) -> str:
     rows, oracles = [], {}
     for run in args.runs:
         try:  # the run's own evaluation episodes, as scripts/evaluate.py runs them
-            info, env, act = load_run_policy(run)
+            info, env, act = load_run_policy(run_info(run))
         except RunFolderError as err:
             raise SystemExit(str(err)) from None
         result = evaluate(env, act, range(info["seed"], info["seed"] + info["episodes"]))
         env.close()
-        result.update(env=info["env"], env_kwargs=info["env_kwargs"])
         if "reward_distance" not in result["reward_terms_mean"]:
-            raise SystemExit(f"{run}: {result['env']} reports no reward_distance term: not a Reach task")
-        key = (result["env"], repr(sorted(result["env_kwargs"].items())), tuple(result["seeds"]))
-        if key not in oracles:  # one oracle per env configuration and episode set
-            env = gym.make(result["env"], **result["env_kwargs"])
-            ref = run_controller(env, "oracle", result["seeds"])
+            raise SystemExit(f"{run}: {info['env']} reports no reward_distance term: not a Reach task")
+        key = (info["env"], repr(sorted(info["env_kwargs"].items())), tuple(result["seeds"]))
+        if key not in oracles:  # one oracle per env configuration and episode set, evaluated alike
+            env = gym.make(info["env"], **info["env_kwargs"])
+            oracles[key] = _summary(evaluate(env, controller_policy(env, "oracle"), result["seeds"]))
             env.close()
-            oracles[key] = {"episodes": ref["episodes"], "return": ref["mean"], "reward_terms": ref["reward_terms"],
-                            "first": ref["first_success_step"], "reached": ref["reached"], "success": ref["success"],
-                            "final_error": ref["final_error"]}
-            rows.append(_row(f"oracle ({result['env'].split('/')[-1]})", oracles[key], None))
+            rows.append(_row(f"oracle ({info['env'].split('/')[-1]})", oracles[key], None))
         rows.append(_row(run.name, _summary(result), oracles[key]))
     header = ("| run | return | distance term | bonus steps | first step within | reached / success | final distance (cm) "
               "| gap to the oracle | of it: distance | bonus: never arrived | arrived later | left the target "

@@ -71,6 +71,15 @@ def test_beta_closed_form_matches_torch_in_value_and_gradient():
     g_ours = th.autograd.grad((ours.log_prob(x) + ours.entropy()).sum(), params, retain_graph=True)[0]
     g_theirs = th.autograd.grad((theirs.log_prob(x).sum(-1) + theirs.entropy().sum(-1)).sum(), params)[0]
     th.testing.assert_close(g_ours, g_theirs, rtol=1e-4, atol=1e-4)
+    # PPO's loss at ent_coef = 0 (the entropy times zero: its trigamma is skipped), and the entropy
+    # alone: each gradient is torch's
+    for w_logp, w_ent in ((1.0, 0.0), (0.0, 1.0), (1.0, -0.3)):
+        d = BetaDistribution(4).proba_distribution(params)
+        ref = th.distributions.Beta(d.alpha, d.beta)
+        g_ours = th.autograd.grad((w_logp * d.log_prob(x) + w_ent * d.entropy()).sum(), params, retain_graph=True)[0]
+        g_theirs = th.autograd.grad((w_logp * ref.log_prob(x).sum(-1) + w_ent * ref.entropy().sum(-1)).sum(),
+                                    params)[0]
+        th.testing.assert_close(g_ours, g_theirs, rtol=1e-4, atol=1e-4)
     # a new minibatch gets its own log B(α, β), not the last one's
     other = ours.proba_distribution(th.zeros(3, 8))
     th.testing.assert_close(other.log_prob_per_action(th.full((3, 4), 0.05)),

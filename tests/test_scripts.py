@@ -339,6 +339,9 @@ def test_bench_update(tmp_path):
     out = _run("bench/bench_update.py", "--env", "musclegym/ArmPose-v0", "--n-envs", "2", "--rollout", "64",
                "--batch-size", "32", "--n-epochs", "1", "--repeats", "1", cwd=tmp_path)
     assert "closed form" in out and "torch Beta" in out and "ratio torch Beta / closed form" in out
+    out = _run("bench/bench_update.py", "--env", "musclegym/ArmPose-v0", "--policy", "grouped", "--n-envs", "2",
+               "--rollout", "64", "--batch-size", "32", "--n-epochs", "1", "--repeats", "1", cwd=tmp_path)
+    assert "grouped Beta policy" in out and "ratio torch Beta, x[:, index] / closed form" in out
 
 
 def test_dev_affinity_fits_the_estimator():

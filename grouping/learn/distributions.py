@@ -54,6 +54,48 @@ def _per_action(name: str, value: float | Sequence[float], action_dim: int) -> n
     return arr
 
 
+class _LogBetaAndDigammas(th.autograd.Function):
+    """``log B(α, β)`` and ``ψ(α), ψ(β), ψ(α + β)`` in one pass, for the Beta's log-probability and entropy.
+
+    The gradient of ``lgamma`` is the digamma, the very values the entropy needs, so each is
+    computed once instead of twice; the trigamma (the digamma's gradient) only where the entropy
+    gets a gradient. PPO's loss has ``ent_coef · entropy``, and at SB3's default ``ent_coef = 0``
+    that gradient is all zeros: skipping it there changes nothing. Together these were a third of
+    a PPO update's time (scripts/bench/bench_update.py).
+    """
+
+    @staticmethod
+    def forward(ctx, a: th.Tensor, b: th.Tensor):
+        ab = a + b
+        lbeta = th.lgamma(a) + th.lgamma(b) - th.lgamma(ab)
+        psi_a, psi_b, psi_ab = th.digamma(a), th.digamma(b), th.digamma(ab)
+        ctx.save_for_backward(a, b, psi_a, psi_b, psi_ab)
+        ctx.set_materialize_grads(False)  # outputs nobody used get None, not zeros
+        return lbeta, psi_a, psi_b, psi_ab
+
+    @staticmethod
+    @th.autograd.function.once_differentiable
+    def backward(ctx, g_lbeta, g_psi_a, g_psi_b, g_psi_ab):
+        a, b, psi_a, psi_b, psi_ab = ctx.saved_tensors
+        grad_a, grad_b = th.zeros_like(a), th.zeros_like(b)
+        if g_lbeta is not None:
+            grad_a += g_lbeta * (psi_a - psi_ab)
+            grad_b += g_lbeta * (psi_b - psi_ab)
+        if _nonzero(g_psi_a):
+            grad_a += g_psi_a * th.polygamma(1, a)
+        if _nonzero(g_psi_b):
+            grad_b += g_psi_b * th.polygamma(1, b)
+        if _nonzero(g_psi_ab):
+            g = g_psi_ab * th.polygamma(1, a + b)
+            grad_a += g
+            grad_b += g
+        return (grad_a if ctx.needs_input_grad[0] else None), (grad_b if ctx.needs_input_grad[1] else None)
+
+
+def _nonzero(grad: th.Tensor | None) -> bool:
+    return grad is not None and bool(grad.any())
+
+
 class BetaDistribution(Distribution):
     """Independent Beta distributions on ``[0, 1]`` (see the module docstring).
 
@@ -76,7 +118,7 @@ class BetaDistribution(Distribution):
         self.alpha0, self.beta0, self.eps = alpha0, beta0, float(eps)
         # softplus^-1(a0 - 1): the network output 0 gives Beta(alpha0, beta0)
         self._offset = tuple(th.as_tensor(np.log(np.expm1(v - 1.0)), dtype=th.float32) for v in (a0, b0))
-        self._lbeta: th.Tensor | None = None
+        self._terms: tuple[th.Tensor, ...] | None = None
         self._torch_beta: th.distributions.Beta | None = None
 
     @property
@@ -92,7 +134,7 @@ class BetaDistribution(Distribution):
         off_a, off_b = (o.to(dtype=params.dtype, device=params.device) for o in self._offset)
         self.alpha = 1.0 + nn.functional.softplus(x_a + off_a)
         self.beta = 1.0 + nn.functional.softplus(x_b + off_b)
-        self._lbeta = None
+        self._terms = None
         self._torch_beta = None
         return self
 
@@ -109,12 +151,15 @@ class BetaDistribution(Distribution):
         # older SB3 releases (the version floor) set ``self.distribution = None`` in Distribution.__init__
         self._torch_beta = value
 
+    def _beta_terms(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+        # log B(α, β) and ψ(α), ψ(β), ψ(α + β), shared by the log-probability and the entropy of
+        # one minibatch: PPO's update asks for both (see _LogBetaAndDigammas)
+        if self._terms is None:
+            self._terms = _LogBetaAndDigammas.apply(self.alpha, self.beta)
+        return self._terms
+
     def _log_beta_function(self) -> th.Tensor:
-        # log B(α, β), shared by the log-probability and the entropy of one minibatch: PPO's update
-        # asks for both, and lgamma/digamma (with their gradients) were a third of its time
-        if self._lbeta is None:
-            self._lbeta = th.lgamma(self.alpha) + th.lgamma(self.beta) - th.lgamma(self.alpha + self.beta)
-        return self._lbeta
+        return self._beta_terms()[0]
 
     def _clamp(self, actions: th.Tensor) -> th.Tensor:
         return actions.clamp(self.eps, 1.0 - self.eps)
@@ -130,8 +175,8 @@ class BetaDistribution(Distribution):
 
     def entropy(self) -> th.Tensor:
         a, b = self.alpha, self.beta
-        h = (self._log_beta_function() - (a - 1.0) * th.digamma(a) - (b - 1.0) * th.digamma(b)
-             + (a + b - 2.0) * th.digamma(a + b))
+        lbeta, psi_a, psi_b, psi_ab = self._beta_terms()
+        h = lbeta - (a - 1.0) * psi_a - (b - 1.0) * psi_b + (a + b - 2.0) * psi_ab
         return h.sum(dim=-1)
 
     def sample(self) -> th.Tensor:

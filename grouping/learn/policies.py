@@ -171,7 +171,10 @@ class GroupedMLP(nn.Module):
     def forward(self, x: th.Tensor) -> th.Tensor:
         x = x[:, : self.input_dim]
         x = th.nn.functional.pad(x, (0, 1))
-        return self.net(x[:, self.gather])
+        # index_select of the flat index, not x[:, gather]: the same values, and 6x faster on CPU
+        # (advanced indexing with a 2-D index was a tenth of a grouped PPO update)
+        gathered = x.index_select(1, self.gather.reshape(-1))
+        return self.net(gathered.view(x.shape[0], *self.gather.shape))
 
 
 class GroupedHead(nn.Module):
@@ -199,7 +202,7 @@ class GroupedHead(nn.Module):
 
     def forward(self, latent: th.Tensor) -> th.Tensor:
         y = self.linear(latent)
-        return y.reshape(y.shape[0], -1)[:, self.position]
+        return y.reshape(y.shape[0], -1).index_select(1, self.position)
 
 
 class GroupedSum(nn.Module):

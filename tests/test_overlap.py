@@ -30,12 +30,14 @@ def _group_of(groups: dict, muscle: str) -> set[str]:
     return {g for g, ms in groups.items() if muscle in ms}
 
 
-def test_polyarticular_muscles_are_listed_in_both_of_their_groups(chain):
+@pytest.mark.parametrize("solver", ["fastica", "picard"])
+def test_polyarticular_muscles_are_listed_in_both_of_their_groups(chain, solver):
     from grouping.discovery.metrics import all_rates
 
     _, _, names, data, distances, truth = chain
     assert sorted(len(v) for v in truth.values()) == [5, 5, 6]  # the truth agrees: bi muscles in two groups
-    est = MuscleGrouper(n_groups=3, muscle_names=names, random_state=0).fit(data.lengths, distances=distances)
+    est = MuscleGrouper(n_groups=3, muscle_names=names, ica_solver=solver, random_state=0).fit(
+        data.lengths, distances=distances)
     mono = {k: {f"j{k}_m{i}" for i in range(4)} for k in range(3)}
     # the primary partition: each joint's monoarticular muscles together, each muscle once
     assert sorted(m for ms in est.primary_.values() for m in ms) == sorted(names)
@@ -64,9 +66,13 @@ def test_auto_finds_the_true_number_of_groups(chain, tmp_path):
     from grouping.cli import main
 
     spec, _, names, data, distances, _ = chain
-    est = MuscleGrouper(muscle_names=names, random_state=0).fit(data.lengths, distances=distances)  # n_groups=None
-    assert est.n_groups_ == 3 and len(est.primary_) == 3
-    assert est.n_groups_criterion_["criterion"] == "ica_source_gap" and est.n_groups_criterion_["gap"] > 0
+    for solver in ("fastica", "picard"):
+        est = MuscleGrouper(muscle_names=names, ica_solver=solver, random_state=0).fit(
+            data.lengths, distances=distances)  # n_groups=None
+        assert est.n_groups_ == 3 and len(est.primary_) == 3
+        assert est.n_groups_criterion_["criterion"] == "ica_source_gap" and est.n_groups_criterion_["gap"] > 0
+    with pytest.raises(ValueError, match="ica_solver"):
+        MuscleGrouper(n_groups=3, ica_solver="jade").fit(data.lengths, distances=distances)
     xml = tmp_path / "chain.xml"
     xml.write_text(spec.to_xml())
     out = tmp_path / "chain.json"

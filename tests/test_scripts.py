@@ -344,6 +344,11 @@ def test_bench_update(tmp_path):
     assert "grouped Beta policy" in out and "ratio torch Beta, x[:, index] / closed form" in out
 
 
+def test_bench_ica(tmp_path):
+    out = _run("bench/bench_ica.py", "--bodies", "arm", "--samples", "3000", "--repeats", "1", cwd=tmp_path)
+    assert "FastICA / Picard-O =" in out and "arm: 16 muscles" in out
+
+
 def test_dev_affinity_fits_the_estimator():
     """dev_affinity.py scores MuscleGrouper itself: its default candidate is the default estimator's
     fit, on the partition and with the overlap (no stage rebuilt by hand that could drift)."""

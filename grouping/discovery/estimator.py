@@ -24,6 +24,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from grouping.discovery.schemas import GROUPS_FORMAT
 from grouping.discovery.validate import split_unmoved
 from grouping.discovery.overlap import (
+    ICA_SOLVER,
     OVERLAP_DISTANCE,
     OVERLAP_MIN_R2,
     OVERLAP_THRESHOLD,
@@ -137,7 +138,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         batch_size: AutoEncoder minibatch size.
         hidden: AutoEncoder hidden layer width.
         overlap: ``ica``: besides its primary group a muscle joins every group from whose
-            independent sources (FastICA of the lengths) ≥ overlap_threshold of its variance
+            independent sources (ICA of the lengths) ≥ overlap_threshold of its variance
             comes (:mod:`grouping.discovery.overlap`; it assumes joints that move
             independently, as in posture babbling); ``none``: groups = the partition;
             ``auto`` (default): ``ica`` here, and in ``musclegym group`` ``ica`` for posture and
@@ -152,6 +153,10 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             (:func:`grouping.discovery.overlap.dependence_r2`); 0 turns the test off.
         source_purity: an independent source counts for a group only when ≥ this part of its
             loading mass lies in the group's primary members.
+        ica_solver: the ICA of the overlap and of the automatic N: ``picard`` (default:
+            python-picard's Picard-O with the extended density, run to convergence) or
+            ``fastica`` (scikit-learn's FastICA, 200 iterations, the default before issue 16;
+            :func:`grouping.discovery.overlap.source_shares`).
         progress: tqdm bars while training.
         random_state: seed (int, Generator or None), resolved in fit.
 
@@ -227,6 +232,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "overlap_distance": [Interval(Real, 0, None, closed="right")],  # inf turns the test off
         "overlap_min_r2": [Interval(Real, 0, 1, closed="both")],
         "source_purity": [Interval(Real, 0, 1, closed="both")],
+        "ica_solver": [StrOptions({"fastica", "picard"})],
         "progress": ["boolean"],
         "random_state": ["random_state", np.random.Generator],
     }
@@ -243,7 +249,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  batch_size: int = 100, hidden: int = 300, overlap: str = "auto",
                  overlap_threshold: float = OVERLAP_THRESHOLD, overlap_distance: float = OVERLAP_DISTANCE,
                  overlap_min_r2: float = OVERLAP_MIN_R2, source_purity: float = SOURCE_PURITY,
-                 progress: bool = False, random_state: int | None = None):
+                 ica_solver: str = ICA_SOLVER, progress: bool = False, random_state: int | None = None):
         self.n_groups = n_groups
         self.muscle_names = muscle_names
         self.connections = connections
@@ -274,6 +280,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.overlap_distance = overlap_distance
         self.overlap_min_r2 = overlap_min_r2
         self.source_purity = source_purity
+        self.ica_solver = ica_solver
         self.progress = progress
         self.random_state = random_state
 
@@ -379,7 +386,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         m = X.shape[1]
         self.source_shares_ = None
         if (self.overlap in ("ica", "auto") and not self._too_few(X)) or self._auto_groups():
-            self.source_shares_ = source_shares(X, random_state=seed)
+            self.source_shares_ = source_shares(X, solver=self.ica_solver, random_state=seed)
         if self._auto_groups():
             n_auto, crit = choose_n_groups(self.source_shares_, max_groups=max(1, m // int(self.min_x)))
             self.n_groups_, self.n_groups_criterion_ = n_auto, crit

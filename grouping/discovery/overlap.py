@@ -2,8 +2,8 @@
 
 Under posture babbling every joint moves independently, so a muscle's length is (nearly) a sum
 of contributions of the joint groups it spans, and muscles that share no joint are
-statistically independent. Independent component analysis (scikit-learn's
-:class:`~sklearn.decomposition.FastICA`) of the z-scored lengths recovers those independent
+statistically independent. Independent component analysis (python-picard's Picard-O, or
+scikit-learn's :class:`~sklearn.decomposition.FastICA`) of the z-scored lengths recovers those independent
 *sources* — the joint angles, and the non-linear functions of them that lengths carry — and its
 mixing matrix says how much of each muscle's variance each source explains:
 
@@ -87,6 +87,17 @@ MAX_ITER = 200
 rarely converges to its tolerance; 200 iterations give the same number of groups as 1000 on
 700-muscle development bodies at a fifth of the time."""
 
+ICA_SOLVER = "picard"
+"""The default ICA (issue 16, session 2026-12-23): Picard-O converges where FastICA's 200
+iterations stop short of its tolerance, so its sources are a fixed point rather than wherever the
+iterations stopped (which moved with the machine's BLAS). Chosen on development bodies: the same
+scores with the number of groups given, the automatic N as often within 1, 1.3–2× faster up to
+700 muscles; at 3000 muscles it is 13 % slower, and FastICA's shares gave an automatic N of 211
+for 55 groups (Picard-O: 55). docs/results.md, issue 16."""
+PICARD_MAX_ITER = 500
+PICARD_TOL = 1e-4
+"""Picard-O's gradient tolerance (python-picard's default is 1e-7)."""
+
 
 def _standardize(X: np.ndarray) -> np.ndarray:
     X = np.asarray(X, dtype=np.float64)
@@ -95,7 +106,7 @@ def _standardize(X: np.ndarray) -> np.ndarray:
 
 def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
                   max_samples: int = MAX_SAMPLES, max_sources: int = MAX_SOURCES,
-                  max_iter: int = MAX_ITER, random_state=None) -> np.ndarray:
+                  max_iter: int = MAX_ITER, solver: str = ICA_SOLVER, random_state=None) -> np.ndarray:
     """``share`` (muscles × sources): the part of each muscle's variance each ICA source explains.
 
     Args:
@@ -105,11 +116,15 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
             z-scored variance (at least 1, at most ``max_sources`` and the number of muscles).
         max_samples: ICA on a random subset of at most this many samples.
         max_sources: at most this many sources.
-        max_iter: FastICA iterations.
-        random_state: seed for the subset and FastICA.
+        max_iter: FastICA iterations (``solver="fastica"``).
+        solver: ``"picard"`` (default: python-picard's Picard-O with the extended density,
+            FastICA's fixed points reached by a quasi-Newton method, at most
+            ``PICARD_MAX_ITER`` iterations) or ``"fastica"`` (scikit-learn's, ``max_iter``
+            iterations, tolerance 1e-3).
+        random_state: seed for the subset and the ICA.
     """
-    from sklearn.decomposition import FastICA
-
+    if solver not in ("fastica", "picard"):
+        raise ValueError(f"solver must be 'fastica' or 'picard', got {solver!r}")
     if not 0 < explained_variance <= 1:
         raise ValueError(f"explained_variance must be in (0, 1], got {explained_variance}")
     rng = np.random.default_rng(random_state)
@@ -138,15 +153,22 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
     r = int(np.clip(r, 1, min(m, max_sources, len(Z) - 1, len(ev))))
     ev, V = np.maximum(ev[:r], 1e-12), V[:, :r]
     Y = Z @ (V / np.sqrt(ev))  # whitened principal components
-    # one BLAS thread: FastICA's products are small (r × samples), and on shared, busy cores
+    # one BLAS thread: the ICA's products are small (r × samples), and on shared, busy cores
     # OpenBLAS threads spin against each other (musashi: 26 s with 2 threads, 3 s with 1)
+    ica_seed = int(rng.integers(2**31 - 1))
     with warnings.catch_warnings(), threadpool_limits(1):
         warnings.simplefilter("ignore")  # FastICA's convergence warning: the shares are still usable
-        ica = FastICA(r, whiten=False, random_state=int(rng.integers(2**31 - 1)),
-                      max_iter=max_iter, tol=1e-3)
-        ica.fit(Y)
+        if solver == "picard":
+            from picard import picard
+
+            _, W, _ = picard(Y.T, ortho=True, extended=True, whiten=False, centering=False,
+                             max_iter=PICARD_MAX_ITER, tol=PICARD_TOL, random_state=ica_seed)
+        else:
+            from sklearn.decomposition import FastICA
+
+            W = FastICA(r, whiten=False, random_state=ica_seed, max_iter=max_iter, tol=1e-3).fit(Y).components_
     # Z ≈ S · (V √ev · W⁻¹)ᵀ: the mixing matrix in muscle space (muscles × sources)
-    A2 = ((V * np.sqrt(ev)) @ np.linalg.pinv(ica.components_)) ** 2
+    A2 = ((V * np.sqrt(ev)) @ np.linalg.pinv(W)) ** 2
     return A2 / np.maximum(A2.sum(axis=1, keepdims=True), 1e-300)
 
 

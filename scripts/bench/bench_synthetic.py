@@ -46,6 +46,7 @@ from typing import Literal
 import numpy as np
 
 from grouping.discovery.babbling import DynamicConfig
+from grouping.discovery.overlap import ICA_SOLVER
 
 logger = logging.getLogger("bench_synthetic")
 
@@ -87,6 +88,8 @@ class Args:
     """new / new_auto on dynamic babbling: this affinity instead of the dynamic mode's."""
     dynamic_overlap: Literal["ica", "none"] | None = None
     """new / new_auto on dynamic babbling: this overlap instead of the dynamic mode's."""
+    ica_solver: Literal["fastica", "picard"] = ICA_SOLVER
+    """new / new_auto: the ICA of the overlap and the automatic N (MuscleGrouper's ica_solver)."""
     paper_max_muscles: int = 50
     """Run paper / paper_plus only on bodies with at most this many muscles."""
     paper_seeds: int = 1
@@ -141,7 +144,8 @@ def _method_mode(method: str) -> tuple[str, str, int | None]:
 
 
 def _score(model, truth: dict, samples: int, seed: int, methods, n_groups=None,
-           dynamic: DynamicConfig | None = None, dynamic_settings: dict | None = None) -> dict:
+           dynamic: DynamicConfig | None = None, dynamic_settings: dict | None = None,
+           posture_settings: dict | None = None) -> dict:
     from grouping.discovery.babbling import babble
     from grouping.discovery.metrics import all_rates
     from grouping.discovery.spatial import muscle_distances
@@ -165,7 +169,7 @@ def _score(model, truth: dict, samples: int, seed: int, methods, n_groups=None,
         data, babble_s = datasets[key]
         start = time.perf_counter()
         try:
-            est = _grouper(base, n_true, names, mode, dynamic_settings if mode == "dynamic" else None)
+            est = _grouper(base, n_true, names, mode, dynamic_settings if mode == "dynamic" else posture_settings)
             est.set_params(random_state=seed)
             est.fit(data.lengths, distances=distances)
         except ValueError as err:  # e.g. the paper's feasibility on a tiny body
@@ -300,9 +304,10 @@ def _figure(table: dict, methods, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None) -> dict[tuple, dict]:
+def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None,
+                  ica_solver: str = ICA_SOLVER) -> dict[tuple, dict]:
     """Rows of an interrupted run, by (p, size, seed), when they scored the methods this run asks
-    for (with the same dynamic babbling settings, where it babbles dynamically)."""
+    for (with the same dynamic babbling settings, where it babbles dynamically, and ICA solver)."""
     done: dict[tuple, dict] = {}
     if not (resume and path.is_file()):
         return done
@@ -313,7 +318,8 @@ def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: 
         except json.JSONDecodeError:  # a line cut short by the interruption
             continue
         key = (row["p"], row["size"], row["seed"])
-        if key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting:
+        if (key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting
+                and row.get("ica_solver", "fastica") == ica_solver):  # rows before the option: FastICA
             done[key] = row
     return done
 
@@ -334,14 +340,15 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger(name).setLevel(logging.ERROR)
     jobs = _cells(args)
     settings = {k: v for k, v in (("combine", args.dynamic_combine), ("overlap", args.dynamic_overlap)) if v}
-    dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings=settings)
+    solver = {"ica_solver": args.ica_solver}
+    dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings={**settings, **solver}, posture_settings=solver)
     start = time.perf_counter()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_suffix(".partial.jsonl")
     # what the dynamic rows depend on beyond their names (None without dynamic babbling)
     dynamic_setting = ({"dynamic": dataclasses.asdict(args.dynamic), **settings} if args.dynamic_samples else None)
-    done = _load_partial(partial, jobs, args.resume, dynamic_setting)
+    done = _load_partial(partial, jobs, args.resume, dynamic_setting, args.ica_solver)
     if done:
         logger.info("resuming: %d of %d bodies already scored in %s", len(done), len(jobs), partial)
     rows = list(done.values())
@@ -352,6 +359,7 @@ def main(argv: list[str] | None = None) -> int:
                 delayed(_synthetic_row)(p, size, seed, args.samples, methods, **dynamic_kwargs)
                 for p, size, seed, methods in todo):
             row["dynamic_setting"] = dynamic_setting
+            row["ica_solver"] = args.ica_solver
             rows.append(row)
             log.write(json.dumps(row) + "\n")
             log.flush()

@@ -91,7 +91,7 @@ ICA_SOLVER = "picard"
 """The default ICA (issue 16, session 2026-12-23): Picard-O converges where FastICA's 200
 iterations stop short of its tolerance, so its sources are a fixed point rather than wherever the
 iterations stopped (which moved with the machine's BLAS). Chosen on development bodies: the same
-scores with the number of groups given, the automatic N as often within 1, 1.3–2× faster up to
+scores with the number of groups given, the automatic N as often within 1, 1.3–3.5× faster up to
 700 muscles; at 3000 muscles it is 13 % slower, and FastICA's shares gave an automatic N of 211
 for 55 groups (Picard-O: 55). docs/results.md, issue 16."""
 PICARD_MAX_ITER = 500

@@ -484,6 +484,13 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     assert rows[1000]["scores"]["dynsyn"]["PC"] == 0.123  # reused
     assert rows[1001]["methods"] == ["dynsyn"] and rows[1001]["scores"]["dynsyn"]["PC"] != 0.123  # recomputed
     assert not out.with_suffix(".partial.jsonl").exists()
+    # a row of the default estimator is reused only under the ICA solver it was scored with
+    bench = load_script("bench/bench_synthetic.py")
+    partial = tmp_path / "p.partial.jsonl"
+    partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "fastica"}) + "\n")
+    jobs = [(0.4, 16, 1000, ("new",))]
+    assert list(bench._load_partial(partial, jobs, True, None, "fastica")) == [(0.4, 16, 1000)]
+    assert bench._load_partial(partial, jobs, True, None, "picard") == {}
 
 
 def test_body_stats_table(tmp_path):

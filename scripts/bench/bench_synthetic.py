@@ -304,6 +304,11 @@ def _figure(table: dict, methods, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def _uses_ica(methods) -> bool:
+    """Whether any of ``methods`` is the default estimator (new*, whose overlap and automatic N use the ICA)."""
+    return any(_method_mode(m)[0].startswith("new") for m in methods)
+
+
 def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None,
                   ica_solver: str = ICA_SOLVER) -> dict[tuple, dict]:
     """Rows of an interrupted run, by (p, size, seed), when they scored the methods this run asks
@@ -318,8 +323,8 @@ def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: 
         except json.JSONDecodeError:  # a line cut short by the interruption
             continue
         key = (row["p"], row["size"], row["seed"])
-        if (key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting
-                and row.get("ica_solver", "fastica") == ica_solver):  # rows before the option: FastICA
+        same_ica = not _uses_ica(wanted.get(key, ())) or row.get("ica_solver", "fastica") == ica_solver  # older rows: FastICA
+        if key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting and same_ica:
             done[key] = row
     return done
 

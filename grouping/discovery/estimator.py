@@ -25,6 +25,7 @@ from grouping.discovery.schemas import GROUPS_FORMAT
 from grouping.discovery.validate import split_unmoved
 from grouping.discovery.overlap import (
     ICA_SOLVER,
+    ICA_SOLVERS,
     OVERLAP_DISTANCE,
     OVERLAP_MIN_R2,
     OVERLAP_THRESHOLD,
@@ -232,7 +233,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "overlap_distance": [Interval(Real, 0, None, closed="right")],  # inf turns the test off
         "overlap_min_r2": [Interval(Real, 0, 1, closed="both")],
         "source_purity": [Interval(Real, 0, 1, closed="both")],
-        "ica_solver": [StrOptions({"fastica", "picard"})],
+        "ica_solver": [StrOptions(set(ICA_SOLVERS))],
         "progress": ["boolean"],
         "random_state": ["random_state", np.random.Generator],
     }

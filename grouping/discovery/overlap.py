@@ -87,6 +87,8 @@ MAX_ITER = 200
 rarely converges to its tolerance; 200 iterations give the same number of groups as 1000 on
 700-muscle development bodies at a fifth of the time."""
 
+ICA_SOLVERS = ("picard", "fastica")
+"""The ICA solvers :func:`source_shares` runs."""
 ICA_SOLVER = "picard"
 """The default ICA (issue 16, session 2026-12-23): Picard-O converges where FastICA's 200
 iterations stop short of its tolerance, so its sources are a fixed point rather than wherever the
@@ -123,8 +125,8 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
             iterations, tolerance 1e-3).
         random_state: seed for the subset and the ICA.
     """
-    if solver not in ("fastica", "picard"):
-        raise ValueError(f"solver must be 'fastica' or 'picard', got {solver!r}")
+    if solver not in ICA_SOLVERS:
+        raise ValueError(f"solver must be one of {', '.join(ICA_SOLVERS)}, got {solver!r}")
     if not 0 < explained_variance <= 1:
         raise ValueError(f"explained_variance must be in (0, 1], got {explained_variance}")
     rng = np.random.default_rng(random_state)

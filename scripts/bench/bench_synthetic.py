@@ -46,7 +46,7 @@ from typing import Literal
 import numpy as np
 
 from grouping.discovery.babbling import DynamicConfig
-from grouping.discovery.overlap import ICA_SOLVER
+from grouping.discovery.overlap import ICA_SOLVER, ICA_SOLVERS
 
 logger = logging.getLogger("bench_synthetic")
 
@@ -88,7 +88,7 @@ class Args:
     """new / new_auto on dynamic babbling: this affinity instead of the dynamic mode's."""
     dynamic_overlap: Literal["ica", "none"] | None = None
     """new / new_auto on dynamic babbling: this overlap instead of the dynamic mode's."""
-    ica_solver: Literal["fastica", "picard"] = ICA_SOLVER
+    ica_solver: Literal[ICA_SOLVERS] = ICA_SOLVER
     """new / new_auto: the ICA of the overlap and the automatic N (MuscleGrouper's ica_solver)."""
     paper_max_muscles: int = 50
     """Run paper / paper_plus only on bodies with at most this many muscles."""

@@ -21,7 +21,7 @@ import tyro
 from scipy.optimize import linear_sum_assignment
 
 from grouping.discovery.babbling import babble
-from grouping.discovery.overlap import choose_n_groups, source_shares
+from grouping.discovery.overlap import ICA_SOLVERS, choose_n_groups, source_shares
 from grouping.discovery.pipeline import default_samples
 from musclegym.model import load_model
 
@@ -55,9 +55,9 @@ def _models(args: Args):
     for size in args.synthetic:
         import mujoco
 
-        from envs_assets.synthetic import SyntheticBodySpec, make_synthetic_body
+        from envs_assets.synthetic import benchmark_spec, make_synthetic_body
 
-        xml, _ = make_synthetic_body(SyntheticBodySpec(n_muscles=size, poly_fraction=0.4, seed=args.seed))
+        xml, _ = make_synthetic_body(benchmark_spec(0.4, size, args.seed))
         yield f"synthetic {size}", mujoco.MjModel.from_xml_string(xml)
 
 
@@ -68,13 +68,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
         X = babble(model, args.samples or default_samples("posture", model.nu), seed=args.seed).lengths
         row: dict = {"body": name, "muscles": X.shape[1]}
         shares = {}
-        for solver in ("fastica", "picard"):
+        for solver in ICA_SOLVERS:
             best = np.inf
             for _ in range(args.repeats):
                 start = time.perf_counter()
                 shares[solver] = source_shares(X, solver=solver, random_state=args.seed)
                 best = min(best, time.perf_counter() - start)
             row[f"{solver}_s"] = best
+            # at most M // 2 groups: MuscleGrouper's bound at its default min_x = 2
             row[f"{solver}_n"] = choose_n_groups(shares[solver], max_groups=max(1, X.shape[1] // 2))[0]
         row["sources"] = shares["fastica"].shape[1]
         row["matched_cosine"] = _matched_cosine(shares["fastica"], shares["picard"])

@@ -122,6 +122,8 @@ class Args:
     """Hidden widths: per group for grouped policies (default 24 for PPO, 64 64 for SAC), whole network for full ones (SB3's 64 64)."""
     critic: Literal["grouped", "full"] = "grouped"
     """Critic of a grouped policy: grouped (sum of per-group values) or full (dense)."""
+    critic_arch: list[int] | None = None
+    """Hidden widths of the critic alone (per group for a grouped critic, whole network for a dense one; default: those of --net-arch)."""
     action_dist: Literal["beta", "sigmoid", "gaussian"] = "beta"
     """PPO action distribution over the [0, 1] activations (gaussian: SB3's, clipped)."""
     observe_error: bool = True
@@ -291,6 +293,21 @@ def learning_rate(args: Args):
     return lambda progress_remaining: start * progress_remaining
 
 
+def net_arch_kwarg(args: Args) -> list[int] | dict[str, list[int]]:
+    """The policies' ``net_arch``: one list for actor and critic, or, with --critic-arch, SB3's
+    ``dict(pi=..., vf=...)`` (``qf`` for SAC) with the actor's default filled in (SB3's dense
+    networks take an absent ``pi`` as no hidden layer, not as their default)."""
+    if not args.critic_arch:
+        return list(args.net_arch)
+    if args.net_arch:
+        actor = list(args.net_arch)
+    elif args.obs == "grouped":
+        actor = [24] if args.algo == "ppo" else [64, 64]
+    else:
+        actor = [64, 64]
+    return {"pi": actor, ("qf" if args.algo == "sac" else "vf"): list(args.critic_arch)}
+
+
 def variant_name(args: Args) -> str:
     """What distinguishes this run's learner, for run names and tables."""
     parts = [args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"]
@@ -299,6 +316,10 @@ def variant_name(args: Args) -> str:
                      + ("-rest" if args.command_init == "rest" else ""))
     if args.use_sde:
         parts.append("sde")
+    if args.obs == "grouped" and args.critic != "grouped":
+        parts.append(f"critic{args.critic}")
+    if args.critic_arch:
+        parts.append("vf" + "x".join(str(w) for w in args.critic_arch))
     if args.lr_schedule != "constant":
         parts.append(f"lr{args.lr_schedule}")
     if args.train_env_kwarg:
@@ -399,8 +420,8 @@ def main(argv: list[str] | None = None) -> dict:
     if args.obs == "grouped":
         base = commands.policy_kwargs(layout) if commands is not None else layout.policy_kwargs()
         policy_kwargs = {**base, "critic": args.critic}
-    if args.net_arch:
-        policy_kwargs["net_arch"] = list(args.net_arch)
+    if args.net_arch or args.critic_arch:
+        policy_kwargs["net_arch"] = net_arch_kwarg(args)
 
     if args.algo == "ppo":
         action_dist = "gaussian" if args.use_sde else args.action_dist

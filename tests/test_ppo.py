@@ -200,6 +200,25 @@ def test_split_advantage_shares_the_global_reward_and_isolates_each_groups_gradi
         _model("split", policy_kwargs={**grouped_policy_kwargs(_venv(POSE), ARM), "critic": "full"})
 
 
+def test_shared_advantage_trains_a_dense_critic():
+    # a grouped actor with SB3's dense critic (critic="full"): the shared advantage's value is
+    # the dense critic's own (its G equal shares sum to it), and the update trains that critic
+    venv = _venv()
+    model = GroupedPPO(GroupedActorCriticPolicy, venv, advantage="shared", n_steps=16, batch_size=32, n_epochs=1,
+                       seed=0, device="cpu",
+                       policy_kwargs=grouped_policy_kwargs(venv, ARM, critic="full", net_arch=dict(pi=[8], vf=[32, 32])))
+    p = model.policy
+    obs = th.as_tensor(venv.reset(), dtype=th.float32)
+    latent_vf = p.mlp_extractor.forward_critic(p.extract_features(obs))
+    values, group_values = p.values_by_group(latent_vf)
+    th.testing.assert_close(values, p.predict_values(obs)[:, 0])
+    th.testing.assert_close(group_values.sum(dim=1), values)
+    assert group_values.shape == (obs.shape[0], p.n_groups)
+    before = [w.detach().clone() for w in p.mlp_extractor.value_net.parameters()]
+    model.learn(32)
+    assert any(not th.equal(b, w) for b, w in zip(before, p.mlp_extractor.value_net.parameters()))
+
+
 def test_reach_falls_back_to_the_shared_advantage(caplog):
     model = _model("per_group", env_id="musclegym/ArmReach-v0")
     with caplog.at_level("WARNING"):

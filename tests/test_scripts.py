@@ -585,3 +585,16 @@ def test_train_rllib(tmp_path):
     assert (run / "checkpoint" / "rllib_checkpoint.json").is_file()
     rows = (run / "progress.csv").read_text().splitlines()
     assert rows[0] == "iteration,env_steps,episode_return_mean,seconds" and len(rows) >= 2
+
+
+def test_train_critic_arch_sets_the_critic_alone():
+    """--critic-arch gives the critic its own widths; the actor keeps --net-arch or its default."""
+    train = load_script("train.py")
+    grouped = train.parse_args(["--obs", "grouped", "--critic", "full", "--critic-arch", "64", "64"])
+    assert train.net_arch_kwarg(grouped) == {"pi": [24], "vf": [64, 64]}
+    assert train.variant_name(grouped).endswith("criticfull-vf64x64")
+    full = train.parse_args(["--obs", "full", "--critic-arch", "128"])
+    assert train.net_arch_kwarg(full) == {"pi": [64, 64], "vf": [128]}
+    sac = train.parse_args(["--algo", "sac", "--net-arch", "32", "--critic-arch", "256", "256"])
+    assert train.net_arch_kwarg(sac) == {"pi": [32], "qf": [256, 256]}
+    assert train.net_arch_kwarg(train.parse_args(["--net-arch", "48"])) == [48]

@@ -466,6 +466,16 @@ class GroupedActorCriticPolicy(_ActivationDistMixin, ActorCriticPolicy):
             raise ValueError("per-group values need critic='grouped' (one value head per group)")
         return self.value_net.linear(latent_vf)[..., 0]
 
+    def values_by_group(self, latent_vf: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Total ``(B,)`` and per-group ``(B, G)`` values: the value heads' own with the grouped
+        critic; with the dense one its value in ``G`` equal shares (what the shared advantage
+        needs: the sum is the value; per-group advantages refuse a dense critic)."""
+        if self.critic_kind == "grouped":
+            group_values = self._group_values(latent_vf)
+            return group_values.sum(dim=1), group_values
+        values = self.value_net(latent_vf)[:, 0]
+        return values, values[:, None].expand(-1, self.n_groups) / self.n_groups
+
     def predict_group_values(self, obs: th.Tensor) -> th.Tensor:
         """Per-group values ``(B, G)`` (their sum is :meth:`predict_values`)."""
         features = self.extract_features(obs, self.vf_features_extractor)
@@ -478,7 +488,7 @@ class GroupedActorCriticPolicy(_ActivationDistMixin, ActorCriticPolicy):
         latent_pi, latent_vf = self.mlp_extractor(features)
         distribution = self._get_action_dist_from_latent(latent_pi)
         log_prob = self.group_sum(log_prob_per_action(distribution, actions))
-        return self._group_values(latent_vf), log_prob, distribution.entropy()
+        return self.values_by_group(latent_vf)[1], log_prob, distribution.entropy()
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = _with_group_parameters(self, super()._get_constructor_parameters(), vf=self.vf_arch)

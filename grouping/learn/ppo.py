@@ -246,22 +246,14 @@ class GroupedPPO(PPO):
         dist = p._get_action_dist_from_latent(latent_pi)
         actions = dist.get_actions()
         group_logp = p.group_sum(log_prob_per_action(dist, actions))
-        values, group_values = self._split_values(latent_vf)
+        values, group_values = p.values_by_group(latent_vf)
         return actions, values, group_values, group_logp
-
-    def _split_values(self, latent_vf: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        p = self.policy
-        if p.critic_kind == "grouped":
-            group_values = p._group_values(latent_vf)
-            return group_values.sum(dim=1), group_values
-        values = p.value_net(latent_vf)[:, 0]
-        return values, values[:, None].expand(-1, p.n_groups) / p.n_groups
 
     def _predict_values(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Total ``(B,)`` and per-group ``(B, G)`` values, without sampling an action (as SB3's
         ``predict_values``: bootstrapping leaves the random state alone)."""
         p = self.policy
-        return self._split_values(p.mlp_extractor.forward_critic(p.extract_features(obs, p.vf_features_extractor)))
+        return p.values_by_group(p.mlp_extractor.forward_critic(p.extract_features(obs, p.vf_features_extractor)))
 
     def _group_rewards(self, infos: list[dict], rewards: np.ndarray) -> np.ndarray | None:
         """``(E, G)`` per-group rewards (scaled as the env scaled ``rewards``), or None if they don't split.

@@ -66,6 +66,8 @@ from grouping.learn.controls import control_groups
 from grouping.learn.distributions import rest_dist_kwargs
 from grouping.learn.evaluation import evaluate, model_policy
 from grouping.learn.policies import (
+    GROUPED_PPO_ARCH,
+    GROUPED_SAC_ARCH,
     ActivationActorCriticPolicy,
     GroupedActorCriticPolicy,
     GroupedSACPolicy,
@@ -293,6 +295,10 @@ def learning_rate(args: Args):
     return lambda progress_remaining: start * progress_remaining
 
 
+#: SB3's own default hidden widths of its dense policies (ActorCriticPolicy, SACPolicy).
+SB3_DENSE_ARCH = {"ppo": (64, 64), "sac": (256, 256)}
+
+
 def net_arch_kwarg(args: Args) -> list[int] | dict[str, list[int]]:
     """The policies' ``net_arch``: one list for actor and critic, or, with --critic-arch, SB3's
     ``dict(pi=..., vf=...)`` (``qf`` for SAC) with the actor's default filled in (SB3's dense
@@ -302,9 +308,9 @@ def net_arch_kwarg(args: Args) -> list[int] | dict[str, list[int]]:
     if args.net_arch:
         actor = list(args.net_arch)
     elif args.obs == "grouped":
-        actor = [24] if args.algo == "ppo" else [64, 64]
+        actor = list(GROUPED_PPO_ARCH if args.algo == "ppo" else GROUPED_SAC_ARCH)
     else:
-        actor = [64, 64]
+        actor = list(SB3_DENSE_ARCH[args.algo])
     return {"pi": actor, ("qf" if args.algo == "sac" else "vf"): list(args.critic_arch)}
 
 

@@ -595,6 +595,8 @@ def test_train_critic_arch_sets_the_critic_alone():
     assert train.variant_name(grouped).endswith("criticfull-vf64x64")
     full = train.parse_args(["--obs", "full", "--critic-arch", "128"])
     assert train.net_arch_kwarg(full) == {"pi": [64, 64], "vf": [128]}
+    full_sac = train.parse_args(["--algo", "sac", "--obs", "full", "--critic-arch", "128"])
+    assert train.net_arch_kwarg(full_sac) == {"pi": [256, 256], "qf": [128]}
     sac = train.parse_args(["--algo", "sac", "--net-arch", "32", "--critic-arch", "256", "256"])
     assert train.net_arch_kwarg(sac) == {"pi": [32], "qf": [256, 256]}
     assert train.net_arch_kwarg(train.parse_args(["--net-arch", "48"])) == [48]

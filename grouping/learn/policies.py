@@ -63,6 +63,8 @@ __all__ = [
     "ActivationActorCriticPolicy",
     "GroupedSACPolicy",
     "grouped_policy_kwargs",
+    "GROUPED_PPO_ARCH",
+    "GROUPED_SAC_ARCH",
     "count_parameters",
 ]
 
@@ -268,7 +270,12 @@ class _GroupedMlpExtractor(nn.Module):
         return self.value_net(features)
 
 
-def _split_arch(net_arch: Any, default: list[int]) -> tuple[list[int], list[int]]:
+#: Default hidden widths of each group's sub-network: grouped PPO/A2C and grouped SAC policies.
+GROUPED_PPO_ARCH = (24,)
+GROUPED_SAC_ARCH = (64, 64)
+
+
+def _split_arch(net_arch: Any, default: Sequence[int]) -> tuple[list[int], list[int]]:
     if net_arch is None:
         return list(default), list(default)
     if isinstance(net_arch, Mapping):
@@ -416,7 +423,7 @@ class GroupedActorCriticPolicy(_ActivationDistMixin, ActorCriticPolicy):
         _init_groups(self, observation_space, action_space, obs_indices, action_indices, group_names, critic,
                      kwargs.get("use_sde", False))
         self._set_activation_dist(action_dist, action_dist_kwargs, action_space)
-        self.pi_arch, self.vf_arch = _split_arch(net_arch, [24])
+        self.pi_arch, self.vf_arch = _split_arch(net_arch, GROUPED_PPO_ARCH)
         super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, vf=self.vf_arch), activation_fn, *args, **kwargs)
 
     @property
@@ -556,7 +563,7 @@ class GroupedSACPolicy(SACPolicy):
     ):
         _init_groups(self, observation_space, action_space, obs_indices, action_indices, group_names, critic,
                      kwargs.get("use_sde", False))
-        self.pi_arch, self.qf_arch = _split_arch(net_arch, [64, 64])
+        self.pi_arch, self.qf_arch = _split_arch(net_arch, GROUPED_SAC_ARCH)
         super().__init__(observation_space, action_space, lr_schedule, dict(pi=self.pi_arch, qf=self.qf_arch), *args, **kwargs)
 
     def make_actor(self, features_extractor=None) -> Actor:

@@ -86,6 +86,26 @@ def test_auto_finds_the_true_number_of_groups(chain, tmp_path):
     assert set(trial["memberships"]["bi0"]) == {f"group{i}" for i, g in enumerate(trial["groups"]) if "bi0" in g}
 
 
+def test_log_cosh_density_gives_picards_own_sources_to_the_bit(chain):
+    """The density source_shares passes to Picard-O is python-picard's ``tanh``, minus a wasted exp."""
+    from picard import picard
+    from picard.densities import Tanh, check_density
+
+    from grouping.discovery.overlap import _LogCosh
+
+    check_density(_LogCosh())  # its score is the log-likelihood's derivative, and so on
+    Y = np.random.default_rng(0).standard_normal((3, 2000))
+    for name in ("log_lik", "score_and_der"):
+        np.testing.assert_array_equal(getattr(_LogCosh, name)(Y), getattr(Tanh(), name)(Y))
+    lengths = chain[3].lengths[:3000]
+    Z = (lengths - lengths.mean(axis=0)) / lengths.std(axis=0)
+    _, s, Vt = np.linalg.svd(Z, full_matrices=False)
+    white = (Z @ Vt[:6].T / s[:6]).T
+    kw = dict(ortho=True, extended=True, whiten=False, centering=False, tol=1e-4, random_state=0)
+    np.testing.assert_array_equal(picard(white, fun=_LogCosh(), check_fun=False, **kw)[1],
+                                  picard(white, fun="tanh", **kw)[1])
+
+
 def test_memberships_from_hand_made_shares():
     # 4 muscles, 3 sources; primary groups {0, 1}, {2, 3}; source 2 is mixed over both groups
     share = np.array([[0.9, 0.0, 0.1],

@@ -346,7 +346,7 @@ def test_bench_update(tmp_path):
 
 def test_bench_ica(tmp_path):
     out = _run("bench/bench_ica.py", "--bodies", "arm", "--samples", "3000", "--repeats", "1", cwd=tmp_path)
-    assert "FastICA / Picard-O =" in out and "arm: 16 muscles" in out
+    assert "FastICA / Picard-O =" in out and "arm: 16 muscles" in out and "the same shares: True" in out
 
 
 def test_dev_affinity_fits_the_estimator():

@@ -101,6 +101,27 @@ PICARD_TOL = 1e-4
 """Picard-O's gradient tolerance (python-picard's default is 1e-7)."""
 
 
+class _LogCosh:
+    """Picard-O's ``tanh`` density (``log 2cosh y``, up to a constant), as python-picard computes it.
+
+    python-picard's own ``Tanh`` computes, where numexpr is not installed, an ``exp`` it then
+    discards: a third of every loss evaluation, and the loss is most of the ICA's time (musashi:
+    2.8 of 5.5 s). This is the same arithmetic without it, so the sources are the same to the last
+    bit (``tests/test_overlap.py``), 1.2x faster. (numexpr's path would be faster still but rounds
+    otherwise, and the shares' fixed point then moves.)
+    """
+
+    @staticmethod
+    def log_lik(Y: np.ndarray) -> np.ndarray:
+        absY = np.abs(Y)
+        return absY + np.log1p(np.exp(-2.0 * absY))
+
+    @staticmethod
+    def score_and_der(Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        score = np.tanh(Y)
+        return score, 1.0 - score ** 2
+
+
 def _standardize(X: np.ndarray) -> np.ndarray:
     X = np.asarray(X, dtype=np.float64)
     return (X - X.mean(axis=0)) / X.std(axis=0)
@@ -163,8 +184,8 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
         if solver == "picard":
             from picard import picard
 
-            _, W, _ = picard(Y.T, ortho=True, extended=True, whiten=False, centering=False,
-                             max_iter=PICARD_MAX_ITER, tol=PICARD_TOL, random_state=ica_seed)
+            _, W, _ = picard(Y.T, fun=_LogCosh(), check_fun=False, ortho=True, extended=True, whiten=False,
+                             centering=False, max_iter=PICARD_MAX_ITER, tol=PICARD_TOL, random_state=ica_seed)
         else:
             from sklearn.decomposition import FastICA
 

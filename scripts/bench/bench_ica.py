@@ -6,7 +6,9 @@ then runs :func:`grouping.discovery.overlap.source_shares` with each solver in t
 seconds, their ratio, the automatic N each one's shares give
 (:func:`grouping.discovery.overlap.choose_n_groups`) and how alike the two sets of shares are
 (each source matched to its most similar one by the Hungarian method on the cosine of their
-``√share`` profiles over the muscles)::
+``√share`` profiles over the muscles). It also times Picard-O with python-picard's own ``tanh``
+density in place of ``overlap``'s (the same arithmetic and sources, without an ``exp`` that
+python-picard's numpy path computes and discards) and checks that the shares are the same::
 
     python scripts/bench/bench_ica.py                       # musashi, kengoro
     python scripts/bench/bench_ica.py --bodies musashi path/to/model.xml --synthetic 700
@@ -15,11 +17,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from unittest import mock
 
 import numpy as np
 import tyro
 from scipy.optimize import linear_sum_assignment
 
+from grouping.discovery import overlap
 from grouping.discovery.babbling import babble
 from grouping.discovery.overlap import ICA_SOLVERS, choose_n_groups, source_shares
 from grouping.discovery.pipeline import default_samples
@@ -77,13 +81,25 @@ def main(argv: list[str] | None = None) -> list[dict]:
             row[f"{solver}_s"] = best
             # at most M // 2 groups: MuscleGrouper's bound at its default min_x = 2
             row[f"{solver}_n"] = choose_n_groups(shares[solver], max_groups=max(1, X.shape[1] // 2))[0]
+        from picard.densities import Tanh
+
+        best = np.inf
+        with mock.patch.object(overlap, "_LogCosh", Tanh):  # the baseline: python-picard's density
+            for _ in range(args.repeats):
+                start = time.perf_counter()
+                own_tanh = source_shares(X, solver="picard", random_state=args.seed)
+                best = min(best, time.perf_counter() - start)
+        row["picard_tanh_s"] = best
+        row["picard_tanh_same"] = bool(np.array_equal(own_tanh, shares["picard"]))
         row["sources"] = shares["fastica"].shape[1]
         row["matched_cosine"] = _matched_cosine(shares["fastica"], shares["picard"])
         rows.append(row)
         print(f"{name:>14}: {row['muscles']} muscles, {row['sources']} sources; FastICA {row['fastica_s']:.2f} s "
               f"(auto N {row['fastica_n']}), Picard-O {row['picard_s']:.2f} s (auto N {row['picard_n']}); "
               f"FastICA / Picard-O = {row['fastica_s'] / row['picard_s']:.2f}x; "
-              f"matched sources' cosine {row['matched_cosine']:.3f}", flush=True)
+              f"matched sources' cosine {row['matched_cosine']:.3f}; Picard-O with python-picard's tanh "
+              f"{row['picard_tanh_s']:.2f} s ({row['picard_tanh_s'] / row['picard_s']:.2f}x, the same shares: "
+              f"{row['picard_tanh_same']})", flush=True)
     return rows
 
 

@@ -30,7 +30,10 @@ episodes and are drawn as horizontal lines. Outputs in ``<out>/``:
   oracle, else the proportional controller), env steps to reach the baseline's final return
   (first checkpoint of the seed-mean curve at or above it; the baseline is ``--baseline``, by
   default the first variant), actions per muscle, parameters, wall time, training env steps/s,
-* ``results.json`` — the same numbers, plus the exact command.
+* ``results.json`` — the same numbers, plus the exact command,
+* ``references.json`` — the reference controllers' returns, with the env, its keywords and the
+  episodes they ran on; a later invocation into the same folder with the same env, keywords,
+  episodes and controllers reuses them (as it reuses finished runs) instead of running them again.
 
 Example::
 
@@ -296,6 +299,25 @@ def plot(args: Args, grid: np.ndarray, curves: dict, successes: dict, stats: dic
     return buf.getvalue()
 
 
+def cached_references(args: Args, out: Path, seeds: tuple[int, ...]) -> dict:
+    """The reference controllers' returns on ``seeds``: from ``<out>/references.json`` when it was
+    written for the same env, keywords, episodes and controllers, else run and written there."""
+    key = {"env": args.env, "env_kwargs": reference_env_kwargs(args), "seeds": list(seeds),
+           "controllers": list(args.references)}
+    path = out / "references.json"
+    if path.exists():
+        try:
+            cached = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            cached = {}
+        if {k: cached.get(k) for k in key} == json.loads(json.dumps(key)):
+            logging.info("reference controllers: reusing %s", path)
+            return cached["references"]
+    refs = reference_returns(args.env, seeds=seeds, env_kwargs=key["env_kwargs"], controllers=args.references)
+    atomic_write_json(path, {**key, "references": refs})
+    return refs
+
+
 def main(argv: list[str] | None = None) -> dict:
     args, variants, extra = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -303,8 +325,7 @@ def main(argv: list[str] | None = None) -> dict:
     runs_dir = out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     seeds_eval = tuple(range(args.eval_seed, args.eval_seed + args.eval_episodes))
-    refs = reference_returns(args.env, seeds=seeds_eval, env_kwargs=reference_env_kwargs(args),
-                             controllers=args.references)
+    refs = cached_references(args, out, seeds_eval)
     logging.info("reference controllers on seeds %s: %s", seeds_eval,
                  ", ".join(f"{k} {v['mean']:.2f} ({v['success']:.0%})" for k, v in refs.items()))
 

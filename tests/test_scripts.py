@@ -271,6 +271,30 @@ def test_compare_reach_variants(tmp_path):
     assert summary["args"]["learning_rate"] == 3e-4 and summary["args"]["seed"] == 2
 
 
+def test_compare_reuses_the_reference_controllers_it_wrote(tmp_path, monkeypatch):
+    """references.json: the same env, keywords, episodes and controllers reuse it; any change reruns."""
+    compare = load_script("compare.py")
+    calls = []
+
+    def fake(env, seeds, env_kwargs, controllers):
+        calls.append((env, seeds, dict(env_kwargs), tuple(controllers)))
+        return {c: {"mean": float(len(calls)), "success": 0.0} for c in controllers}
+
+    monkeypatch.setattr(compare, "reference_returns", fake)
+    args = compare.parse_args(["--env", "musclegym/ArmReach-v1", "--out", str(tmp_path)])[0]
+    first = compare.cached_references(args, tmp_path, (100, 101))
+    assert len(calls) == 1 and json.loads((tmp_path / "references.json").read_text())["references"] == first
+    assert compare.cached_references(args, tmp_path, (100, 101)) == first and len(calls) == 1  # reused
+    compare.cached_references(args, tmp_path, (100, 102))  # other episodes
+    assert len(calls) == 2
+    other = compare.parse_args(["--env", "musclegym/ArmReach-v1", "--env-kwarg", "target_range=0.5",
+                                "--out", str(tmp_path)])[0]
+    assert compare.cached_references(other, tmp_path, (100, 102))["zero"]["mean"] == 3.0  # other keywords
+    (tmp_path / "references.json").write_text("{")  # a torn file is not trusted
+    compare.cached_references(other, tmp_path, (100, 102))
+    assert len(calls) == 4
+
+
 def test_every_built_in_variant_is_a_valid_train_command():
     """compare.py's built-in variants parse as train.py flags, and each is listed in its docstring."""
     compare, train = load_script("compare.py"), load_script("train.py")

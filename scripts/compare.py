@@ -310,7 +310,7 @@ def cached_references(args: Args, out: Path, seeds: tuple[int, ...]) -> dict:
             cached = json.loads(path.read_text())
         except json.JSONDecodeError:
             cached = {}
-        if {k: cached.get(k) for k in key} == json.loads(json.dumps(key)):
+        if "references" in cached and {k: cached.get(k) for k in key} == json.loads(json.dumps(key)):
             logging.info("reference controllers: reusing %s", path)
             return cached["references"]
     refs = reference_returns(args.env, seeds=seeds, env_kwargs=key["env_kwargs"], controllers=args.references)

@@ -293,6 +293,11 @@ def test_compare_reuses_the_reference_controllers_it_wrote(tmp_path, monkeypatch
     (tmp_path / "references.json").write_text("{")  # a torn file is not trusted
     compare.cached_references(other, tmp_path, (100, 102))
     assert len(calls) == 4
+    cached = json.loads((tmp_path / "references.json").read_text())
+    del cached["references"]  # the key without the numbers
+    (tmp_path / "references.json").write_text(json.dumps(cached))
+    compare.cached_references(other, tmp_path, (100, 102))
+    assert len(calls) == 5
 
 
 def test_every_built_in_variant_is_a_valid_train_command():

@@ -105,9 +105,10 @@ class _LogCosh:
     """Picard-O's ``tanh`` density (``log 2cosh y``, up to a constant), as python-picard computes it.
 
     python-picard's own ``Tanh`` computes, where numexpr is not installed, an ``exp`` it then
-    discards: a third of every loss evaluation, and the loss is most of the ICA's time (musashi:
-    2.8 of 5.5 s). This is the same arithmetic without it, so the sources are the same to the last
-    bit (``tests/test_overlap.py``), 1.2x faster. (numexpr's path would be faster still but rounds
+    discards: about a quarter of every loss evaluation, and the loss is half of the ICA's time
+    (musashi: 2.8 of 5.5 s). This is the same arithmetic without it, so the sources are the same to
+    the last bit (``tests/test_overlap.py``), and the ICA is 1.17-1.19x faster
+    (``scripts/bench/bench_ica.py``). (numexpr's path would be faster still but rounds
     otherwise, and the shares' fixed point then moves.)
     """
 

@@ -65,6 +65,16 @@ def _models(args: Args):
         yield f"synthetic {size}", mujoco.MjModel.from_xml_string(xml)
 
 
+def _best_time(X: np.ndarray, solver: str, args: Args) -> tuple[float, np.ndarray]:
+    """The best of ``args.repeats`` timings of :func:`source_shares` with ``solver``, and its shares."""
+    best = np.inf
+    for _ in range(args.repeats):
+        start = time.perf_counter()
+        shares = source_shares(X, solver=solver, random_state=args.seed)
+        best = min(best, time.perf_counter() - start)
+    return best, shares
+
+
 def main(argv: list[str] | None = None) -> list[dict]:
     args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
     rows = []
@@ -73,23 +83,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
         row: dict = {"body": name, "muscles": X.shape[1]}
         shares = {}
         for solver in ICA_SOLVERS:
-            best = np.inf
-            for _ in range(args.repeats):
-                start = time.perf_counter()
-                shares[solver] = source_shares(X, solver=solver, random_state=args.seed)
-                best = min(best, time.perf_counter() - start)
-            row[f"{solver}_s"] = best
+            row[f"{solver}_s"], shares[solver] = _best_time(X, solver, args)
             # at most M // 2 groups: MuscleGrouper's bound at its default min_x = 2
             row[f"{solver}_n"] = choose_n_groups(shares[solver], max_groups=max(1, X.shape[1] // 2))[0]
         from picard.densities import Tanh
 
-        best = np.inf
         with mock.patch.object(overlap, "_LogCosh", Tanh):  # the baseline: python-picard's density
-            for _ in range(args.repeats):
-                start = time.perf_counter()
-                own_tanh = source_shares(X, solver="picard", random_state=args.seed)
-                best = min(best, time.perf_counter() - start)
-        row["picard_tanh_s"] = best
+            row["picard_tanh_s"], own_tanh = _best_time(X, "picard", args)
         row["picard_tanh_same"] = bool(np.array_equal(own_tanh, shares["picard"]))
         row["sources"] = shares["fastica"].shape[1]
         row["matched_cosine"] = _matched_cosine(shares["fastica"], shares["picard"])

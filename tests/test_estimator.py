@@ -287,3 +287,26 @@ def test_presets_are_one_table_read_by_the_cli_and_the_scripts():
     for row, preset in (("paper", "paper-fast"), ("paper+", "paper+")):
         assert {k: ests[row].get_params()[k] for k in PRESETS[preset]} == PRESETS[preset], row
 
+
+
+def test_fit_keeps_no_copy_of_the_distances_and_recomputes_the_noisy_ones_exactly():
+    """At 10,000 muscles every M × M array is 800 MB: the fitted estimator holds the given
+    distances (not a copy), the affinity and W; ``distances_`` and ``spatial_weights_`` are
+    recomputed when read, equal to the noise and -β d of the spatial stage."""
+    from grouping.discovery.spatial import add_distance_noise, spatial_weights
+
+    X, d, _ = _planted()
+    est = MuscleGrouper(n_groups=3, random_state=0).fit(X, distances=d)
+    square = [k for k, v in vars(est).items()
+              if isinstance(v, np.ndarray) and v.shape == d.shape and v.dtype == np.float64]
+    assert sorted(square) == ["_plain_distances_", "affinity_", "functional_weights_"]
+    assert est._plain_distances_ is d
+    seed = np.random.default_rng(0).integers(0, 2**31 - 1, size=4 + est.n_restarts)[1]
+    noisy = add_distance_noise(d, est.distance_noise_std, int(seed))
+    np.testing.assert_array_equal(est.distances_, noisy)
+    S, beta = spatial_weights(noisy, np.abs(est.functional_weights_))
+    assert est.beta_ == beta * est.beta_scale
+    np.testing.assert_array_equal(est.spatial_weights_, S * est.beta_scale)
+    np.testing.assert_array_equal(d, _planted()[1])  # the given distances are not changed
+    with pytest.raises(AttributeError, match="distances_"):
+        MuscleGrouper().distances_

@@ -367,3 +367,94 @@ def test_refine_moves_the_muscle_left_on_the_wrong_side():
     grouper = MuscleGrouper(2, connections="func", refine=True, overlap="none", random_state=0)
     grouper.fit(X, functional_weights=A)
     assert grouper.refine_moves_ == 0 and sorted(map(sorted, grouper.primary_.values())) == [[0, 1, 2, 3], [4, 5, 6, 7]]
+
+
+def test_spectral_embedding_is_scikit_learns_to_the_bit_with_lu_in_place(monkeypatch):
+    """The embedding equals sklearn.manifold.spectral_embedding on A + 1e-9 exactly, and the
+    Laplacian reaches LAPACK in Fortran order (a C-ordered one is copied: 800 MB at 10,000 muscles)."""
+    import warnings
+
+    import scipy.linalg
+    from sklearn.manifold import spectral_embedding as sklearn_embedding
+
+    from grouping.discovery.partition import spectral_embedding
+
+    lu_inputs = []
+    lu_factor = scipy.linalg.lu_factor
+
+    def recording_lu_factor(a, **kwargs):
+        lu_inputs.append(a)
+        lu, piv = lu_factor(a, **kwargs)
+        assert np.shares_memory(lu, a)  # factorised in place
+        return lu, piv
+
+    monkeypatch.setattr(scipy.linalg, "lu_factor", recording_lu_factor)
+    W, d, _ = planted(n_groups=5, per_group=8, seed=5, noise=0.8)
+    A = muscle_affinity(W, d)
+    for rs, k in ((0, 5), (7, 3)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            ref = sklearn_embedding(A + 1e-9, n_components=k, eigen_solver="arpack", random_state=rs,
+                                    drop_first=False)
+        np.testing.assert_array_equal(spectral_embedding(A, k, rs), ref)
+    assert len(lu_inputs) == 2 and all(a.flags.f_contiguous for a in lu_inputs)
+
+
+@pytest.mark.parametrize("m", [3, 7, 600])
+def test_affinity_built_in_the_distances_memory_equals_the_allocating_path(m):
+    """``overwrite_distances``: the same affinity to the bit, in the distances' own memory; and
+    the median of an exactly symmetric matrix from its upper triangle equals the full one's."""
+    from grouping.discovery.affinity import _off_diagonal_median
+    from grouping.discovery.spatial import add_distance_noise
+
+    rng = np.random.default_rng(m)
+    c = rng.normal(size=(m, 3))
+    d = add_distance_noise(np.linalg.norm(c[:, None] - c[None], axis=-1), 0.1, 3)
+    F = np.abs(np.corrcoef(rng.normal(size=(50, m)), rowvar=False)).astype(np.float32)
+    np.fill_diagonal(F, 0.0)
+    off = d[~np.eye(m, dtype=bool)]
+    assert _off_diagonal_median(d) == np.median(off)
+    skew = d.copy()
+    skew[0, 1] += 0.5  # not symmetric: the full copy
+    assert _off_diagonal_median(skew) == np.median(skew[~np.eye(m, dtype=bool)])
+    for combine in ("additive", "gated"):
+        expect = muscle_affinity(F, d, "both", combine)
+        work = d.copy()
+        got = muscle_affinity(F, work, "both", combine, overwrite_distances=True)
+        assert got is work
+        np.testing.assert_array_equal(got, expect)
+
+
+def test_spectral_embedding_in_place_equals_the_copy_and_spares_asymmetric_input():
+    from grouping.discovery.partition import spectral_embedding, spectral_labels
+
+    W, d, _ = planted(n_groups=5, per_group=8, seed=2, noise=0.8)
+    A = muscle_affinity(W, d)
+    expect = spectral_embedding(A, 5, 0)
+    work = A.copy()
+    np.testing.assert_array_equal(spectral_embedding(work, 5, 0, overwrite_a=True), expect)
+    assert not np.array_equal(work, A)  # factorised in place
+    np.testing.assert_array_equal(spectral_labels(A.copy(), 5, 0, overwrite_a=True), baseline_partition("spectral", A, 5, 0))
+    skew = A.copy()
+    skew[0, 1] += 1e-3
+    kept = skew.copy()
+    spectral_embedding(skew, 5, 0, overwrite_a=True)
+    np.testing.assert_array_equal(skew, kept)  # not exactly symmetric: worked on a copy
+
+
+def test_estimator_with_spectral_in_place_gives_the_same_fit(monkeypatch):
+    """Above INPLACE_SPECTRAL_MIN_MUSCLES the affinity is factorised in place and built again:
+    the same labels, affinity and scores as the copying path."""
+    import grouping.discovery.estimator as estimator_module
+
+    W, d, truth = planted(n_groups=3, per_group=6, seed=4, noise=0.3)
+    X = np.random.default_rng(0).normal(size=(300, len(truth)))
+    fits = []
+    for threshold in (10**9, 0):
+        monkeypatch.setattr(estimator_module, "INPLACE_SPECTRAL_MIN_MUSCLES", threshold)
+        fits.append(MuscleGrouper(n_groups=3, overlap="none", random_state=0).fit(X, distances=d))
+    a, b = fits
+    np.testing.assert_array_equal(a.labels_, b.labels_)
+    np.testing.assert_array_equal(a.affinity_, b.affinity_)
+    assert a.score_ == b.score_ and a.restart_scores_ == b.restart_scores_
+    np.testing.assert_array_equal(a.distances_, b.distances_)

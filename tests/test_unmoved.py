@@ -103,3 +103,26 @@ def test_locked_joint_groups_the_rest_and_lists_the_unmoved(tmp_path):
     assert sorted(trial["unmoved"]) == locked and set(trial["unmoved_reasons"]) == set(locked)
     assert sorted(m for g in trial["primary"] for m in g) == sorted(set(names) - set(locked))
     assert trial["metrics"]["PC"] == 1.0
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_checks_by_column_blocks_equal_the_whole_array_and_name_the_muscle(monkeypatch, dtype):
+    """Statistics by blocks of columns (no float64 copy of float32 babbling) are the whole float64
+    array's to the bit, and a bad value in a later block still names its muscle."""
+    import grouping.discovery.validate as validate
+
+    rng = np.random.default_rng(0)
+    X = (0.3 + 0.01 * rng.normal(size=(500, 23))).astype(dtype)
+    X[:, 5] = 0.25  # unmoved
+    full = np.asarray(X, dtype=np.float64)
+    whole = validate._unmoved_mask(full, validate.UNMOVED_RTOL, validate.UNMOVED_REL_TO_MEDIAN)
+    monkeypatch.setattr(validate, "CHUNK_ELEMENTS", 500 * 4)  # blocks of 4 columns
+    blocks = validate._unmoved_mask(X, validate.UNMOVED_RTOL, validate.UNMOVED_REL_TO_MEDIAN)
+    np.testing.assert_array_equal(blocks[0], whole[0])
+    np.testing.assert_array_equal(blocks[1], full.std(axis=0))
+    moved, unmoved = split_unmoved(X, [f"m{i}" for i in range(23)])
+    assert list(unmoved) == ["m5"] and 5 not in moved
+    bad = X.copy()
+    bad[7, 21] = np.nan
+    with pytest.raises(BabblingError, match=r"'m21' has NaN or infinite lengths \(1 samples\)"):
+        split_unmoved(bad, [f"m{i}" for i in range(23)])

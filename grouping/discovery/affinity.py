@@ -41,8 +41,7 @@ def functional_affinity(functional_weights: np.ndarray) -> np.ndarray:
     array (one ``M × M`` allocation; ``W`` may be float32).
     """
     W = np.asarray(functional_weights)
-    square = W.ndim == 2 and W.shape[0] == W.shape[1] and np.allclose(np.diag(W), 0)
-    if square:
+    if _square_affinity(W):
         A = np.abs(W, dtype=np.float64)
     else:
         Wa = np.abs(W, dtype=np.float64)
@@ -52,11 +51,28 @@ def functional_affinity(functional_weights: np.ndarray) -> np.ndarray:
     return A
 
 
+def _exactly_symmetric(d: np.ndarray, block: int = 512) -> bool:
+    """``d == dᵀ`` entry for entry, row block by row block (no ``M × M`` temporary)."""
+    m = len(d)
+    return all(np.array_equal(d[a:a + block], d[:, a:a + block].T) for a in range(0, m, block))
+
+
 def _off_diagonal_median(d: np.ndarray) -> float:
-    """Median of the off-diagonal entries, row block by row block of one copy (no ``M × M`` mask)."""
+    """Median of the off-diagonal entries, row block by row block of one copy (no ``M × M`` mask).
+
+    An exactly symmetric ``d`` holds every value twice, and the median of that doubled list is
+    the median of the upper triangle's values, to the bit: then only the upper triangle is
+    copied (400 MB instead of 800 MB at 10,000 muscles)."""
     m = len(d)
     if m < 2:
         return float("nan")
+    if _exactly_symmetric(d):
+        off = np.empty(m * (m - 1) // 2, dtype=np.float64)
+        pos = 0
+        for i in range(m - 1):
+            off[pos:pos + m - 1 - i] = d[i, i + 1:]
+            pos += m - 1 - i
+        return float(np.median(off, overwrite_input=True))
     off = np.empty(m * (m - 1), dtype=np.float64)
     pos = 0
     for i in range(m):
@@ -99,9 +115,44 @@ def _symmetrize_(A: np.ndarray, block: int = 1024) -> np.ndarray:
     return A
 
 
+def _square_affinity(W: np.ndarray) -> bool:
+    """An ``M × M`` affinity (zero diagonal) rather than latent weights ``Nz × M``."""
+    return W.ndim == 2 and W.shape[0] == W.shape[1] and np.allclose(np.diag(W), 0)
+
+
+def _combine_into_distances(W: np.ndarray, d: np.ndarray, sigma: float, floor: float, combine: str,
+                            block: int = 256) -> np.ndarray:
+    """``muscle_affinity``'s additive or gated affinity built in ``d``'s memory, row block by row
+    block: a block's kernel reads only its own rows of ``d``, which are then overwritten. Each entry
+    is the same product or sum of the same two numbers as in the allocating path."""
+    m = len(d)
+    top = 0.0  # functional_affinity's scale: the largest |W| off the diagonal
+    for a in range(0, m, block):
+        F = np.abs(W[a:a + block], dtype=np.float64)
+        F[np.arange(len(F)), np.arange(a, a + len(F))] = 0.0
+        top = max(top, float(F.max()))
+    top = max(top, 1e-12)
+    for a in range(0, m, block):
+        F = np.abs(W[a:a + block], dtype=np.float64)
+        F[np.arange(len(F)), np.arange(a, a + len(F))] = 0.0
+        F /= top
+        K = _kernel_rows(d[a:a + block], sigma)
+        if combine == "gated":
+            F += floor
+            K *= F
+        else:
+            K *= floor
+            K += F
+        d[a:a + block] = K
+    _symmetrize_(d)
+    np.fill_diagonal(d, 0.0)
+    return np.clip(d, 0.0, None, out=d)
+
+
 def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray | None,
                     connections: str = "both", combine: str = "additive",
-                    spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE) -> np.ndarray:
+                    spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE,
+                    overwrite_distances: bool = False) -> np.ndarray:
     """A non-negative, symmetric ``M × M`` muscle affinity (zero diagonal) for the partitioners.
 
     Functional part ``F``: :func:`functional_affinity`. Spatial part: with ``"additive"`` and
@@ -120,7 +171,10 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
 
     Memory: the parts are combined in place (the gated kernel row block by row block), so
     beside the inputs the default holds one ``M × M`` float64 array (800 MB at 10,000 muscles)
-    plus, briefly, the off-diagonal distances for their median.
+    plus, briefly, the off-diagonal distances for their median. With ``overwrite_distances``
+    (float64 C-ordered distances and an ``M × M`` functional affinity) the affinity is built in
+    the distances' own memory, row block by row block, and returned in it: nothing ``M × M``
+    beside the inputs. The numbers are the same either way (tested).
     """
     if combine not in COMBINES:
         raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
@@ -133,6 +187,10 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
         # F + floor · K or (F + floor) · K row block by row block: no M × M kernel beside F
         d = np.asarray(distances, dtype=float)
         sigma = _kernel_sigma(d, spatial_scale)  # before F: its median copy is freed first
+        W = np.asarray(functional_weights)
+        if overwrite_distances and d is distances and d.flags.c_contiguous and _square_affinity(W) \
+                and W.shape == d.shape:
+            return _combine_into_distances(W, d, sigma, float(spatial_floor), combine)
         A = functional_affinity(functional_weights)
         if A.shape != d.shape:
             raise ValueError(f"functional affinity {A.shape} and distances {d.shape} differ in size")

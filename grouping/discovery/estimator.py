@@ -50,6 +50,7 @@ from grouping.discovery.partition import (
     normalized_cut,
     paper_partition,
     refine_normalized_cut,
+    spectral_labels,
 )
 
 logger = logging.getLogger(__name__)
@@ -62,6 +63,10 @@ METHODS = ("paper",) + tuple(BASELINES)
 MIN_SAMPLES_PER_MUSCLE = 10
 #: ``fit`` runs on one BLAS thread up to this many muscles (small products; see ``fit``).
 SINGLE_BLAS_THREAD_MUSCLES = 2000
+#: Above this many muscles spectral clustering factorises the affinity in place and the
+#: affinity is then built again (10,000 muscles: 800 MB less at the peak for a few seconds);
+#: the labels and ``affinity_`` are the same either way (tested).
+INPLACE_SPECTRAL_MIN_MUSCLES = 2000
 #: ``n_latent=None``: this many latent units, fewer for bodies with < 30 + N_g muscles.
 DEFAULT_LATENT = 30
 
@@ -181,7 +186,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         latent_labels_: group of each latent unit (paper method with an AutoEncoder), else None.
         functional_weights_: W (Nz × M) or the M × M affinity; None for Spac.
         spatial_weights_: -β d (M × M) with the noisy distances; None for Func.
-        distances_: the (noisy) distances used; beta_: β. None for Func.
+        distances_: the (noisy) distances used; beta_: β. None for Func. ``distances_`` and
+            ``spatial_weights_`` are recomputed from the given distances (kept, not copied) when
+            first read: the fit holds neither beyond the affinity (800 MB each at 10,000 muscles).
         affinity_: the M × M muscle affinity of the non-paper partitioners; None for paper.
         score_: Algorithm 1's objective for the paper method; the mean within-group affinity
             for the others. restart_scores_: one score per restart.
@@ -424,35 +431,79 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
 
     def _fit_spatial(self, distances, W, moved: np.ndarray, seed: int) -> np.ndarray | None:
         """Spatial connections (``distances_``, ``spatial_weights_``, ``beta_``); returns the
-        distances without the added noise (the overlap stage's spatial test uses them)."""
-        from grouping.discovery.spatial import add_distance_noise, spatial_weights, validate_distances
+        distances without the added noise (the overlap stage's spatial test uses them).
 
-        self.distances_ = self.spatial_weights_ = self.beta_ = None
+        The noisy distances are held only while the affinity is built (the ``paper`` method also
+        builds ``-β d`` then); afterwards ``distances_`` and ``spatial_weights_`` are recomputed
+        from the given distances and the noise's seed when first read. At 10,000 muscles each is
+        800 MB, and the partition needs neither."""
+        from grouping.discovery.spatial import spatial_beta, validate_distances
+
+        self.beta_ = self._plain_distances_ = self._distance_noise_seed_ = self._beta_unscaled_ = None
+        self._distances_ = self._spatial_weights_ = None
         if self.connections not in ("spac", "both"):
             return None
         if distances is None:
             raise ValueError(f"connections={self.connections!r} needs the muscle distance matrix (fit(X, distances=...))")
-        d = validate_distances(distances, self.n_features_in_)
+        d = validate_distances(distances, self.n_features_in_)  # not a copy when it is valid as given
         if self.unmoved_:
             d = d[np.ix_(moved, moved)]
-        plain = d
+        self._plain_distances_, self._distance_noise_seed_ = d, seed
+        noisy = self._noisy_distances()
+        self._beta_unscaled_ = spatial_beta(W, noisy)
+        self.beta_ = self._beta_unscaled_ * float(self.beta_scale)
+        self._distances_ = noisy  # until the affinity is built
+        return d
+
+    def _noisy_distances(self) -> np.ndarray:
+        from grouping.discovery.spatial import add_distance_noise
+
+        d = self._plain_distances_
         if self.distance_noise_std and self.distance_noise_std > 0:
-            d = add_distance_noise(d, float(self.distance_noise_std), seed)
-        self.distances_ = d
-        S, beta = spatial_weights(d, np.abs(W) if W is not None else None)
-        self.beta_ = beta * float(self.beta_scale)
-        S *= float(self.beta_scale)  # in place: S is M × M (800 MB at 10,000 muscles)
-        self.spatial_weights_ = S
-        return plain
+            return add_distance_noise(d, float(self.distance_noise_std), self._distance_noise_seed_)
+        return d
+
+    def _check_spatial_fitted(self, name: str) -> None:
+        if "_plain_distances_" not in vars(self):  # as an unset fitted attribute would
+            raise AttributeError(f"{type(self).__name__} has no attribute {name!r} before fit")
+
+    @property
+    def distances_(self) -> np.ndarray | None:
+        """The (noisy) distances used; None for Func (see :meth:`_fit_spatial`)."""
+        self._check_spatial_fitted("distances_")
+        if self._distances_ is None and self._plain_distances_ is not None:
+            self._distances_ = self._noisy_distances()
+        return self._distances_
+
+    @property
+    def spatial_weights_(self) -> np.ndarray | None:
+        """``-β d`` (zero diagonal) on the noisy distances, times ``beta_scale``; None for Func."""
+        self._check_spatial_fitted("spatial_weights_")
+        if self._spatial_weights_ is None and self._plain_distances_ is not None:
+            S = -self._beta_unscaled_ * np.asarray(self.distances_, dtype=float)
+            np.fill_diagonal(S, 0.0)
+            S *= float(self.beta_scale)
+            self._spatial_weights_ = S
+        return self._spatial_weights_
 
     def _fit_affinity(self, W) -> np.ndarray | None:
         """The affinity stage (:func:`grouping.discovery.affinity.muscle_affinity`) for the library
         partitioners; None for Algorithm 1, which reads the relational graph of W and S instead."""
         if self.method == "paper":
             return None
+        A = self._build_affinity(W, self._distances_)
+        self._distances_ = None  # recomputed when read (the affinity may now hold its memory)
+        return A
+
+    def _build_affinity(self, W, noisy: np.ndarray | None = None) -> np.ndarray:
+        """The affinity from W and the noisy distances (drawn again when not given); built in
+        the noisy distances' memory when they are a private copy."""
+        if noisy is None and self._plain_distances_ is not None:
+            noisy = self._noisy_distances()
         combine = "additive" if self.combine == "auto" else self.combine
-        return muscle_affinity(W, self.distances_, self.connections, combine=combine,
-                               spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale))
+        return muscle_affinity(W, noisy, self.connections, combine=combine,
+                               spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale),
+                               overwrite_distances=noisy is not None and noisy is not self._plain_distances_)
 
     def _fit_partition(self, W, n_groups: int, seeds: list[int]) -> np.ndarray:
         """Partition: primary labels of the moved muscles, 0.. in order of first appearance."""
@@ -460,7 +511,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         if self.method == "paper":
             labels = self._fit_paper(W, n_groups, seeds[3:-1])
         else:
-            labels = self._fit_baseline(self.affinity_, n_groups, seeds[2:-1])
+            labels = self._fit_baseline(self.affinity_, W, n_groups, seeds[2:-1])
         return _relabel(labels)
 
     def _fit_groups(self, X: np.ndarray, labels: np.ndarray, names, moved: np.ndarray, plain_d, seed: int) -> None:
@@ -554,10 +605,18 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.score_ = float(score)
         return lab[:m]
 
-    def _fit_baseline(self, A: np.ndarray, n_groups: int, seeds: list[int]) -> np.ndarray:
+    def _fit_baseline(self, A: np.ndarray, W, n_groups: int, seeds: list[int]) -> np.ndarray:
         # randomized partitioners restart; the lowest normalized cut wins
         runs = seeds[: int(self.n_restarts)] if self.method in RANDOMIZED_BASELINES else seeds[:1]
         results = []
+        if self.method == "spectral" and len(A) > INPLACE_SPECTRAL_MIN_MUSCLES:
+            labels = spectral_labels(A, n_groups, runs[0], overwrite_a=True)
+            # the partition factorised the affinity in place: let it go before it is built again
+            del A
+            self.affinity_ = None
+            A = self.affinity_ = self._build_affinity(W)
+            runs = []
+            results.append((normalized_cut(A, labels), labels))
         for s in runs:
             labels = baseline_partition(self.method, A, n_groups, s)
             results.append((normalized_cut(A, labels), labels))

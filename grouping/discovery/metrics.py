@@ -181,7 +181,7 @@ def _indicator(groups: list[Sequence[str]], index: dict[str, int]):
 
 
 def pair_consistency(truth_groups: Mapping[str, Sequence[str]], proposed_groups,
-                     muscle_names: Sequence[str] | None = None, *, chunk: int = 2048) -> float:
+                     muscle_names: Sequence[str] | None = None, *, chunk: int = 512) -> float:
     """Pair consistency (PC): balanced accuracy over the pairs the truth decides (module doc).
 
     ``muscle_names`` is the set of muscles judged (default: every muscle named in the truth or

@@ -51,6 +51,7 @@ from grouping.discovery.affinity import (  # noqa: F401
     COMBINES,
     SPATIAL_FLOOR,
     SPATIAL_SCALE,
+    _exactly_symmetric,
     functional_affinity,
     muscle_affinity,
     spatial_kernel,
@@ -71,6 +72,7 @@ __all__ = [
     "functional_affinity",
     "spatial_kernel",
     "spectral_embedding",
+    "spectral_labels",
     "baseline_partition",
     "BASELINES",
     "labels_to_groups",
@@ -372,23 +374,41 @@ def _cluster_qr(vectors: np.ndarray) -> np.ndarray:
     return np.abs(vectors @ (ut @ v.conj())).argmax(axis=1)
 
 
-def spectral_embedding(A: np.ndarray, n_components: int, random_state=None, eps: float = 1e-9) -> np.ndarray:
+def spectral_embedding(A: np.ndarray, n_components: int, random_state=None, eps: float = 1e-9,
+                       overwrite_a: bool = False) -> np.ndarray:
     """The spectral embedding (``M × n_components``) of a dense affinity, as
     :class:`sklearn.cluster.SpectralClustering` computes it for ``affinity="precomputed"`` on
     ``A + eps`` (ARPACK shift-invert on the normalized Laplacian, ``v0`` from ``random_state``,
     rows divided by √degree, deterministic signs) — with one ``M × M`` work matrix: ``eps`` is
     added in it, not in a copy of ``A``, and the Laplacian is LU-factorised in place (scikit-learn
     holds ``A + eps``, its Laplacian, ``L + 1e-5 I`` and its LU: 4 copies, 3.2 GB at 10,000 muscles).
+    The work matrix is in Fortran order, LAPACK's: a C-ordered one is copied by ``lu_factor``
+    (another 800 MB at 10,000 muscles), whatever its ``overwrite_a`` says. With ``overwrite_a``
+    and an exactly symmetric, C-ordered float64 ``A`` the work matrix is ``A`` itself (its
+    transpose, Fortran-ordered, holds the same numbers): no ``M × M`` copy, and ``A`` is
+    destroyed. The embedding is the same either way (tested).
     """
     from scipy.linalg import lu_factor, lu_solve
     from scipy.sparse.linalg import LinearOperator, eigsh
     from sklearn.utils import check_random_state
 
+    A = np.asarray(A, dtype=np.float64)
     m = len(A)
-    L = np.array(A, dtype=np.float64, order="C", copy=True)
+    # the degrees of A + eps (zero diagonal) summed row after row, as the column sums of a
+    # C-ordered array are (scipy.sparse.csgraph.laplacian(normed=True), dense): those of the
+    # Fortran-ordered work matrix would be summed pairwise and round otherwise
+    w = np.zeros(m)
+    row = np.empty(m)
+    for i in range(m):
+        np.add(A[i], eps, out=row)
+        row[i] = 0.0
+        w += row
+    if overwrite_a and A.flags.c_contiguous and A.flags.writeable and _exactly_symmetric(A):
+        L = A.T
+    else:
+        L = np.array(A, dtype=np.float64, order="F", copy=True)
     L += eps
     np.fill_diagonal(L, 0.0)
-    w = L.sum(axis=0)  # scipy.sparse.csgraph.laplacian(normed=True), dense
     isolated = w == 0
     w = np.where(isolated, 1.0, np.sqrt(w))
     L /= w
@@ -412,6 +432,14 @@ def spectral_embedding(A: np.ndarray, n_components: int, random_state=None, eps:
     rows = np.arange(len(emb))
     emb *= np.sign(emb[rows, np.abs(emb).argmax(axis=1)])[:, None]
     return emb.T
+
+
+def spectral_labels(A: np.ndarray, n_groups: int, random_state=None, overwrite_a: bool = False) -> np.ndarray:
+    """The labels of :func:`_spectral`; with ``overwrite_a`` the embedding may factorise ``A`` in
+    place (:func:`spectral_embedding`), so ``A`` must be rebuilt before it is read again."""
+    if n_groups < 1 or n_groups > len(A):
+        raise PartitionError(f"cannot split {len(A)} muscles into {n_groups} groups")
+    return _cluster_qr(spectral_embedding(A, n_groups, random_state, overwrite_a=overwrite_a)).astype(np.int64)
 
 
 def _spectral(A: np.ndarray, n_groups: int, random_state=None) -> np.ndarray:

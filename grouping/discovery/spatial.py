@@ -116,7 +116,10 @@ def add_distance_noise(d: np.ndarray, std: float = 0.1, rng: np.random.Generator
 
 def validate_distances(d: np.ndarray, n_muscles: int, where: str = "distance matrix",
                        atol: float = 1e-8) -> np.ndarray:
-    """Check a user distance matrix: ``M × M``, finite, symmetric, ≥ 0; diagonal set to 0."""
+    """Check a user distance matrix: ``M × M``, finite, symmetric, ≥ 0; diagonal set to 0.
+
+    Returns ``d`` itself (no copy: 800 MB at 10,000 muscles) when it is float64 with a zero
+    diagonal already, else a float64 copy with the diagonal set to 0."""
     d = np.asarray(d, dtype=float)
     if d.shape != (n_muscles, n_muscles):
         raise DistanceError(f"{where}: expected shape ({n_muscles}, {n_muscles}) for {n_muscles} muscles, got {d.shape}")
@@ -136,8 +139,9 @@ def validate_distances(d: np.ndarray, n_muscles: int, where: str = "distance mat
     if worst > tol:
         i, j = at
         raise DistanceError(f"{where}: not symmetric: d[{i},{j}]={d[i, j]:g} but d[{j},{i}]={d[j, i]:g}")
-    d = d.copy()
-    np.fill_diagonal(d, 0.0)
+    if np.any(np.diagonal(d) != 0):
+        d = d.copy()
+        np.fill_diagonal(d, 0.0)
     return d
 
 

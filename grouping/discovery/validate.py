@@ -38,24 +38,52 @@ class BabblingError(ValueError):
     """Babbling data are unusable (NaN, constant columns, mismatched names, bad file)."""
 
 
+#: Column checks and statistics take this many elements (samples × muscles) at a time, in float64:
+#: no float64 copy of float32 babbling and no full-size temporaries (1.6 GB each at 10,000 muscles).
+CHUNK_ELEMENTS = 4_000_000
+
+
+def _column_blocks(lengths: np.ndarray):
+    """``(first column, float64 block of columns)``, about :data:`CHUNK_ELEMENTS` at a time.
+
+    The statistics of each column are those of the whole float64 array to the bit: numpy reduces
+    over the samples in the same order either way (tested)."""
+    width = max(1, CHUNK_ELEMENTS // max(lengths.shape[0], 1))
+    for a in range(0, lengths.shape[1], width):
+        yield a, np.asarray(lengths[:, a:a + width], dtype=np.float64)
+
+
 def _check_shape_finite(lengths, names, where: str) -> tuple[np.ndarray, list[str]]:
-    lengths = np.asarray(lengths, dtype=float)
+    """The lengths as an array (float32 and float64 kept as they are, anything else as float64)."""
+    lengths = np.asarray(lengths)
+    if lengths.dtype not in (np.float32, np.float64):
+        lengths = np.asarray(lengths, dtype=float)
     if lengths.ndim != 2 or lengths.shape[0] < 2 or lengths.shape[1] < 1:
         raise BabblingError(f"{where}: expected a (samples × muscles) array with ≥ 2 samples, got shape {lengths.shape}")
     names = list(names) if names is not None else [f"muscle {i}" for i in range(lengths.shape[1])]
     if len(names) != lengths.shape[1]:
         raise BabblingError(f"{where}: {lengths.shape[1]} columns but {len(names)} muscle names")
-    bad = ~np.isfinite(lengths).all(axis=0)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise BabblingError(f"{where}: muscle {names[i]!r} has NaN or infinite lengths "
-                            f"({int((~np.isfinite(lengths[:, i])).sum())} samples)")
+    for a, block in _column_blocks(lengths):
+        bad = ~np.isfinite(block).all(axis=0)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise BabblingError(f"{where}: muscle {names[a + i]!r} has NaN or infinite lengths "
+                                f"({int((~np.isfinite(block[:, i])).sum())} samples)")
     return lengths, names
 
 
+def _std_and_scale(lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-muscle standard deviation and mean absolute length (at least 1e-12), in float64."""
+    std = np.empty(lengths.shape[1])
+    scale = np.empty(lengths.shape[1])
+    for a, block in _column_blocks(lengths):
+        std[a:a + block.shape[1]] = block.std(axis=0)
+        scale[a:a + block.shape[1]] = np.abs(block).mean(axis=0)
+    return std, np.maximum(scale, 1e-12)
+
+
 def _unmoved_mask(lengths: np.ndarray, rtol: float, rel_to_median: float) -> tuple[np.ndarray, np.ndarray]:
-    std = lengths.std(axis=0)
-    scale = np.maximum(np.abs(lengths).mean(axis=0), 1e-12)
+    std, scale = _std_and_scale(lengths)
     const = std <= rtol * scale
     moving = std[~const]
     if moving.size:
@@ -73,15 +101,14 @@ def check_lengths(lengths: np.ndarray, names: list[str] | None = None, where: st
         BabblingError: naming the first offending muscle.
     """
     lengths, names = _check_shape_finite(lengths, names, where)
-    std = lengths.std(axis=0)
-    scale = np.maximum(np.abs(lengths).mean(axis=0), 1e-12)
+    std, scale = _std_and_scale(lengths)
     const = std <= 1e-9 * scale
     if const.any():
         i = int(np.flatnonzero(const)[0])
         raise BabblingError(f"{where}: muscle {names[i]!r} has constant length {lengths[0, i]:.6g} "
                             "(it never moves: a locked joint or a tendon no joint changes); "
                             "set it aside with split_unmoved or babble differently")
-    return lengths
+    return np.asarray(lengths, dtype=float)
 
 
 def split_unmoved(lengths: np.ndarray, names: list[str] | None = None, where: str = "babbling data",
@@ -106,7 +133,7 @@ def split_unmoved(lengths: np.ndarray, names: list[str] | None = None, where: st
     moving_std = float(np.median(std[~const])) if (~const).any() else 0.0
     unmoved: dict[str, str] = {}
     for i in np.flatnonzero(const):
-        mean = float(lengths[:, i].mean())
+        mean = float(np.asarray(lengths[:, i], dtype=np.float64).mean())
         if std[i] <= rtol * max(abs(mean), 1e-12):
             why = f"constant length {mean:.6g} (std {std[i]:.3g} ≤ {rtol:g} × |mean|)"
         else:

@@ -191,3 +191,84 @@ def test_typod_muscle_names_get_a_did_you_mean(tmp_path):
     save_babbling(tmp_path / "typo.npz", data)
     with pytest.raises(BabblingError, match="did you mean 'biceps'"):
         load_babbling(tmp_path / "typo.npz", muscle_names=info.names)
+
+
+# --- the "auto" timestep's probe --------------------------------------------------------------
+
+
+def _probe_calls(monkeypatch):
+    """Record the timestep of every probe run by ``_choose_timestep``."""
+    from grouping.discovery import babbling
+
+    calls: list[float] = []
+    worker = babbling._dynamic_worker
+
+    def spy(model, *args, **kwargs):
+        calls.append(float(model.opt.timestep))
+        return worker(model, *args, **kwargs)
+
+    monkeypatch.setattr(babbling, "_dynamic_worker", spy)
+    return calls
+
+
+def _choose(model, caplog, **cfg) -> tuple[float, str]:
+    import copy
+    import logging
+
+    from grouping.discovery.babbling import _choose_timestep
+
+    model = copy.copy(model)
+    with caplog.at_level(logging.INFO, logger="grouping.discovery.babbling"):
+        _choose_timestep(model, DynamicConfig(**cfg), 0)
+    messages = [r.getMessage() for r in caplog.records if "dynamic babbling: timestep" in r.getMessage()]
+    assert len(messages) == 1
+    return float(model.opt.timestep), messages[0]
+
+
+def test_auto_timestep_keeps_the_cheap_probe_where_the_posture_ranges_hold(monkeypatch, caplog):
+    calls = _probe_calls(monkeypatch)
+    dt, message = _choose(load_model("musashi"), caplog)
+    assert dt == 0.01 and message.endswith("timestep 0.01 s (coarse probe stable)")
+    assert calls == [0.01]  # the probe at the model's own timestep never ran
+
+
+def test_auto_timestep_accepts_motion_beyond_the_posture_ranges_seen_at_the_fine_step(monkeypatch, caplog):
+    """Dynamics drive joints to their limits, and polyarticular muscles then reach lengths that
+    random postures rarely do: the lengths leave the posture ranges at the model's own timestep
+    just as at the coarse one, so the coarse step changed nothing and is kept."""
+    from envs_assets.synthetic import make_synthetic_body, realistic_spec
+    from grouping.discovery.babbling import _dynamic_worker
+
+    xml, _ = make_synthetic_body(realistic_spec(40, seed=0, kind="shoulder"))
+    model = mujoco.MjModel.from_xml_string(xml)
+    own = float(model.opt.timestep)
+    lo, hi = babbling_ranges(model)
+    span = hi - lo
+    probe = DynamicConfig(timestep=None, noise_std=0.0)
+    for dt in (0.01, own):  # the posture-range test alone fails at both timesteps, with no resets
+        model.opt.timestep, resets = dt, []
+        lengths = _dynamic_worker(model, 8, np.random.SeedSequence(0), probe, lo + 0.1 * span,
+                                  hi - 0.1 * span, resets_out=resets)
+        assert resets == [0] and np.min((lengths - lo) / span) < -0.15
+    model.opt.timestep = own
+    calls = _probe_calls(monkeypatch)
+    dt, message = _choose(model, caplog)
+    assert dt == 0.01 and calls == [0.01, own]
+    assert "coarse probe stable (lengths beyond the posture ranges" in message
+    assert f"as at the model's own {own:.4g} s" in message
+
+
+def test_auto_timestep_rejects_a_diverging_coarse_step(monkeypatch, caplog):
+    calls = _probe_calls(monkeypatch)
+    dt, message = _choose(load_model("arm"), caplog, coarse_timestep=0.1)
+    assert dt == 0.002 and "coarse 0.1 s was unstable: the probe diverged" in message
+    assert calls == [0.1]  # resets settle it: no probe at the model's own timestep
+
+
+def test_auto_timestep_rejects_a_coarse_step_that_changes_the_motion(monkeypatch, caplog):
+    """No resets, but the coarse step's lengths go far beyond both the posture ranges and the
+    motion at the model's own timestep."""
+    calls = _probe_calls(monkeypatch)
+    dt, message = _choose(load_model("musashi"), caplog, coarse_timestep=0.2)
+    assert dt == 0.002 and calls == [0.2, 0.002]
+    assert "coarse 0.2 s was unstable: lengths beyond the posture ranges and the motion at the model's own 0.002 s" in message

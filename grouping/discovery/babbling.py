@@ -79,9 +79,13 @@ class DynamicConfig:
     range_margin: float = 0.1
     """Fraction of each muscle's kinematic length range excluded at both ends for targets."""
     timestep: float | str | None = "auto"
-    """Physics timestep. "auto": coarse_timestep if a short probe at it is stable (no
-    divergence, lengths within 10 % of the kinematic ranges), else the model's own; None
-    keeps the model's; a number forces it."""
+    """Physics timestep. "auto": coarse_timestep if a short probe (8 targets) at it is stable,
+    else the model's own. Stable: no divergence, and every length within 10 % of span of the
+    kinematic ranges — or, where the motion itself leaves those ranges (the dynamics drive
+    joints to their limits, and polyarticular muscles then reach lengths random postures
+    rarely do), within 10 % of span of the envelope of the same probe at the model's own
+    timestep united with the kinematic ranges. None keeps the
+    model's; a number forces it."""
     coarse_timestep: float = 0.01
     """The timestep "auto" tries first (bundled bodies: 5x fewer steps than their 2 ms)."""
     gravity: bool = True
@@ -219,24 +223,74 @@ def _dynamic_worker(model: mujoco.MjModel, n_samples: int, seed_seq: np.random.S
 
 def _choose_timestep(model: mujoco.MjModel, cfg: DynamicConfig, seed: int | None,
                      n_probe: int = 8) -> None:
-    """Set ``model.opt.timestep`` to ``cfg.coarse_timestep`` if a short probe is stable there."""
+    """Set ``model.opt.timestep`` to ``cfg.coarse_timestep`` if a short probe is stable there.
+
+    The probe babbles ``n_probe`` targets (no noise, one simulation) at the coarse timestep and
+    asks whether the coarse step diverges or changes the motion's range:
+
+    1. no resets and every length within 10 % of span (``span``: the kinematic range of the
+       muscle over random postures, :func:`babbling_ranges`) of the kinematic range: coarse;
+    2. resets (the simulation diverged): the model's own timestep;
+    3. otherwise lengths left the kinematic ranges, which the motion itself may do — random
+       postures rarely reach the corners where every joint a polyarticular muscle spans is at
+       a limit, while the dynamics drive joints to their limits. So the same probe (same seed,
+       same targets) runs at the model's own timestep; coarse if that run did not diverge and
+       every coarse length lies within its min/max envelope united with the kinematic range,
+       widened by 10 % of span; else the model's own timestep.
+
+    Bodies that pass test 1 never run the fine probe. The choice and its reason are logged
+    (INFO).
+    """
     own = float(model.opt.timestep)
     if cfg.coarse_timestep <= own:
         return
     lo, hi = babbling_ranges(model, seed=0, margin=0.0)
     span = hi - lo
     probe = DynamicConfig(**{**asdict(cfg), "timestep": None, "noise_std": 0.0, "n_envs": 1})
-    model.opt.timestep = cfg.coarse_timestep
-    resets: list[int] = []
-    with mujoco_warnings_to_logging():  # instability is what the probe looks for
-        lengths = _dynamic_worker(model, n_probe, np.random.SeedSequence(seed), probe,
-                                  lo + cfg.range_margin * span, hi - cfg.range_margin * span,
-                                  resets_out=resets)
-    stable = not resets[0] and np.all(lengths >= lo - 0.1 * span) and np.all(lengths <= hi + 0.1 * span)
-    if not stable:
-        model.opt.timestep = own
-    logger.info("dynamic babbling: timestep %.4g s (%s)", model.opt.timestep,
-                "coarse probe stable" if stable else f"coarse {cfg.coarse_timestep} s was unstable")
+
+    def run(dt: float) -> tuple[np.ndarray, int]:
+        model.opt.timestep = dt
+        resets: list[int] = []
+        with mujoco_warnings_to_logging():  # instability is what the probe looks for
+            lengths = _dynamic_worker(model, n_probe, np.random.SeedSequence(seed), probe,
+                                      lo + cfg.range_margin * span, hi - cfg.range_margin * span,
+                                      resets_out=resets)
+        return lengths, resets[0]
+
+    def within(lengths: np.ndarray, low: np.ndarray, high: np.ndarray) -> bool:
+        return bool(np.all(lengths >= low - 0.1 * span) and np.all(lengths <= high + 0.1 * span))
+
+    def beyond(lengths: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+        """The farthest any length lies outside [low, high], as a fraction of span (for the log)."""
+        out = np.maximum(low - lengths, lengths - high) / np.maximum(span, 1e-9)
+        return float(np.max(out)) if np.all(np.isfinite(out)) else np.inf
+
+    coarse, resets = run(cfg.coarse_timestep)
+    if not resets and within(coarse, lo, hi):
+        stable, why = True, "coarse probe stable"
+    elif resets:
+        stable = False
+        why = (f"coarse {cfg.coarse_timestep} s was unstable: the probe diverged {resets} "
+               f"time(s)")
+    else:  # lengths left the posture ranges: does the motion at the model's own step, too?
+        over = beyond(coarse, lo, hi)
+        fine, fine_resets = run(own)
+        env_lo, env_hi = np.minimum(lo, fine.min(axis=0)), np.maximum(hi, fine.max(axis=0))
+        over_env = beyond(coarse, env_lo, env_hi)
+        stable = not fine_resets and within(coarse, env_lo, env_hi)
+        if stable:
+            why = (f"coarse probe stable (lengths beyond the posture ranges by up to "
+                   f"{over:.0%} of span, as at the model's own {own:.4g} s)")
+        elif fine_resets:
+            why = (f"coarse {cfg.coarse_timestep} s left the posture ranges by up to "
+                   f"{over:.0%} of span, and the probe at the model's own {own:.4g} s diverged "
+                   f"{fine_resets} time(s), so there is no reference motion")
+        else:
+            why = (f"coarse {cfg.coarse_timestep} s was unstable: lengths beyond the posture "
+                   f"ranges and the motion at the model's own {own:.4g} s by up to "
+                   f"{over_env:.0%} of span")
+    model.opt.timestep = cfg.coarse_timestep if stable else own
+    logger.info("dynamic babbling: timestep %.4g s (%s)", model.opt.timestep, why)
 
 
 def babble_dynamic(model: mujoco.MjModel, n_samples: int, seed: int | None = 0,

@@ -369,9 +369,11 @@ def test_refine_moves_the_muscle_left_on_the_wrong_side():
     assert grouper.refine_moves_ == 0 and sorted(map(sorted, grouper.primary_.values())) == [[0, 1, 2, 3], [4, 5, 6, 7]]
 
 
-def test_spectral_embedding_is_scikit_learns_to_the_bit_with_lu_in_place(monkeypatch):
-    """The embedding equals sklearn.manifold.spectral_embedding on A + 1e-9 exactly, and the
-    Laplacian reaches LAPACK in Fortran order (a C-ordered one is copied: 800 MB at 10,000 muscles)."""
+def test_spectral_embedding_is_scikit_learns_with_lu_in_place(monkeypatch):
+    """The embedding equals sklearn.manifold.spectral_embedding on A + 1e-9 (to the bit with the
+    current numpy, SciPy and scikit-learn; to round-off with the version floors, which round
+    otherwise), and the Laplacian reaches LAPACK in Fortran order (a C-ordered one is copied:
+    800 MB at 10,000 muscles)."""
     import warnings
 
     import scipy.linalg
@@ -396,7 +398,7 @@ def test_spectral_embedding_is_scikit_learns_to_the_bit_with_lu_in_place(monkeyp
             warnings.simplefilter("ignore", RuntimeWarning)
             ref = sklearn_embedding(A + 1e-9, n_components=k, eigen_solver="arpack", random_state=rs,
                                     drop_first=False)
-        np.testing.assert_array_equal(spectral_embedding(A, k, rs), ref)
+        np.testing.assert_allclose(spectral_embedding(A, k, rs), ref, rtol=0, atol=1e-10)
     assert len(lu_inputs) == 2 and all(a.flags.f_contiguous for a in lu_inputs)
 
 

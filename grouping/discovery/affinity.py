@@ -122,9 +122,9 @@ def _square_affinity(W: np.ndarray) -> bool:
 
 def _combine_into_distances(W: np.ndarray, d: np.ndarray, sigma: float, floor: float, combine: str,
                             block: int = 256) -> np.ndarray:
-    """``muscle_affinity``'s additive or gated affinity built in ``d``'s memory, row block by row
-    block: a block's kernel reads only its own rows of ``d``, which are then overwritten. Each entry
-    is the same product or sum of the same two numbers as in the allocating path."""
+    """``muscle_affinity``'s additive or gated affinity of an ``M × M`` functional affinity ``W``,
+    built in ``d``'s memory, row block by row block: a block's kernel reads only its own rows of
+    ``d``, which are then overwritten. ``W`` is scaled as :func:`functional_affinity` scales it."""
     m = len(d)
     top = 0.0  # functional_affinity's scale: the largest |W| off the diagonal
     for a in range(0, m, block):
@@ -172,9 +172,9 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
     Memory: the parts are combined in place (the gated kernel row block by row block), so
     beside the inputs the default holds one ``M × M`` float64 array (800 MB at 10,000 muscles)
     plus, briefly, the off-diagonal distances for their median. With ``overwrite_distances``
-    (float64 C-ordered distances and an ``M × M`` functional affinity) the affinity is built in
-    the distances' own memory, row block by row block, and returned in it: nothing ``M × M``
-    beside the inputs. The numbers are the same either way (tested).
+    (writeable, C-ordered float64 distances) the affinity is built in the distances' own memory
+    and returned in it: nothing ``M × M`` beside the inputs. The numbers are the same either way
+    (tested).
     """
     if combine not in COMBINES:
         raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
@@ -184,29 +184,18 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
     if connections in ("spac", "both") and distances is None:
         raise ValueError(f"connections={connections!r} needs distances")
     if connections == "both" and combine in ("additive", "gated"):
-        # F + floor · K or (F + floor) · K row block by row block: no M × M kernel beside F
+        # F + floor · K or (F + floor) · K row block by row block, into one M × M array: the
+        # distances themselves with overwrite_distances, else a copy of them (no kernel beside F)
         d = np.asarray(distances, dtype=float)
-        sigma = _kernel_sigma(d, spatial_scale)  # before F: its median copy is freed first
+        sigma = _kernel_sigma(d, spatial_scale)  # before any M × M array: its median copy is freed first
         W = np.asarray(functional_weights)
-        if overwrite_distances and d is distances and d.flags.c_contiguous and _square_affinity(W) \
-                and W.shape == d.shape:
-            return _combine_into_distances(W, d, sigma, float(spatial_floor), combine)
-        A = functional_affinity(functional_weights)
-        if A.shape != d.shape:
-            raise ValueError(f"functional affinity {A.shape} and distances {d.shape} differ in size")
-        floor = float(spatial_floor)
-        if combine == "gated":
-            A += floor
-        for a in range(0, len(d), 256):
-            K = _kernel_rows(d[a:a + 256], sigma)
-            if combine == "gated":
-                A[a:a + 256] *= K
-            else:
-                K *= floor
-                A[a:a + 256] += K
-        _symmetrize_(A)
-        np.fill_diagonal(A, 0.0)
-        return np.clip(A, 0.0, None, out=A)
+        if not _square_affinity(W):  # latent weights: |W|ᵀ|W| scaled to 1, which the blocks scale by 1
+            W = functional_affinity(W)
+        if W.shape != d.shape:
+            raise ValueError(f"functional affinity {W.shape} and distances {d.shape} differ in size")
+        in_place = overwrite_distances and d is distances and d.flags.c_contiguous and d.flags.writeable
+        work = d if in_place else np.array(d, dtype=np.float64, order="C")
+        return _combine_into_distances(W, work, sigma, float(spatial_floor), combine)
     if connections in ("func", "both"):
         F = functional_affinity(functional_weights)
     if connections in ("spac", "both"):

@@ -439,7 +439,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         800 MB, and the partition needs neither."""
         from grouping.discovery.spatial import spatial_beta, validate_distances
 
-        self.beta_ = self._plain_distances_ = self._distance_noise_seed_ = self._beta_unscaled_ = None
+        self.beta_ = self._plain_distances_ = self._distance_noise_seed_ = None
         self._distances_ = self._spatial_weights_ = None
         if self.connections not in ("spac", "both"):
             return None
@@ -450,8 +450,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             d = d[np.ix_(moved, moved)]
         self._plain_distances_, self._distance_noise_seed_ = d, seed
         noisy = self._noisy_distances()
-        self._beta_unscaled_ = spatial_beta(W, noisy)
-        self.beta_ = self._beta_unscaled_ * float(self.beta_scale)
+        self.beta_ = spatial_beta(W, noisy) * float(self.beta_scale)
         self._distances_ = noisy  # until the affinity is built
         return d
 
@@ -480,8 +479,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         """``-β d`` (zero diagonal) on the noisy distances, times ``beta_scale``; None for Func."""
         self._check_spatial_fitted("spatial_weights_")
         if self._spatial_weights_ is None and self._plain_distances_ is not None:
-            S = -self._beta_unscaled_ * np.asarray(self.distances_, dtype=float)
-            np.fill_diagonal(S, 0.0)
+            from grouping.discovery.spatial import spatial_weights
+
+            S, _ = spatial_weights(self.distances_, self.functional_weights_)
             S *= float(self.beta_scale)
             self._spatial_weights_ = S
         return self._spatial_weights_

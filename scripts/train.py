@@ -112,6 +112,8 @@ class Args:
     """muscles: one activation per muscle; commands: per-group synergy + co-contraction commands (GroupCommandAction)."""
     synergies: Literal["pca", "equal"] = "pca"
     """Command weights: signed PCA of each group's babbled lengths, or one equal command per group."""
+    command_variance: float = 0.95
+    """Share of each group's standardised length variance its PCA commands keep (GroupCommandAction's variance): more commands, finer control."""
     residual: float = 0.0
     """Per-muscle residual scale of the command action space (0: pure group commands)."""
     command_init: Literal["neutral", "rest"] = "neutral"
@@ -318,7 +320,8 @@ def variant_name(args: Args) -> str:
     """What distinguishes this run's learner, for run names and tables."""
     parts = [args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"]
     if args.action_space == "commands":
-        parts.append(f"commands-{args.synergies}" + (f"-res{args.residual:g}" if args.residual else "")
+        parts.append(f"commands-{args.synergies}" + (f"-var{args.command_variance:g}" if args.command_variance != 0.95 else "")
+                     + (f"-res{args.residual:g}" if args.residual else "")
                      + ("-rest" if args.command_init == "rest" else ""))
     if args.use_sde:
         parts.append("sde")
@@ -384,7 +387,8 @@ def main(argv: list[str] | None = None) -> dict:
     wrapper_kwargs = commands = command_config = None
     if args.action_space == "commands":
         # JSON-able, stored in summary.json: scripts/evaluate.py rebuilds the same wrapper from it
-        command_config = dict(groups=layout.groups_by_name(), synergies=args.synergies, residual=args.residual,
+        command_config = dict(groups=layout.groups_by_name(), synergies=args.synergies, variance=args.command_variance,
+                              residual=args.residual,
                               overlap="error", babbling_samples=20_000, random_state=args.seed)
         wrapper_kwargs = command_wrapper_kwargs(probe.unwrapped.model, command_config)
         commands = GroupCommandAction(probe, **wrapper_kwargs)

@@ -302,3 +302,44 @@ def test_ppo_over_commands_starts_at_the_neutral_command(grouped, tmp_path):
     with pytest.raises(ValueError, match="2 values for 7 actions"):
         PPO(policy, env, policy_kwargs={**kwargs, "action_dist_kwargs": {"alpha0": [2.0, 2.0], "beta0": 3.0}},
             device="cpu")
+
+
+@pytest.mark.parametrize("residual", [0.0, 0.2])
+def test_nearest_command_recovers_expressible_activations(residual):
+    """Activations a command can produce come back exactly; others the nearest in [0, 1]."""
+    w = tiny(residual=residual)
+    rng = np.random.default_rng(3)
+    for _ in range(5):  # commands near neutral: no muscle clipped, so the mapping is linear there
+        c = np.clip(w.neutral_command + rng.uniform(-0.1, 0.1, w.n_commands), 0, 1)
+        c[w.command_indices["A"][1]] = c[w.command_indices["B"][1]] = 0.5  # co-contraction on
+        a = w.activations(c)
+        assert (a > 0).all() and (a < 1).all()
+        np.testing.assert_allclose(w.activations(w.nearest_command(a)), a, atol=1e-7)
+    # a0 and a1 both high is co-contraction, which A expresses: exactly; a0 = 1, a1 = 0 too (s = 1)
+    for target in ([0.3, 0.3, 0.1], [1.0, 0.0, 0.0]):
+        np.testing.assert_allclose(w.activations(w.nearest_command(np.array(target))), target, atol=1e-7)
+    # beyond what A can do (a0 + a1 ≤ co-contraction 0.5 · 2 + residuals): the nearest it can, bounds held
+    command = w.nearest_command(np.array([2.0, 2.0, -1.0]))
+    assert command.dtype == np.float32 and (command >= 0).all() and (command <= 1).all()
+    np.testing.assert_allclose(w.activations(command), [0.5 + residual, 0.5 + residual, 0.0], atol=1e-6)
+    with pytest.raises(ValueError, match="shape"):
+        w.nearest_command(np.zeros(4))
+    with pytest.raises(ValueError, match="'b0' is not finite"):
+        w.nearest_command(np.array([0.1, 0.1, np.nan]))
+
+
+def test_the_oracle_through_commands_is_the_oracle_when_nothing_is_dropped():
+    """variance=1 keeps every component: the command space expresses the oracle's activations, so
+    the ``oracle-commands`` reference scores what the oracle does; fewer components, no more."""
+    from grouping.learn.baselines import run_controller
+
+    env = gym.make("musclegym/ArmReach-v1")
+    seeds = (100, 101)
+    oracle = run_controller(env, "oracle", seeds)
+    full = run_controller(GroupCommandAction(env, body_groups_path("arm"), variance=1.0), "oracle-commands", seeds)
+    assert full["mean"] == pytest.approx(oracle["mean"], abs=0.05) and full["success"] == oracle["success"] == 1.0
+    fewer = GroupCommandAction(env, body_groups_path("arm"), variance=0.5)
+    assert fewer.n_commands < GroupCommandAction(env, body_groups_path("arm"), variance=1.0).n_commands
+    assert run_controller(fewer, "oracle-commands", seeds)["mean"] < oracle["mean"] - 0.05
+    with pytest.raises(TypeError, match="GroupCommandAction"):
+        run_controller(env, "oracle-commands", seeds)

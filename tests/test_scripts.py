@@ -194,6 +194,25 @@ def test_train_commands_then_evaluate(tmp_path):
     assert float(cells[1]) == pytest.approx(result["return_mean"], abs=0.006)
 
 
+def test_train_command_variance_and_the_command_space_cap(tmp_path):
+    """--command-variance reaches GroupCommandAction (stored for evaluate.py, named in the run);
+    command_space_cap.py prints what the oracle scores through such a command space."""
+    _run("train.py", "--env", "musclegym/ArmReach-v1", "--obs", "grouped", "--advantage", "shared",
+         "--action-space", "commands", "--command-variance", "1.0", "--steps", "128", "--n-envs", "2", "--n-steps", "64",
+         "--batch-size", "64", "--eval-episodes", "1", "--out", "runs", "--no-progress", cwd=tmp_path)
+    summary = json.loads((tmp_path / "runs" / "ArmReach-v1__ppo_grouped-shared-commands-pca-var1__0" / "summary.json").read_text())
+    assert summary["commands"]["variance"] == 1.0
+    assert summary["n_actions"] > summary["n_muscles"] == 16  # every component of every group, and co-contraction
+    table = _run("dev/command_space_cap.py", "--envs", "musclegym/ArmReach-v1", "--variances", "1.0", "0.5",
+                 "--episodes", "2", "--out", "cap.md", cwd=tmp_path)
+    assert (tmp_path / "cap.md").read_text().startswith(table.strip())
+    shares = {row.split("|")[2].strip(): float(row.split("|")[5].strip().rstrip("%")) for row in table.splitlines()
+              if row.startswith("| musclegym/")}
+    assert shares["zero"] == 0.0 and shares["oracle"] == 100.0
+    assert shares["oracle-commands, variance 1"] == pytest.approx(100.0, abs=0.5)
+    assert shares["oracle-commands, variance 0.5"] < shares["oracle-commands, variance 1"]
+
+
 @pytest.mark.thirdparty
 def test_bring_your_own_body(tmp_path):
     """The README's path for a body the user brings (MyoSuite's finger): group it, train on its

@@ -14,6 +14,11 @@ None of them is learned; all are evaluated on fixed reset seeds (default 100–1
   (:class:`musclegym.controllers.ComputedMuscleControl`: joint PD toward ``target_qpos`` plus
   bias compensation, static optimisation over the muscles). Privileged: it knows the posture
   and the dynamics. It shows what the task's targets allow.
+* ``oracle-commands`` — the oracle passed through a group-command action space: on an env
+  wrapped in :class:`~grouping.learn.commands.GroupCommandAction`, each step's oracle
+  activations become the nearest command (:meth:`~grouping.learn.commands.GroupCommandAction.nearest_command`).
+  It bounds what a policy over those commands can reach: where it falls short of ``oracle``,
+  the command space, not the learner, is what is missing.
 
 :func:`reference_returns` returns, per controller, the mean and std of the return over the
 episodes, the mean final ``length_error`` (Pose) / ``distance`` (Reach) and the success rate
@@ -30,7 +35,7 @@ import numpy as np
 from grouping.learn.evaluation import Policy, evaluate
 from musclegym.controllers import ComputedMuscleControl, length_tracking_action
 
-__all__ = ["EVAL_SEEDS", "choose_rest_activation", "controller_policy", "reference_returns", "REFERENCE_CONTROLLERS",
+__all__ = ["COMMAND_CONTROLLERS", "EVAL_SEEDS", "choose_rest_activation", "controller_policy", "reference_returns", "REFERENCE_CONTROLLERS",
            "REST_ACTIVATIONS", "run_controller"]
 
 EVAL_SEEDS = tuple(range(100, 120))
@@ -39,6 +44,8 @@ REST_ACTIVATIONS = (0.05, 0.02, 0.01, 0.005)
 #: its episodes: reset seeds apart from the evaluation seeds (100–119) and from training's (seed + env index)
 REST_SEEDS = tuple(range(50_000, 50_005))
 REFERENCE_CONTROLLERS = ("zero", "random", "proportional", "oracle")
+#: controllers for an env wrapped in GroupCommandAction (its actions are commands)
+COMMAND_CONTROLLERS = ("oracle-commands",)
 
 
 def controller_policy(env: gym.Env, controller: str, rng: np.random.Generator | None = None, gain: float = 2.0,
@@ -56,7 +63,24 @@ def controller_policy(env: gym.Env, controller: str, rng: np.random.Generator | 
     if controller == "oracle":
         cmc = ComputedMuscleControl(env)
         return lambda obs: cmc(env.unwrapped.target_qpos)
-    raise ValueError(f"unknown controller {controller!r}: choose from {', '.join(REFERENCE_CONTROLLERS)}")
+    if controller == "oracle-commands":
+        commands, cmc = _command_wrapper(env), ComputedMuscleControl(env)
+        return lambda obs: commands.nearest_command(cmc(env.unwrapped.target_qpos))
+    raise ValueError(f"unknown controller {controller!r}: choose from "
+                     f"{', '.join(REFERENCE_CONTROLLERS + COMMAND_CONTROLLERS)}")
+
+
+def _command_wrapper(env: gym.Env):
+    """The :class:`~grouping.learn.commands.GroupCommandAction` in ``env``'s wrapper chain."""
+    from grouping.learn.commands import GroupCommandAction
+
+    layer = env
+    while layer is not None:
+        if isinstance(layer, GroupCommandAction):
+            return layer
+        layer = getattr(layer, "env", None)
+    raise TypeError("the 'oracle-commands' controller needs an env wrapped in GroupCommandAction "
+                    f"(its actions are commands); got {env}")
 
 
 def run_controller(env: gym.Env, controller: str, seeds: Sequence[int], *, seed: int = 0, gain: float = 2.0,

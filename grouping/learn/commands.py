@@ -329,6 +329,35 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             a += self._residual_scale * (2.0 * c[self.n_group_commands:] - 1.0)
         return np.clip(a, 0.0, 1.0).astype(self._dtype, copy=False)
 
+    def nearest_command(self, activations: np.ndarray) -> np.ndarray:
+        """The command (in ``[0, 1]``) whose activations come nearest ``activations`` (model order).
+
+        Bounded least squares (``scipy.optimize.lsq_linear``) on the mapping before its final
+        clip, residual entries included at the current :attr:`residual_scale`. It is what the
+        command space can express of an activation vector: the model-based oracle passed through
+        it (:func:`grouping.learn.baselines.controller_policy`'s ``"oracle-commands"``) bounds
+        what any policy over these commands can reach.
+        """
+        from scipy.optimize import lsq_linear
+
+        a = np.asarray(activations, dtype=np.float64)
+        if a.shape != (self._n_muscles,):
+            raise ValueError(f"activations have shape {a.shape}, expected ({self._n_muscles},) (one per muscle)")
+        if not np.isfinite(a).all():
+            i = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise ValueError(f"activation of muscle {self.layout.muscle_names[i]!r} is not finite: {a[i]}")
+        matrix, target = self._matrix, a - self._offset
+        if self.has_residual:
+            scale = self._residual_scale
+            matrix = np.hstack([matrix, 2.0 * scale * np.eye(self._n_muscles)])
+            target = target + scale
+        if not matrix.any():  # nothing to solve for (no command moves a muscle)
+            return self.neutral_command.astype(np.float32)
+        command = lsq_linear(matrix, target, bounds=(0.0, 1.0), method="bvls").x
+        if self.has_residual and not self._residual_scale:
+            command[self.n_group_commands:] = 0.5  # entries that change nothing: their neutral value
+        return np.clip(command, 0.0, 1.0).astype(np.float32)
+
     def describe_command(self, i: int) -> str:
         """What command ``i`` is, e.g. ``"elbow direction 1"``, ``"elbow co-contraction"``."""
         i = int(i)

@@ -17,8 +17,9 @@ None of them is learned; all are evaluated on fixed reset seeds (default 100–1
 * ``oracle-commands`` — the oracle passed through a group-command action space: on an env
   wrapped in :class:`~grouping.learn.commands.GroupCommandAction`, each step's oracle
   activations become the nearest command (:meth:`~grouping.learn.commands.GroupCommandAction.nearest_command`).
-  It bounds what a policy over those commands can reach: where it falls short of ``oracle``,
-  the command space, not the learner, is what is missing.
+  It estimates what a policy over those commands can reach (an estimate, not a bound: a policy
+  may find commands that do better than the nearest ones to the oracle's activations); where it
+  falls well short of ``oracle``, the command space, not the learner, is what is missing.
 
 :func:`reference_returns` returns, per controller, the mean and std of the return over the
 episodes, the mean final ``length_error`` (Pose) / ``distance`` (Reach) and the success rate
@@ -35,8 +36,8 @@ import numpy as np
 from grouping.learn.evaluation import Policy, evaluate
 from musclegym.controllers import ComputedMuscleControl, length_tracking_action
 
-__all__ = ["COMMAND_CONTROLLERS", "EVAL_SEEDS", "choose_rest_activation", "controller_policy", "reference_returns", "REFERENCE_CONTROLLERS",
-           "REST_ACTIVATIONS", "run_controller"]
+__all__ = ["COMMAND_CONTROLLERS", "EVAL_SEEDS", "choose_rest_activation", "controller_policy", "reference_returns",
+           "REFERENCE_CONTROLLERS", "REST_ACTIVATIONS", "run_controller"]
 
 EVAL_SEEDS = tuple(range(100, 120))
 #: candidates of :func:`choose_rest_activation`, the distributions' default (0.05) first

@@ -335,8 +335,8 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         Bounded least squares (``scipy.optimize.lsq_linear``) on the mapping before its final
         clip, residual entries included at the current :attr:`residual_scale`. It is what the
         command space can express of an activation vector: the model-based oracle passed through
-        it (:func:`grouping.learn.baselines.controller_policy`'s ``"oracle-commands"``) bounds
-        what any policy over these commands can reach.
+        it (:func:`grouping.learn.baselines.controller_policy`'s ``"oracle-commands"``) estimates
+        what a policy over these commands can reach (not a bound: other commands may do better).
         """
         from scipy.optimize import lsq_linear
 

@@ -4,8 +4,8 @@ For each env and each ``--variances`` value (:class:`~grouping.learn.commands.Gr
 ``variance``: the share of each group's standardised length variance its PCA commands keep),
 the model-based oracle runs with its activations passed through the command space at every step
 (the ``oracle-commands`` reference controller: the nearest command, by bounded least squares).
-No policy is learned: this is the ceiling of the action space, what the best possible policy
-over those commands could score. It is printed beside zero activation and the oracle itself, as
+No policy is learned: this estimates the ceiling of the action space (an estimate, not a bound:
+a policy may find commands better than the nearest ones to the oracle's activations). It is printed beside zero activation and the oracle itself, as
 the share of the way from zero to the oracle, so a variance can be chosen for a learner before
 training it.
 

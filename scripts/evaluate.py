@@ -11,7 +11,11 @@ deterministic actions unless ``--no-deterministic``, and writes into ``--out`` (
 * ``eval.json``       — per episode: return, length, final and mean success, the first step with
   success, final and mean error (Pose: RMS normalised muscle-length error
   ``info["length_error"]``; Reach: hand–target distance ``info["distance"]``), the episode sum of
-  each reward term (``info["reward_*"]``), and their means over the episodes;
+  each reward term (``info["reward_*"]``), and their means over the episodes; with ``--ceiling``
+  (a run over group commands, on a task with a target posture) also ``ceiling``: the model-based
+  oracle and the oracle passed through this run's own command space (the ``oracle-commands``
+  reference, :mod:`grouping.learn.baselines`) on the same episodes, an estimate of how much of the
+  oracle's return the command space lets any policy reach;
 * ``episode<k>.gif``  — (or ``.mp4`` with ``--video mp4``, which needs imageio + imageio-ffmpeg)
   episode ``--video-episode`` rendered offscreen (``render_mode="rgb_array"``; headless with
   ``MUJOCO_GL=egl``) with the target drawn: Reach's target spheres are in the scene, Pose's target
@@ -77,6 +81,8 @@ class Args:
     """Output folder (default: MODEL_DIR/eval)."""
     progress: bool = True
     """Show a progress bar over episodes."""
+    ceiling: bool = False
+    """Also run the oracle and the oracle through the run's group commands on the same episodes (runs over commands)."""
 
 
 def draw_length_errors(frame: np.ndarray, errors: np.ndarray, full_scale: float = 0.5) -> np.ndarray:
@@ -154,6 +160,25 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
     raise ValueError(f"{path}: video must end in .gif or .mp4")
 
 
+def command_space_ceiling(env: gym.Env, seeds) -> dict:
+    """The oracle and the oracle through ``env``'s group commands on ``seeds`` (``--ceiling``)."""
+    from grouping.learn.baselines import run_controller
+    from grouping.learn.commands import GroupCommandAction
+
+    if not isinstance(env, GroupCommandAction):
+        raise SystemExit("--ceiling needs a run over group commands (train.py --action-space commands)")
+    if not hasattr(env.unwrapped, "target_qpos"):
+        raise SystemExit(f"--ceiling needs a task with a target posture (Reach, Pose), not {type(env.unwrapped).__name__}")
+    out = {}
+    for name, controller, on in (("oracle", "oracle", env.env), ("oracle_commands", "oracle-commands", env)):
+        r = run_controller(on, controller, seeds)
+        out[name] = {"return_mean": r["mean"], "success_mean": r["success"], "final_error_mean": r["final_error"]}
+    logger.info("ceiling: the oracle %.3f (success %.0f %%), through this run's %d commands %.3f (success %.0f %%)",
+                out["oracle"]["return_mean"], 100 * out["oracle"]["success_mean"], env.n_commands,
+                out["oracle_commands"]["return_mean"], 100 * out["oracle_commands"]["success_mean"])
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -179,11 +204,15 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit(str(err)) from None
     env_id, algo, make_kwargs, seed = run["env"], run["algo"], run["env_kwargs"], run["seed"]
     command_kwargs = run["command_kwargs"]
+    if args.ceiling and command_kwargs is None:
+        raise SystemExit(f"--ceiling needs a run over group commands (train.py --action-space commands); "
+                         f"{args.model_dir} acts on the muscles")
     out = args.out or args.model_dir / "eval"
     out.mkdir(parents=True, exist_ok=True)
 
     evaluation = evaluate(env, act, range(seed, seed + n_episodes), progress=args.progress)
     episodes = evaluation["episodes"]
+    ceiling = command_space_ceiling(env, evaluation["seeds"]) if args.ceiling else None
     env.close()
 
     video_path = None
@@ -213,7 +242,7 @@ def main(argv: list[str] | None = None) -> dict:
         "first_success_step_mean": evaluation["first_success_step_mean"],
         "reward_terms_mean": evaluation["reward_terms_mean"],
         **{k: evaluation[k] for k in ("error_name", "final_error_mean", "mean_error_mean")},
-        "episodes": episodes, "video": str(video_path) if video_path else None,
+        "ceiling": ceiling, "episodes": episodes, "video": str(video_path) if video_path else None,
         "video_frames": len(frames) if video_path else 0,
         "args": {k: str(v) if isinstance(v, Path) else v for k, v in dataclasses.asdict(args).items()},
         "command": " ".join([os.path.basename(sys.executable), "scripts/evaluate.py", *(argv if argv is not None else sys.argv[1:])]),

@@ -115,6 +115,7 @@ def test_errors_name_the_problem(run_dir, tmp_path):
     d, *_ = run_dir
     assert "observes shape (48,)" in _fails(d, "--env", "musclegym/ArmReach-v0", "--video", "none")
     assert "--video-episode 3" in _fails(d, "--episodes", "2", "--video-episode", "3")
+    assert "acts on the muscles" in _fails(d, "--episodes", "1", "--video", "none", "--ceiling")  # not a command run
 
 
 def test_command_line(run_dir, tmp_path):

@@ -176,8 +176,13 @@ def test_train_commands_then_evaluate(tmp_path):
     assert summary["n_muscles"] == 16 and summary["n_actions"] == grouping["n_commands"] > 16  # residual on
     assert summary["commands"]["groups"] == grouping["groups"] and grouping["control"] == "random"
     assert summary["eval_success"] is not None
-    _run("evaluate.py", str(run), "--video", "none", "--no-progress", cwd=tmp_path)
+    _run("evaluate.py", str(run), "--video", "none", "--no-progress", "--ceiling", cwd=tmp_path)
     result = json.loads((run / "eval" / "eval.json").read_text())
+    # --ceiling: the oracle, and the oracle through this run's commands, on the same episodes
+    ceiling = result["ceiling"]
+    assert ceiling["oracle"]["success_mean"] == 1.0  # ArmReach-v1's oracle reaches every target
+    # with a per-muscle residual of 0.5 the run's commands can express any activation: the ceiling is the oracle
+    assert ceiling["oracle_commands"]["return_mean"] == pytest.approx(ceiling["oracle"]["return_mean"], abs=1e-3)
     # one evaluator (grouping.learn.evaluation) for train.py's checkpoints and evaluate.py: the same numbers
     assert result["return_mean"] == summary["eval_return_mean"]
     assert result["success_mean"] == summary["eval_success"]

@@ -161,14 +161,10 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
 
 
 def command_space_ceiling(env: gym.Env, seeds) -> dict:
-    """The oracle and the oracle through ``env``'s group commands on ``seeds`` (``--ceiling``)."""
+    """The oracle and the oracle through ``env``'s group commands on ``seeds`` (``--ceiling``;
+    ``env`` is a run's env under its :class:`~grouping.learn.commands.GroupCommandAction`)."""
     from grouping.learn.baselines import run_controller
-    from grouping.learn.commands import GroupCommandAction
 
-    if not isinstance(env, GroupCommandAction):
-        raise SystemExit("--ceiling needs a run over group commands (train.py --action-space commands)")
-    if not hasattr(env.unwrapped, "target_qpos"):
-        raise SystemExit(f"--ceiling needs a task with a target posture (Reach, Pose), not {type(env.unwrapped).__name__}")
     out = {}
     for name, controller, on in (("oracle", "oracle", env.env), ("oracle_commands", "oracle-commands", env)):
         r = run_controller(on, controller, seeds)
@@ -207,6 +203,8 @@ def main(argv: list[str] | None = None) -> dict:
     if args.ceiling and command_kwargs is None:
         raise SystemExit(f"--ceiling needs a run over group commands (train.py --action-space commands); "
                          f"{args.model_dir} acts on the muscles")
+    if args.ceiling and not hasattr(env.unwrapped, "target_qpos"):
+        raise SystemExit(f"--ceiling needs a task with a target posture (Reach, Pose); {env_id} has none")
     out = args.out or args.model_dir / "eval"
     out.mkdir(parents=True, exist_ok=True)
 

@@ -61,7 +61,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNorm
 import gymnasium as gym
 import musclegym  # noqa: F401  (registers the env ids)
 from grouping.learn.baselines import choose_rest_activation
-from grouping.learn.commands import GroupCommandAction, ResidualRamp, command_wrapper_kwargs
+from grouping.learn.commands import PCA_VARIANCE, GroupCommandAction, ResidualRamp, command_wrapper_kwargs
 from grouping.learn.controls import control_groups
 from grouping.learn.distributions import rest_dist_kwargs
 from grouping.learn.evaluation import evaluate, model_policy
@@ -112,7 +112,7 @@ class Args:
     """muscles: one activation per muscle; commands: per-group synergy + co-contraction commands (GroupCommandAction)."""
     synergies: Literal["pca", "equal"] = "pca"
     """Command weights: signed PCA of each group's babbled lengths, or one equal command per group."""
-    command_variance: float = 0.95
+    command_variance: float = PCA_VARIANCE
     """Share of each group's standardised length variance its PCA commands keep (GroupCommandAction's variance): more commands, finer control."""
     residual: float = 0.0
     """Per-muscle residual scale of the command action space (0: pure group commands)."""
@@ -320,7 +320,7 @@ def variant_name(args: Args) -> str:
     """What distinguishes this run's learner, for run names and tables."""
     parts = [args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"]
     if args.action_space == "commands":
-        parts.append(f"commands-{args.synergies}" + (f"-var{args.command_variance:g}" if args.command_variance != 0.95 else "")
+        parts.append(f"commands-{args.synergies}" + (f"-var{args.command_variance:g}" if args.command_variance != PCA_VARIANCE else "")
                      + (f"-res{args.residual:g}" if args.residual else "")
                      + ("-rest" if args.command_init == "rest" else ""))
     if args.use_sde:
@@ -357,6 +357,8 @@ def main(argv: list[str] | None = None) -> dict:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.use_sde and args.obs == "grouped":
         raise SystemExit("--use-sde: the grouped policies do not support gSDE (use it with --obs full)")
+    if not 0.0 < args.command_variance <= 1.0:
+        raise SystemExit(f"--command-variance must be in (0, 1], got {args.command_variance}")
     if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):
         raise SystemExit("--residual-ramp needs --action-space commands and --residual > 0")
     if args.activation_init is not None and (args.algo != "ppo" or args.action_space != "muscles" or args.use_sde

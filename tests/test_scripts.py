@@ -162,6 +162,8 @@ def test_train_env_kwarg_shapes_training_and_never_the_evaluation(tmp_path):
 
 def test_train_rejects_an_unknown_choice(tmp_path):
     assert "dqn" in _run("train.py", "--algo", "dqn", cwd=tmp_path, fail=True, timeout=120)
+    assert "--command-variance must be in (0, 1], got 1.5" in _run(
+        "train.py", "--action-space", "commands", "--command-variance", "1.5", cwd=tmp_path, fail=True, timeout=120)
 
 
 def test_train_commands_then_evaluate(tmp_path):

@@ -84,12 +84,18 @@ from grouping.learn.wrappers import GroupLayout, OverlapRule
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["GroupCommandAction", "ResidualRamp", "pca_synergies", "command_wrapper_kwargs"]
+__all__ = ["PCA_VARIANCE", "GroupCommandAction", "ResidualRamp", "pca_synergies", "command_wrapper_kwargs"]
 
 _SYNERGIES = ("pca", "equal")
 
 
-def pca_synergies(lengths: np.ndarray, variance: float = 0.95, max_components: int | None = None,
+#: the share of a group's standardised length variance its PCA commands keep, by default (issue 14:
+#: the oracle through commands of 0.99 reaches more of the way on KengoroReach-v1, but a learner
+#: over them learned more slowly and ended lower at 600k steps; docs/results.md)
+PCA_VARIANCE = 0.95
+
+
+def pca_synergies(lengths: np.ndarray, variance: float = PCA_VARIANCE, max_components: int | None = None,
                   ) -> tuple[np.ndarray, float]:
     """Signed synergy weights of one group from its muscles' lengths (``n_samples × n``).
 
@@ -168,7 +174,7 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         groups: Any,
         *,
         synergies: Literal["pca", "equal"] = "pca",
-        variance: float = 0.95,
+        variance: float = PCA_VARIANCE,
         max_per_group: int | None = None,
         cocontraction: bool = True,
         cocontraction_scale: float = 0.5,

@@ -114,6 +114,8 @@ class Args:
     """Command weights: signed PCA of each group's babbled lengths, or one equal command per group."""
     command_variance: float = PCA_VARIANCE
     """Share of each group's standardised length variance its PCA commands keep (GroupCommandAction's variance): more commands, finer control."""
+    command_full_gain_variance: float | None = None
+    """PCA commands beyond this share of the variance get gains sqrt(eigenvalue ratio) below 1, so their noise moves the muscles less (default: all gains 1)."""
     residual: float = 0.0
     """Per-muscle residual scale of the command action space (0: pure group commands)."""
     command_init: Literal["neutral", "rest"] = "neutral"
@@ -321,6 +323,7 @@ def variant_name(args: Args) -> str:
     parts = [args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"]
     if args.action_space == "commands":
         parts.append(f"commands-{args.synergies}" + (f"-var{args.command_variance:g}" if args.command_variance != PCA_VARIANCE else "")
+                     + (f"-gain{args.command_full_gain_variance:g}" if args.command_full_gain_variance is not None else "")
                      + (f"-res{args.residual:g}" if args.residual else "")
                      + ("-rest" if args.command_init == "rest" else ""))
     if args.use_sde:
@@ -359,6 +362,8 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit("--use-sde: the grouped policies do not support gSDE (use it with --obs full)")
     if not 0.0 < args.command_variance <= 1.0:
         raise SystemExit(f"--command-variance must be in (0, 1], got {args.command_variance}")
+    if args.command_full_gain_variance is not None and not 0.0 < args.command_full_gain_variance <= 1.0:
+        raise SystemExit(f"--command-full-gain-variance must be in (0, 1], got {args.command_full_gain_variance}")
     if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):
         raise SystemExit("--residual-ramp needs --action-space commands and --residual > 0")
     if args.activation_init is not None and (args.algo != "ppo" or args.action_space != "muscles" or args.use_sde
@@ -390,7 +395,7 @@ def main(argv: list[str] | None = None) -> dict:
     if args.action_space == "commands":
         # JSON-able, stored in summary.json: scripts/evaluate.py rebuilds the same wrapper from it
         command_config = dict(groups=layout.groups_by_name(), synergies=args.synergies, variance=args.command_variance,
-                              residual=args.residual,
+                              full_gain_variance=args.command_full_gain_variance, residual=args.residual,
                               overlap="error", babbling_samples=20_000, random_state=args.seed)
         wrapper_kwargs = command_wrapper_kwargs(probe.unwrapped.model, command_config)
         commands = GroupCommandAction(probe, **wrapper_kwargs)

@@ -151,6 +151,34 @@ def test_pca_recovers_two_dofs_with_antagonist_signs():
     assert w_all.shape == (3, 1) and np.all(w_all == 1) and np.isnan(ev_all)
 
 
+def test_full_gain_variance_shrinks_only_the_minor_components():
+    """Components beyond full_gain_variance keep their direction, scaled by √(λ_k / λ_r)."""
+    rng = np.random.default_rng(4)
+    n = 3000
+    th = rng.normal(0, [1.0, 0.5, 0.2], (n, 3))  # three angles of decreasing spread
+    arms = rng.uniform(-0.03, 0.03, (6, 3))
+    lengths = 0.3 + th @ arms.T + rng.normal(0, 1e-4, (n, 6))
+    plain, ev = pca_synergies(lengths, 0.999)
+    scaled, ev_scaled = pca_synergies(lengths, 0.999, full_gain_variance=0.5)
+    assert plain.shape == scaled.shape and ev == ev_scaled and plain.shape[1] >= 3
+    z = (lengths - lengths.mean(axis=0)) / lengths.std(axis=0)
+    eig = np.linalg.svd(z, compute_uv=False) ** 2
+    r = int(np.searchsorted(np.cumsum(eig) / eig.sum(), 0.5) + 1)  # components at full gain
+    gains = np.abs(scaled).max(axis=0)
+    np.testing.assert_allclose(gains[:r], 1.0)
+    np.testing.assert_allclose(gains[r:], np.sqrt(eig[r:plain.shape[1]] / eig[r - 1]), rtol=1e-9)
+    assert (gains[r:] < 1).all()
+    np.testing.assert_allclose(scaled, plain * gains, atol=1e-12)  # the same directions
+    np.testing.assert_array_equal(pca_synergies(lengths, 0.999, full_gain_variance=1.0)[0], plain)
+    with pytest.raises(ValueError, match="full_gain_variance"):
+        pca_synergies(lengths, 0.999, full_gain_variance=0.0)
+    # through the wrapper: a command of a minor component moves its muscles by its gain
+    env = TinyMuscleEnv()
+    w = GroupCommandAction(env, {"all": ["a0", "a1", "b0"]}, lengths=lengths[:, :3], variance=1.0,
+                           full_gain_variance=0.5, cocontraction=False)
+    np.testing.assert_allclose(w.weights["all"], pca_synergies(lengths[:, :3], 1.0, full_gain_variance=0.5)[0])
+
+
 def test_policy_kwargs_cover_every_command_once():
     env = gym.make("musclegym/ArmReach-v0")
     for residual in (0.0, 0.5):

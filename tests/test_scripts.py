@@ -164,6 +164,9 @@ def test_train_rejects_an_unknown_choice(tmp_path):
     assert "dqn" in _run("train.py", "--algo", "dqn", cwd=tmp_path, fail=True, timeout=120)
     assert "--command-variance must be in (0, 1], got 1.5" in _run(
         "train.py", "--action-space", "commands", "--command-variance", "1.5", cwd=tmp_path, fail=True, timeout=120)
+    assert "--command-full-gain-variance must be in (0, 1], got 0.0" in _run(
+        "train.py", "--action-space", "commands", "--command-full-gain-variance", "0", cwd=tmp_path, fail=True,
+        timeout=120)
 
 
 def test_train_commands_then_evaluate(tmp_path):
@@ -205,10 +208,12 @@ def test_train_command_variance_and_the_command_space_cap(tmp_path):
     """--command-variance reaches GroupCommandAction (stored for evaluate.py, named in the run);
     command_space_cap.py prints what the oracle scores through such a command space."""
     _run("train.py", "--env", "musclegym/ArmReach-v1", "--obs", "grouped", "--advantage", "shared",
-         "--action-space", "commands", "--command-variance", "1.0", "--steps", "128", "--n-envs", "2", "--n-steps", "64",
-         "--batch-size", "64", "--eval-episodes", "1", "--out", "runs", "--no-progress", cwd=tmp_path)
-    summary = json.loads((tmp_path / "runs" / "ArmReach-v1__ppo_grouped-shared-commands-pca-var1__0" / "summary.json").read_text())
-    assert summary["commands"]["variance"] == 1.0
+         "--action-space", "commands", "--command-variance", "1.0", "--command-full-gain-variance", "0.5",
+         "--steps", "128", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--eval-episodes", "1", "--out", "runs",
+         "--no-progress", cwd=tmp_path)
+    run = tmp_path / "runs" / "ArmReach-v1__ppo_grouped-shared-commands-pca-var1-gain0.5__0"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["commands"]["variance"] == 1.0 and summary["commands"]["full_gain_variance"] == 0.5
     assert summary["n_actions"] > summary["n_muscles"] == 16  # every component of every group, and co-contraction
     table = _run("dev/command_space_cap.py", "--envs", "musclegym/ArmReach-v1", "--variances", "1.0", "0.5",
                  "--episodes", "2", "--out", "cap.md", cwd=tmp_path)

@@ -19,7 +19,8 @@ each component's sign is fixed by making its largest-magnitude loading positive,
 such muscle in model order on a tie within 1e-9). The group
 keeps the fewest components that explain at least ``variance`` of its standardised variance
 (at least 1, at most ``max_per_group`` and at most its number of moving muscles). Its weight
-matrix ``W_g`` (group muscles × ``k_g``) is the loadings, each column scaled to max ``|w| = 1``.
+matrix ``W_g`` (group muscles × ``k_g``) is the loadings, each column scaled to max ``|w| = 1``
+(with ``full_gain_variance``, the minor components' columns to less: :func:`pca_synergies`).
 
 Why signed PCA weights: under posture babbling a group's length principal components are its
 joint axes (a muscle's length changes with the joint angles through its moment arms). A
@@ -96,7 +97,7 @@ PCA_VARIANCE = 0.95
 
 
 def pca_synergies(lengths: np.ndarray, variance: float = PCA_VARIANCE, max_components: int | None = None,
-                  ) -> tuple[np.ndarray, float]:
+                  full_gain_variance: float | None = None) -> tuple[np.ndarray, float]:
     """Signed synergy weights of one group from its muscles' lengths (``n_samples × n``).
 
     Returns ``(W, explained)``: ``W`` (``n × k``) the standardised-length PCA loadings, each
@@ -105,6 +106,11 @@ def pca_synergies(lengths: np.ndarray, variance: float = PCA_VARIANCE, max_compo
     explain. ``k`` is the fewest components explaining ≥ ``variance`` (at least 1, at most
     ``max_components`` and the number of moving muscles). A group with no moving muscle gives
     ``W`` = one column of ones and ``explained`` NaN (module docstring).
+
+    ``full_gain_variance``: the components beyond the fewest that explain this share keep their
+    direction but get the gain ``√(λ_k / λ_r)`` (``λ`` the eigenvalues, ``r`` the last component
+    within the share): a minor component's column is scaled to max ``|w|`` below 1, so a command
+    of it, and the exploration noise on it, moves the muscles less. ``None``: every gain 1.
     """
     x = np.asarray(lengths, dtype=np.float64)
     if x.ndim != 2 or x.shape[0] < 2:
@@ -127,6 +133,14 @@ def pca_synergies(lengths: np.ndarray, variance: float = PCA_VARIANCE, max_compo
     top = np.argmax(mag >= mag.max(axis=0) * (1 - 1e-9), axis=0)  # a near-tie goes to the first muscle
     load = load * np.sign(load[top, np.arange(k)])
     load = load / np.abs(load).max(axis=0)
+    if full_gain_variance is not None:
+        if not 0.0 < float(full_gain_variance) <= 1.0:
+            raise ValueError(f"full_gain_variance must be in (0, 1] or None, got {full_gain_variance}")
+        r = int(np.searchsorted(ratio, float(full_gain_variance) - 1e-12) + 1)  # components at full gain
+        gains = np.ones(k)
+        if r < k:
+            gains[r:] = np.sqrt(eig[r:k] / eig[r - 1])
+        load = load * gains
     w = np.zeros((n, k))
     w[moving] = load
     return w, float(ratio[k - 1])
@@ -148,6 +162,8 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         variance: fraction of a group's standardised length variance its commands must explain
             (``"pca"``), in (0, 1].
         max_per_group: most direction commands per group (``"pca"``); default: no limit.
+        full_gain_variance: components beyond this share of the variance get gains below 1
+            (:func:`pca_synergies`; ``"pca"``); default ``None``: every gain 1.
         cocontraction: one co-contraction command per group.
         cocontraction_scale: its weight on every muscle of the group.
         residual: the initial ``residual_scale``; 0 means no residual entries at all.
@@ -176,6 +192,7 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         synergies: Literal["pca", "equal"] = "pca",
         variance: float = PCA_VARIANCE,
         max_per_group: int | None = None,
+        full_gain_variance: float | None = None,
         cocontraction: bool = True,
         cocontraction_scale: float = 0.5,
         residual: float = 0.0,
@@ -187,7 +204,8 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     ):
         gym.utils.RecordConstructorArgs.__init__(
             self, groups=groups, synergies=synergies, variance=variance, max_per_group=max_per_group,
-            cocontraction=cocontraction, cocontraction_scale=cocontraction_scale, residual=residual,
+            full_gain_variance=full_gain_variance, cocontraction=cocontraction, cocontraction_scale=cocontraction_scale,
+            residual=residual,
             babbling_samples=babbling_samples, random_state=random_state, overlap=overlap, trial=trial,
             lengths=lengths,
         )
@@ -224,7 +242,7 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             if synergies == "equal":
                 w, ev = np.ones((len(idx), 1)), 1.0
             else:
-                w, ev = pca_synergies(data[:, idx], variance, max_per_group)
+                w, ev = pca_synergies(data[:, idx], variance, max_per_group, full_gain_variance)
             self.weights[g], self.explained_variance[g] = w, ev
 
         # a = clip(M @ c[:n_group_commands] + offset + residual_scale * (2 c[n_group_commands:] - 1), 0, 1)

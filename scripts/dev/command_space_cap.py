@@ -66,10 +66,12 @@ def main(argv: list[str] | None = None) -> str:
         zero, oracle = refs["zero"]["mean"], refs["oracle"]["mean"]
         n_muscles = env.action_space.shape[0]
         rows = [("zero", n_muscles, refs["zero"]), ("oracle", n_muscles, refs["oracle"])]
+        # one babbling per env (the same lengths for every variance, as one seed gives)
+        config = dict(groups=str(body_groups_path(env.unwrapped.body)), overlap="first", babbling_samples=20_000,
+                      random_state=args.random_state)
+        wrapper_kwargs = command_wrapper_kwargs(env.unwrapped.model, config)
         for variance in args.variances:
-            config = dict(groups=str(body_groups_path(env.unwrapped.body)), variance=variance, overlap="first",
-                          babbling_samples=20_000, random_state=args.random_state)
-            wrapped = GroupCommandAction(env, **command_wrapper_kwargs(env.unwrapped.model, config))
+            wrapped = GroupCommandAction(env, **wrapper_kwargs, variance=variance)
             rows.append((f"oracle-commands, variance {variance:g}", wrapped.n_commands,
                          run_controller(wrapped, "oracle-commands", seeds)))
             bar.update()

@@ -24,6 +24,7 @@ __all__ = [
     "tendon_jacobian",
     "moment_arms",
     "tendon_path_points",
+    "site_chain_dofs",
 ]
 
 _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
@@ -205,3 +206,22 @@ def tendon_path_points(model: mujoco.MjModel, data: mujoco.MjData, tendon: int) 
     pts = data.wrap_xpos.reshape(-1, 3)[adr:adr + num]
     obj = data.wrap_obj.reshape(-1)[adr:adr + num]
     return pts[obj != -2].copy()
+
+
+def site_chain_dofs(model: mujoco.MjModel, sites) -> np.ndarray:
+    """The DOFs (``qvel`` indices, sorted) of every joint on the chains from the world to the
+    bodies of ``sites`` (site names): the DOFs that can move a site. Unknown names raise a
+    ``KeyError`` that lists the model's sites."""
+    if isinstance(sites, str):
+        sites = (sites,)
+    names = [model.site(i).name for i in range(model.nsite)]
+    dofs: set[int] = set()
+    for name in sites:
+        if name not in names:
+            raise KeyError(f"no site {name!r} in the model (sites: {', '.join(names[:20])}"
+                           + (", ..." if len(names) > 20 else "") + ")")
+        body = int(model.site_bodyid[model.site(name).id])
+        while body > 0:
+            dofs.update(range(int(model.body_dofadr[body]), int(model.body_dofadr[body]) + int(model.body_dofnum[body])))
+            body = int(model.body_parentid[body])
+    return np.asarray(sorted(dofs), dtype=int)

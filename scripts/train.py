@@ -61,7 +61,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNorm
 import gymnasium as gym
 import musclegym  # noqa: F401  (registers the env ids)
 from grouping.learn.baselines import choose_rest_activation
-from grouping.learn.commands import PCA_VARIANCE, GroupCommandAction, ResidualRamp, command_wrapper_kwargs
+from grouping.learn.commands import (PCA_VARIANCE, GroupCommandAction, ResidualRamp, command_wrapper_kwargs,
+                                     site_command_variances)
 from grouping.learn.controls import control_groups
 from grouping.learn.distributions import rest_dist_kwargs
 from grouping.learn.evaluation import evaluate, model_policy
@@ -114,6 +115,8 @@ class Args:
     """Command weights: signed PCA of each group's babbled lengths, or one equal command per group."""
     command_variance: float = PCA_VARIANCE
     """Share of each group's standardised length variance its PCA commands keep (GroupCommandAction's variance): more commands, finer control."""
+    site_command_variance: float | None = None
+    """Reach tasks: the groups whose muscles move the hand sites keep this share instead, the others --command-variance (site_command_variances): finer commands where the task is, for the same command count."""
     command_full_gain_variance: float | None = None
     """PCA commands beyond this share of the variance get gains sqrt(eigenvalue ratio) below 1, so their noise moves the muscles less (default: all gains 1)."""
     residual: float = 0.0
@@ -323,6 +326,7 @@ def variant_name(args: Args) -> str:
     parts = [args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"]
     if args.action_space == "commands":
         parts.append(f"commands-{args.synergies}" + (f"-var{args.command_variance:g}" if args.command_variance != PCA_VARIANCE else "")
+                     + (f"-site{args.site_command_variance:g}" if args.site_command_variance is not None else "")
                      + (f"-gain{args.command_full_gain_variance:g}" if args.command_full_gain_variance is not None else "")
                      + (f"-res{args.residual:g}" if args.residual else "")
                      + ("-rest" if args.command_init == "rest" else ""))
@@ -362,6 +366,10 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit("--use-sde: the grouped policies do not support gSDE (use it with --obs full)")
     if not 0.0 < args.command_variance <= 1.0:
         raise SystemExit(f"--command-variance must be in (0, 1], got {args.command_variance}")
+    if args.site_command_variance is not None and not 0.0 < args.site_command_variance <= 1.0:
+        raise SystemExit(f"--site-command-variance must be in (0, 1], got {args.site_command_variance}")
+    if args.site_command_variance is not None and args.action_space != "commands":
+        raise SystemExit("--site-command-variance needs --action-space commands")
     if args.command_full_gain_variance is not None and not 0.0 < args.command_full_gain_variance <= 1.0:
         raise SystemExit(f"--command-full-gain-variance must be in (0, 1], got {args.command_full_gain_variance}")
     if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):
@@ -394,7 +402,14 @@ def main(argv: list[str] | None = None) -> dict:
     wrapper_kwargs = commands = command_config = None
     if args.action_space == "commands":
         # JSON-able, stored in summary.json: scripts/evaluate.py rebuilds the same wrapper from it
-        command_config = dict(groups=layout.groups_by_name(), synergies=args.synergies, variance=args.command_variance,
+        variance = args.command_variance
+        if args.site_command_variance is not None:
+            sites = getattr(probe.unwrapped, "hand_sites", None)
+            if not sites:
+                raise SystemExit(f"--site-command-variance: {args.env} has no hand sites (a Reach task has)")
+            variance = site_command_variances(probe.unwrapped.model, layout, sites, args.site_command_variance,
+                                              args.command_variance)
+        command_config = dict(groups=layout.groups_by_name(), synergies=args.synergies, variance=variance,
                               full_gain_variance=args.command_full_gain_variance, residual=args.residual,
                               overlap="error", babbling_samples=20_000, random_state=args.seed)
         wrapper_kwargs = command_wrapper_kwargs(probe.unwrapped.model, command_config)

@@ -7,7 +7,7 @@ import pytest
 from gymnasium import spaces
 
 import musclegym  # noqa: F401  (registers the envs)
-from grouping.learn.commands import GroupCommandAction, ResidualRamp, pca_synergies
+from grouping.learn.commands import GroupCommandAction, ResidualRamp, pca_synergies, site_command_variances
 from grouping.learn.wrappers import GroupedObservation, GroupLayout
 from musclegym.model import body_groups_path
 
@@ -213,6 +213,12 @@ def test_bad_input():
             tiny(variance=v)
     with pytest.raises(ValueError, match="synergies"):
         tiny(synergies="ica")
+    with pytest.raises(ValueError, match=r"missing \['B'\]"):
+        tiny(variance={"A": 0.9})
+    with pytest.raises(ValueError, match=r"unknown \['C'\]"):
+        tiny(variance={"A": 0.9, "B": 0.9, "C": 0.5})
+    with pytest.raises(ValueError, match="got 1.5 for group 'B'"):
+        tiny(variance={"A": 0.9, "B": 1.5})
     with pytest.raises(ValueError, match=r"lengths must have shape \(n_samples ≥ 2, 3\)"):
         GroupCommandAction(TinyMuscleEnv(), GROUPS, lengths=np.zeros((10, 2)))
     with pytest.raises(ValueError, match="residual"):
@@ -371,3 +377,27 @@ def test_the_oracle_through_commands_is_the_oracle_when_nothing_is_dropped():
     assert run_controller(fewer, "oracle-commands", seeds)["mean"] < oracle["mean"] - 0.05
     with pytest.raises(TypeError, match="GroupCommandAction"):
         run_controller(env, "oracle-commands", seeds)
+
+
+def test_per_group_variance_and_the_groups_that_move_a_site():
+    """A per-group variance keeps that share per group; site_command_variances gives the finer
+    share to the groups whose muscles move the site's chain, by the moment arms."""
+    env = gym.make("musclegym/ArmReach-v1")
+    model = env.unwrapped.model
+    all_shares = GroupCommandAction(env, body_groups_path("arm"), variance=1.0, babbling_samples=3000)
+    layout = all_shares.layout
+    assert set(layout.group_names) == {"shoulder", "elbow", "wrist"}
+    # a site on the upper arm: only the shoulder's joints move it, and only shoulder muscles
+    # (here biceps and triceps_long sit in the shoulder group, overlap "first") act on them
+    upper = site_command_variances(model, layout, ["brachialis_origin"], 1.0, 0.01)
+    assert upper == {"shoulder": 1.0, "elbow": 0.01, "wrist": 0.01}
+    # the hand: every joint of the arm is on its chain, so every group moves it
+    assert set(site_command_variances(model, layout, env.unwrapped.hand_sites, 1.0, 0.01).values()) == {1.0}
+    mixed = GroupCommandAction(env, body_groups_path("arm"), variance=upper, babbling_samples=3000)
+    assert mixed.variance == upper
+    assert mixed.weights["shoulder"].shape == all_shares.weights["shoulder"].shape  # every component
+    assert mixed.weights["elbow"].shape[1] == mixed.weights["wrist"].shape[1] == 1 < all_shares.weights["elbow"].shape[1]
+    np.testing.assert_array_equal(mixed.weights["shoulder"], all_shares.weights["shoulder"])  # same babbling, same PCA
+    np.testing.assert_array_equal(mixed.weights["elbow"][:, 0], all_shares.weights["elbow"][:, 0])
+    with pytest.raises(KeyError, match="no site 'nosuch'"):
+        site_command_variances(model, layout, ["nosuch"], 1.0, 0.5)

@@ -225,6 +225,27 @@ def test_train_command_variance_and_the_command_space_cap(tmp_path):
     assert shares["oracle-commands, variance 0.5"] < shares["oracle-commands, variance 1"]
 
 
+def test_train_site_command_variance(tmp_path):
+    """--site-command-variance: the groups that move the hand sites get the finer share, the others
+    --command-variance; the per-group shares are stored for evaluate.py and named in the run."""
+    train = load_script("train.py")
+    train.main(["--env", "musclegym/ArmReach-v1", "--hand-sites", "brachialis_origin", "--obs", "grouped",
+                "--advantage", "shared", "--action-space", "commands", "--command-variance", "0.01",
+                "--site-command-variance", "1.0", "--steps", "64", "--n-envs", "1", "--n-steps", "64",
+                "--batch-size", "64", "--eval-episodes", "1", "--out", str(tmp_path / "runs"), "--no-progress"])
+    run = tmp_path / "runs" / "ArmReach-v1__ppo_grouped-shared-commands-pca-var0.01-site1__0"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["commands"]["variance"] == {"shoulder": 1.0, "elbow": 0.01, "wrist": 0.01}
+    grouping = json.loads((run / "grouping.json").read_text())
+    assert grouping["n_commands"] == 9 + 1 + 1 + 3  # every shoulder component, one each elsewhere, 3 co-contractions
+    with pytest.raises(SystemExit, match="--site-command-variance needs --action-space commands"):
+        train.main(["--env", "musclegym/ArmReach-v1", "--site-command-variance", "0.99", "--out", str(tmp_path / "r2")])
+    with pytest.raises(SystemExit, match="has no hand sites"):
+        train.main(["--env", "musclegym/ArmPose-v0", "--obs", "grouped", "--advantage", "shared", "--action-space",
+                    "commands", "--site-command-variance", "0.99", "--out", str(tmp_path / "r3")])
+    assert not (tmp_path / "r2").exists() and not (tmp_path / "r3").exists()
+
+
 @pytest.mark.thirdparty
 def test_bring_your_own_body(tmp_path):
     """The README's path for a body the user brings (MyoSuite's finger): group it, train on its

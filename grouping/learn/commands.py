@@ -18,7 +18,9 @@ standard deviation; a muscle of constant length gets weight 0) and decomposed by
 each component's sign is fixed by making its largest-magnitude loading positive, the first
 such muscle in model order on a tie within 1e-9). The group
 keeps the fewest components that explain at least ``variance`` of its standardised variance
-(at least 1, at most ``max_per_group`` and at most its number of moving muscles). Its weight
+(at least 1, at most ``max_per_group`` and at most its number of moving muscles); ``variance``
+is one share for every group, or a share per group (:func:`site_command_variances`: finer
+commands for the groups that move a Reach task's hand sites, coarser ones elsewhere). Its weight
 matrix ``W_g`` (group muscles × ``k_g``) is the loadings, each column scaled to max ``|w| = 1``
 (with ``full_gain_variance``, the minor components' columns to less: :func:`pca_synergies`).
 
@@ -85,7 +87,8 @@ from grouping.learn.wrappers import GroupLayout, OverlapRule
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["PCA_VARIANCE", "GroupCommandAction", "ResidualRamp", "pca_synergies", "command_wrapper_kwargs"]
+__all__ = ["PCA_VARIANCE", "GroupCommandAction", "ResidualRamp", "pca_synergies", "site_command_variances",
+           "command_wrapper_kwargs"]
 
 _SYNERGIES = ("pca", "equal")
 
@@ -146,6 +149,54 @@ def pca_synergies(lengths: np.ndarray, variance: float = PCA_VARIANCE, max_compo
     return w, float(ratio[k - 1])
 
 
+def _group_variances(variance: float | Mapping[str, float], group_names) -> dict[str, float]:
+    """group → PCA variance share from one share or a mapping naming every group, checked."""
+    names = list(group_names)
+    if isinstance(variance, Mapping):
+        missing = [g for g in names if g not in variance]
+        extra = [g for g in variance if g not in names]
+        if missing or extra:
+            raise ValueError("variance mapping must name every group once: "
+                             + (f"missing {missing}" if missing else "") + ("; " if missing and extra else "")
+                             + (f"unknown {extra} (groups: {names})" if extra else ""))
+        out = {g: float(variance[g]) for g in names}
+    else:
+        out = dict.fromkeys(names, float(variance))
+    for g, v in out.items():
+        if not 0.0 < v <= 1.0:
+            raise ValueError(f"variance must be in (0, 1], got {v}" + (f" for group {g!r}" if isinstance(variance, Mapping) else ""))
+    return out
+
+
+def site_command_variances(model, layout: GroupLayout, sites, moving: float, other: float, *,
+                           n_postures: int = 200, rtol: float = 1e-3, seed: int = 0) -> dict[str, float]:
+    """A per-group ``variance`` for :class:`GroupCommandAction`: ``moving`` for the groups that can
+    move ``sites``, ``other`` for the rest.
+
+    A group moves the sites when one of its muscles has a moment arm (above ``rtol`` of its own
+    largest, at any of ``n_postures`` postures drawn in the joint ranges, as the geometric truth
+    :func:`grouping.discovery.truth.derive_truth` measures it) on a DOF of the kinematic chain
+    from the world to a site's body (:func:`musclegym.kinematics.site_chain_dofs`). On a Reach
+    task only these groups change the hand positions; the others act only on the effort term, so
+    their commands can be coarser and the moving groups' finer for the same command count. On a
+    floating-base body the free joint is on every chain, so every group moves the sites.
+    """
+    from musclegym.kinematics import moment_arms, sample_postures, site_chain_dofs
+
+    from musclegym.model import MuscleInfo
+
+    dofs = site_chain_dofs(model, sites)
+    info = MuscleInfo.from_model(model)
+    tendons = info.tendon_ids[[info.index(m) for m in layout.muscle_names]]
+    qpos = sample_postures(model, int(n_postures), np.random.default_rng(seed))
+    peak = np.abs(moment_arms(model, qpos, tendons)).max(axis=0)  # muscles × nv
+    scale = np.maximum(peak.max(axis=1, keepdims=True), 1e-300)
+    moves = (peak[:, dofs] > rtol * scale).any(axis=1) if len(dofs) else np.zeros(len(tendons), dtype=bool)
+    out = {g: float(moving) if moves[layout.action_indices[g]].any() else float(other) for g in layout.group_names}
+    _group_variances(out, layout.group_names)  # the same checks as the wrapper's
+    return out
+
+
 class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """Commands per muscle group (direction synergies, co-contraction, residual) → muscle activations.
 
@@ -160,7 +211,8 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         synergies: ``"pca"`` (signed PCA weights from babbled lengths) or ``"equal"`` (one
             unsigned command per group, weights 1).
         variance: fraction of a group's standardised length variance its commands must explain
-            (``"pca"``), in (0, 1].
+            (``"pca"``), in (0, 1]: one for every group, or a mapping group → fraction naming
+            every group (:func:`site_command_variances` builds one).
         max_per_group: most direction commands per group (``"pca"``); default: no limit.
         full_gain_variance: components beyond this share of the variance get gains below 1
             (:func:`pca_synergies`; ``"pca"``); default ``None``: every gain 1.
@@ -179,6 +231,7 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             entries not counted).
         command_indices: group → indices into the command vector of its direction and
             co-contraction commands, then of its muscles' residual entries.
+        variance: group → the share its commands were asked to keep.
         explained_variance: group → explained fraction (``"pca"``; 1.0 for ``"equal"``, NaN for a
             group with no moving muscle).
         n_commands: length of the command vector.
@@ -190,7 +243,7 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         groups: Any,
         *,
         synergies: Literal["pca", "equal"] = "pca",
-        variance: float = PCA_VARIANCE,
+        variance: float | Mapping[str, float] = PCA_VARIANCE,
         max_per_group: int | None = None,
         full_gain_variance: float | None = None,
         cocontraction: bool = True,
@@ -215,9 +268,6 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             raise TypeError(f"GroupCommandAction needs a flat Box action (one activation per muscle), got {box}")
         if synergies not in _SYNERGIES:
             raise ValueError(f"synergies must be one of {', '.join(_SYNERGIES)}, not {synergies!r}")
-        variance = float(variance)
-        if not 0.0 < variance <= 1.0:
-            raise ValueError(f"variance must be in (0, 1], got {variance}")
         if max_per_group is not None and int(max_per_group) < 1:
             raise ValueError(f"max_per_group must be ≥ 1 (or None), got {max_per_group}")
         residual = float(residual)
@@ -227,6 +277,7 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             raise ValueError(f"cocontraction_scale must be finite, got {cocontraction_scale}")
         self.layout = GroupLayout.from_env(env, groups, overlap=overlap, trial=trial, check_observation=False)
         n = len(self.layout.muscle_names)
+        self.variance = _group_variances(variance, self.layout.group_names)
         self.synergies = synergies
         self.cocontraction = bool(cocontraction)
         self.cocontraction_scale = float(cocontraction_scale)
@@ -242,7 +293,7 @@ class GroupCommandAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             if synergies == "equal":
                 w, ev = np.ones((len(idx), 1)), 1.0
             else:
-                w, ev = pca_synergies(data[:, idx], variance, max_per_group, full_gain_variance)
+                w, ev = pca_synergies(data[:, idx], self.variance[g], max_per_group, full_gain_variance)
             self.weights[g], self.explained_variance[g] = w, ev
 
         # a = clip(M @ c[:n_group_commands] + offset + residual_scale * (2 c[n_group_commands:] - 1), 0, 1)

@@ -31,7 +31,7 @@ from tqdm.auto import tqdm
 
 import musclegym  # noqa: F401  (registers the ids)
 from grouping.learn.baselines import run_controller
-from grouping.learn.commands import GroupCommandAction, command_wrapper_kwargs
+from grouping.learn.commands import GroupCommandAction, command_wrapper_kwargs, site_command_variances
 from musclegym.io import atomic_write_text
 from musclegym.model import body_groups_path
 
@@ -42,6 +42,9 @@ class Args:
     """Gymnasium ids (tasks with a target posture: Reach, Pose)."""
     variances: list[float] = dataclasses.field(default_factory=lambda: [0.95, 0.99])
     """GroupCommandAction variance values to measure."""
+    site_variances: list[float] = dataclasses.field(default_factory=list)
+    """Reach tasks: also measure each of these for the groups that move the hand sites, the
+    others at each --variances value (site_command_variances; train.py --site-command-variance)."""
     first_seed: int = 10_000
     """First reset seed of the episodes."""
     episodes: int = 40
@@ -58,7 +61,9 @@ def main(argv: list[str] | None = None) -> str:
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     lines = ["| env | controller | commands | return | share of zero → oracle | success | final distance / error |",
              "|---|---|---|---|---|---|---|"]
-    bar = tqdm(total=len(args.envs) * (2 + len(args.variances)), desc="command_space_cap", unit="controller")
+    settings = [(v, None) for v in args.variances] if not args.site_variances else [
+        (v, s) for s in args.site_variances for v in args.variances]
+    bar = tqdm(total=len(args.envs) * (2 + len(settings)), desc="command_space_cap", unit="controller")
     for env_id in args.envs:
         env = gym.make(env_id)
         refs = {c: run_controller(env, c, seeds) for c in ("zero", "oracle")}
@@ -70,9 +75,15 @@ def main(argv: list[str] | None = None) -> str:
         config = dict(groups=str(body_groups_path(env.unwrapped.body)), overlap="first", babbling_samples=20_000,
                       random_state=args.random_state)
         wrapper_kwargs = command_wrapper_kwargs(env.unwrapped.model, config)
-        for variance in args.variances:
+        for variance, site_variance in settings:
+            name = f"oracle-commands, variance {variance:g}"
+            if site_variance is not None:
+                layout = GroupCommandAction(env, **wrapper_kwargs).layout
+                variance = site_command_variances(env.unwrapped.model, layout, env.unwrapped.hand_sites,
+                                                  site_variance, variance)
+                name += f", groups moving the hands {site_variance:g}"
             wrapped = GroupCommandAction(env, **wrapper_kwargs, variance=variance)
-            rows.append((f"oracle-commands, variance {variance:g}", wrapped.n_commands,
+            rows.append((name, wrapped.n_commands,
                          run_controller(wrapped, "oracle-commands", seeds)))
             bar.update()
         for name, n_actions, r in rows:

@@ -1,5 +1,6 @@
 """The shared MuJoCo helpers, each written once: joint tables, postures, joint equalities,
-muscle lengths and length sweeps, tendon Jacobians and moment arms, tendon path points.
+muscle lengths and length sweeps, tendon Jacobians and moment arms, tendon path points, the
+DOFs that can move a site.
 
 Used by the environments (joint tables, Pose targets), ``grouping.discovery`` (posture
 babbling, the geometric ground truth, muscle distances, figures) and the body generator

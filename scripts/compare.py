@@ -11,6 +11,7 @@ A variant is a named set of ``scripts/train.py`` flags. Built in (``--variants``
 | ``commands-full`` | one dense policy over the same group commands |
 | ``commands-random`` / ``commands-singletons`` | ``commands`` on random groups of the same sizes / one muscle per group |
 | ``commands-precision`` | ``commands`` trained with Reach's per-hand precision term (``--train-env-kwarg precision_weight=0.5``; evaluated without it) |
+| ``commands-site99`` | ``commands`` with finer commands where a Reach task is: PCA variance 0.99 for the groups that move the hand sites, 0.5 (one direction command) for the others |
 | ``sac-full`` / ``sac-commands`` | SAC, dense policy over activations / per-group actor over group commands |
 
 ``NAME=FLAGS`` defines a variant on the spot (``"full-lr3e-4=--obs full --learning-rate 3e-4"``).
@@ -74,6 +75,7 @@ VARIANT_FLAGS: dict[str, list[str]] = {
     "commands-random": [*_COMMANDS, "--grouping-control", "random"],
     "commands-singletons": [*_COMMANDS, "--grouping-control", "singletons"],
     "commands-precision": [*_COMMANDS, "--train-env-kwarg", "precision_weight=0.5"],
+    "commands-site99": [*_COMMANDS, "--command-variance", "0.5", "--site-command-variance", "0.99"],
     "sac-full": ["--algo", "sac", "--obs", "full"],
     "sac-commands": ["--algo", "sac", "--obs", "grouped", "--action-space", "commands"],
 }

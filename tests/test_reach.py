@@ -3,6 +3,7 @@ target posture, and the success metric the evaluations report."""
 from __future__ import annotations
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 
@@ -11,7 +12,7 @@ from grouping.learn.baselines import reference_returns, run_controller
 from grouping.learn.controls import control_groups, random_groups_like, singleton_groups
 from grouping.learn.evaluation import evaluate, run_episode
 from musclegym.controllers import ComputedMuscleControl, length_tracking_action, target_lengths
-from musclegym.kinematics import muscle_lengths_at, scalar_joints
+from musclegym.kinematics import muscle_lengths_at, sample_postures, scalar_joints, site_chain_dofs
 
 
 def _episode(env, policy, seed):
@@ -251,3 +252,21 @@ def test_control_groupings():
         random_groups_like({"a": ["m0"], "b": ["m0"]})
     with pytest.raises(ValueError, match="unknown grouping control"):
         control_groups("shuffle", groups, [])
+
+
+def test_site_chain_dofs_are_the_dofs_whose_jacobian_moves_the_site():
+    """site_chain_dofs: exactly the DOFs whose translational Jacobian at the site is non-zero, at a
+    generic posture (the legs of a fixed-base humanoid do not move its hands)."""
+    env = gym.make("musclegym/MusashiReach-v1")
+    model = env.unwrapped.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = sample_postures(model, 1, np.random.default_rng(0))[0]
+    mujoco.mj_forward(model, data)
+    for site in ("left_hand", "right_hand"):
+        jacp = np.zeros((3, model.nv))
+        mujoco.mj_jacSite(model, data, jacp, None, model.site(site).id)
+        np.testing.assert_array_equal(site_chain_dofs(model, site), np.flatnonzero(np.abs(jacp).max(axis=0) > 1e-9))
+    both = site_chain_dofs(model, ["left_hand", "right_hand"])
+    assert 0 < len(both) < model.nv  # the waist is on both chains, the legs on neither
+    with pytest.raises(KeyError, match="no site 'nosuch'"):
+        site_chain_dofs(model, "nosuch")

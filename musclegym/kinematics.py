@@ -24,6 +24,7 @@ __all__ = [
     "length_sweep",
     "tendon_jacobian",
     "moment_arms",
+    "spanned_dofs",
     "tendon_path_points",
     "site_chain_dofs",
 ]
@@ -198,6 +199,21 @@ def moment_arms(model: mujoco.MjModel, qpos: np.ndarray, tendon_ids: np.ndarray 
         tendon_jacobian(model, data, dense)
         out[k] = dense[tendon_ids]
     return out
+
+
+def spanned_dofs(model: mujoco.MjModel, tendon_ids: np.ndarray | None = None, n_postures: int = 200,
+                 rtol: float = 1e-3, seed: int = 0) -> np.ndarray:
+    """Which DOFs each tendon acts on (``tendons × nv``, bool): those on which its largest
+    ``|∂l/∂q|`` over ``n_postures`` postures drawn in the joint ranges (:func:`sample_postures`,
+    seeded by ``seed``) exceeds ``rtol`` of its largest on any DOF. The geometric ground truth's
+    rule (:func:`grouping.discovery.truth.derive_truth`).
+
+    Args:
+        tendon_ids: which tendons (default: each actuator's tendon, in actuator order).
+    """
+    qpos = sample_postures(model, int(n_postures), np.random.default_rng(seed))
+    peak = np.abs(moment_arms(model, qpos, tendon_ids)).max(axis=0)
+    return peak > rtol * np.maximum(peak.max(axis=1, keepdims=True), 1e-300)
 
 
 def tendon_path_points(model: mujoco.MjModel, data: mujoco.MjData, tendon: int) -> np.ndarray:

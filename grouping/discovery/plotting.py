@@ -120,13 +120,11 @@ def _joint_activity(model, n_postures: int = 48, rtol: float = 1e-3):
     import mujoco
 
     from grouping.discovery.truth import joint_groups
-    from musclegym.kinematics import joint_dofs, moment_arms, sample_postures
+    from musclegym.kinematics import joint_dofs, spanned_dofs
     from musclegym.model import MuscleInfo
 
     info = MuscleInfo.from_model(model)
-    qpos = sample_postures(model, n_postures, np.random.default_rng(0))
-    peak = np.abs(moment_arms(model, qpos, info.tendon_ids)).max(axis=0)
-    dof_active = peak > rtol * np.maximum(peak.max(axis=1, keepdims=True), 1e-300)
+    dof_active = spanned_dofs(model, info.tendon_ids, n_postures, rtol, seed=0)
     active = np.zeros((len(info), model.njnt), dtype=bool)
     for j in range(model.njnt):
         active[:, j] = dof_active[:, joint_dofs(model, j)].any(axis=1)

@@ -31,7 +31,7 @@ import logging
 import mujoco
 import numpy as np
 
-from musclegym.kinematics import joint_dofs, moment_arms, sample_postures
+from musclegym.kinematics import joint_dofs, spanned_dofs
 from musclegym.model import MuscleInfo, body_groups_path
 
 logger = logging.getLogger(__name__)
@@ -81,10 +81,7 @@ def derive_truth(model: mujoco.MjModel, n_postures: int = 200, rtol: float = 1e-
     """Ground-truth groups ``{group name: [muscle names]}`` of any model (see module doc)."""
     info = MuscleInfo.from_model(model)
     jgroups = joint_groups(model)
-    qpos = sample_postures(model, n_postures, np.random.default_rng(seed))
-    peak = np.abs(moment_arms(model, qpos, info.tendon_ids)).max(axis=0)
-    scale = peak.max(axis=1, keepdims=True)
-    active = peak > rtol * np.maximum(scale, 1e-300)
+    active = spanned_dofs(model, info.tendon_ids, n_postures, rtol, seed)
     out: dict[str, list[str]] = {}
     for name, joints in jgroups:
         dofs = [d for j in joints for d in joint_dofs(model, j)]

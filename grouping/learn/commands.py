@@ -181,17 +181,13 @@ def site_command_variances(model, layout: GroupLayout, sites, moving: float, oth
     their commands can be coarser and the moving groups' finer for the same command count. On a
     floating-base body the free joint is on every chain, so every group moves the sites.
     """
-    from musclegym.kinematics import moment_arms, sample_postures, site_chain_dofs
-
+    from musclegym.kinematics import site_chain_dofs, spanned_dofs
     from musclegym.model import MuscleInfo
 
     dofs = site_chain_dofs(model, sites)
     info = MuscleInfo.from_model(model)
     tendons = info.tendon_ids[[info.index(m) for m in layout.muscle_names]]
-    qpos = sample_postures(model, int(n_postures), np.random.default_rng(seed))
-    peak = np.abs(moment_arms(model, qpos, tendons)).max(axis=0)  # muscles × nv
-    scale = np.maximum(peak.max(axis=1, keepdims=True), 1e-300)
-    moves = (peak[:, dofs] > rtol * scale).any(axis=1) if len(dofs) else np.zeros(len(tendons), dtype=bool)
+    moves = spanned_dofs(model, tendons, n_postures, rtol, seed)[:, dofs].any(axis=1)
     out = {g: float(moving) if moves[layout.action_indices[g]].any() else float(other) for g in layout.group_names}
     _group_variances(out, layout.group_names)  # the same checks as the wrapper's
     return out

@@ -116,7 +116,7 @@ class Args:
     command_variance: float = PCA_VARIANCE
     """Share of each group's standardised length variance its PCA commands keep (GroupCommandAction's variance): more commands, finer control."""
     site_command_variance: float | None = None
-    """Reach tasks: the groups whose muscles move the hand sites keep this share instead, the others --command-variance (site_command_variances): finer commands where the task is, for the same command count."""
+    """Reach tasks: the groups whose muscles move the hand sites keep this share instead, the others --command-variance (site_command_variances): finer commands where the task is, coarse ones elsewhere (0.99 with --command-variance 0.5 learned worse than the default on both humanoids, docs/results.md)."""
     command_full_gain_variance: float | None = None
     """PCA commands beyond this share of the variance get gains sqrt(eigenvalue ratio) below 1, so their noise moves the muscles less (default: all gains 1)."""
     residual: float = 0.0

@@ -223,6 +223,13 @@ def test_train_command_variance_and_the_command_space_cap(tmp_path):
     assert shares["zero"] == 0.0 and shares["oracle"] == 100.0
     assert shares["oracle-commands, variance 1"] == pytest.approx(100.0, abs=0.5)
     assert shares["oracle-commands, variance 0.5"] < shares["oracle-commands, variance 1"]
+    # --site-variances: on ArmReach-v1 every group moves the hand, so 1.0 for them is variance 1 everywhere
+    table = _run("dev/command_space_cap.py", "--envs", "musclegym/ArmReach-v1", "--variances", "0.5",
+                 "--site-variances", "1.0", "--episodes", "2", cwd=tmp_path)
+    site = {row.split("|")[2].strip(): row.split("|") for row in table.splitlines() if row.startswith("| musclegym/")}
+    cells = site["oracle-commands, variance 0.5, groups moving the hands 1"]
+    assert int(cells[3]) == int(site["oracle"][3]) + 3 > 16  # every component of every group (+3 co-contractions)
+    assert float(cells[5].strip().rstrip("%")) == pytest.approx(100.0, abs=0.5)
 
 
 def test_train_site_command_variance(tmp_path):

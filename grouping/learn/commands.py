@@ -95,7 +95,8 @@ _SYNERGIES = ("pca", "equal")
 
 #: the share of a group's standardised length variance its PCA commands keep, by default (issue 14:
 #: the oracle through commands of 0.99 reaches more of the way on KengoroReach-v1, but a learner
-#: over them learned more slowly and ended lower at 600k steps; docs/results.md)
+#: over them learned more slowly and ended lower at 600k steps, and so did one over 0.99 only in
+#: the groups that move the hands, with one command in the others; docs/results.md)
 PCA_VARIANCE = 0.95
 
 
@@ -178,8 +179,10 @@ def site_command_variances(model, layout: GroupLayout, sites, moving: float, oth
     :func:`grouping.discovery.truth.derive_truth` measures it) on a DOF of the kinematic chain
     from the world to a site's body (:func:`musclegym.kinematics.site_chain_dofs`). On a Reach
     task only these groups change the hand positions; the others act only on the effort term, so
-    their commands can be coarser and the moving groups' finer for the same command count. On a
-    floating-base body the free joint is on every chain, so every group moves the sites.
+    their commands can be coarser and the moving groups' finer for about the same command count
+    (on the humanoids' Reach-v1 that raised the oracle's ceiling through the commands, and a
+    learner over them ended lower at 600k steps: docs/results.md). On a floating-base body the
+    free joint is on every chain, so every group moves the sites.
     """
     from musclegym.kinematics import site_chain_dofs, spanned_dofs
     from musclegym.model import MuscleInfo

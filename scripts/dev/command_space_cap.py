@@ -75,10 +75,10 @@ def main(argv: list[str] | None = None) -> str:
         config = dict(groups=str(body_groups_path(env.unwrapped.body)), overlap="first", babbling_samples=20_000,
                       random_state=args.random_state)
         wrapper_kwargs = command_wrapper_kwargs(env.unwrapped.model, config)
+        layout = GroupCommandAction(env, **wrapper_kwargs).layout if args.site_variances else None
         for variance, site_variance in settings:
             name = f"oracle-commands, variance {variance:g}"
             if site_variance is not None:
-                layout = GroupCommandAction(env, **wrapper_kwargs).layout
                 variance = site_command_variances(env.unwrapped.model, layout, env.unwrapped.hand_sites,
                                                   site_variance, variance)
                 name += f", groups moving the hands {site_variance:g}"

@@ -418,6 +418,9 @@ def test_bench_train(tmp_path):
     result = json.loads((tmp_path / "bench.json").read_text())
     assert [(r["vec"], r["n_envs"]) for r in result["rows"]] == [("dummy", 1), ("dummy", 2)]  # SliceVecEnv: test_vecenv
     assert result["ceiling"] > 0 and result["concurrent_one_env_rate"] > 0
+    # the ceiling: the median of one measurement before the rows and one after each
+    assert len(result["ceiling_measurements"]) == 3
+    assert result["ceiling"] == pytest.approx(float(np.median(result["ceiling_measurements"])))
     for r in result["rows"]:
         assert r["raw"] > 0 and r["full"] > 0 and r["grouped-per_group"] > 0 and r["sac-full"] > 0
         assert all(0 < r[f"{p}_update_share"] < 1 for p in ("full", "grouped-per_group", "sac-full"))

@@ -10,7 +10,9 @@ envs it measures, in one run:
 * ``sac-full`` — SB3's SAC (``MlpPolicy``, one gradient step per env step call), end to end.
 
 Each learner's cell gives its env steps/s, its ratio to the **ceiling** (the raw rate of one env
-in one process × the CPUs: what every core stepping the env would give) and the share of its
+in one process × the CPUs: what every core stepping the env would give; measured before the
+first row and again after every row, and the median of those taken, because on a virtual
+machine one such measurement moved by 1.5× from one minute to the next) and the share of its
 wall time spent in updates (``model.train``), so the cost of learning and of rollouts read apart.
 It also runs one env in each of CPUs processes at once: their summed rate over the ceiling is
 what this machine's cores give together (shared caches, a virtual machine's stolen time), the
@@ -166,7 +168,7 @@ def main(argv: list[str] | None = None) -> dict:
     rows = []
     cpus = os.cpu_count() or 1
     bar = tqdm(total=1 + len(configs) * (1 + len(args.policies)), desc="bench_train", unit="run")
-    ceiling = raw_rate(args, 1, "dummy") * cpus  # every core stepping one env
+    ceilings = [raw_rate(args, 1, "dummy") * cpus]  # every core stepping one env
     together = concurrent_rate(args, cpus)
     bar.update()
     for vec, n in configs:
@@ -178,10 +180,13 @@ def main(argv: list[str] | None = None) -> dict:
             bar.update()
         row["load_average"] = os.getloadavg()[0]
         rows.append(row)
+        ceilings.append(raw_rate(args, 1, "dummy") * cpus)  # again, beside the row it follows
     bar.close()
+    ceiling = float(np.median(ceilings))
     header = ["vec", "n_envs", "raw env.step/s (× ceiling)",
               *[f"{p} steps/s (× ceiling, update share)" for p in args.policies], "load avg (1 min)"]
-    lines = [f"ceiling: one env's raw env.step rate × {cpus} CPUs = {ceiling:,.0f} steps/s; one env in each of "
+    lines = [f"ceiling: one env's raw env.step rate × {cpus} CPUs = {ceiling:,.0f} steps/s (median of "
+             f"{len(ceilings)} measurements, {min(ceilings):,.0f}–{max(ceilings):,.0f}); one env in each of "
              f"{cpus} processes at once: {together:,.0f} steps/s ({together / ceiling:.2f} × ceiling)",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
@@ -194,6 +199,7 @@ def main(argv: list[str] | None = None) -> dict:
                  f"{os.cpu_count()} CPUs; load average at the end {os.getloadavg()}")
     print("\n".join(lines))  # a benchmark script: the table is its output
     result = {"args": dataclasses.asdict(args), "rows": rows, "cpus": cpus, "ceiling": ceiling,
+              "ceiling_measurements": ceilings,
               "concurrent_one_env_rate": together}
     if args.out:
         atomic_write_json(args.out, result)

@@ -231,13 +231,14 @@ def site_chain_dofs(model: mujoco.MjModel, sites) -> np.ndarray:
     ``KeyError`` that lists the model's sites."""
     if isinstance(sites, str):
         sites = (sites,)
-    names = [model.site(i).name for i in range(model.nsite)]
     dofs: set[int] = set()
     for name in sites:
-        if name not in names:
+        try:
+            body = int(model.site_bodyid[model.site(name).id])
+        except KeyError:
+            names = [model.site(i).name for i in range(model.nsite)]
             raise KeyError(f"no site {name!r} in the model (sites: {', '.join(names[:20])}"
-                           + (", ..." if len(names) > 20 else "") + ")")
-        body = int(model.site_bodyid[model.site(name).id])
+                           + (", ..." if len(names) > 20 else "") + ")") from None
         while body > 0:
             dofs.update(range(int(model.body_dofadr[body]), int(model.body_dofadr[body]) + int(model.body_dofnum[body])))
             body = int(model.body_parentid[body])

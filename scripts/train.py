@@ -364,14 +364,13 @@ def main(argv: list[str] | None = None) -> dict:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.use_sde and args.obs == "grouped":
         raise SystemExit("--use-sde: the grouped policies do not support gSDE (use it with --obs full)")
-    if not 0.0 < args.command_variance <= 1.0:
-        raise SystemExit(f"--command-variance must be in (0, 1], got {args.command_variance}")
-    if args.site_command_variance is not None and not 0.0 < args.site_command_variance <= 1.0:
-        raise SystemExit(f"--site-command-variance must be in (0, 1], got {args.site_command_variance}")
+    for flag, share in (("--command-variance", args.command_variance),
+                        ("--site-command-variance", args.site_command_variance),
+                        ("--command-full-gain-variance", args.command_full_gain_variance)):
+        if share is not None and not 0.0 < share <= 1.0:
+            raise SystemExit(f"{flag} must be in (0, 1], got {share}")
     if args.site_command_variance is not None and args.action_space != "commands":
         raise SystemExit("--site-command-variance needs --action-space commands")
-    if args.command_full_gain_variance is not None and not 0.0 < args.command_full_gain_variance <= 1.0:
-        raise SystemExit(f"--command-full-gain-variance must be in (0, 1], got {args.command_full_gain_variance}")
     if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):
         raise SystemExit("--residual-ramp needs --action-space commands and --residual > 0")
     if args.activation_init is not None and (args.algo != "ppo" or args.action_space != "muscles" or args.use_sde

@@ -32,6 +32,7 @@ from tqdm.auto import tqdm
 import musclegym  # noqa: F401  (registers the ids)
 from grouping.learn.baselines import run_controller
 from grouping.learn.commands import GroupCommandAction, command_wrapper_kwargs, site_command_variances
+from grouping.learn.wrappers import GroupLayout
 from musclegym.io import atomic_write_text
 from musclegym.model import body_groups_path
 
@@ -75,7 +76,7 @@ def main(argv: list[str] | None = None) -> str:
         config = dict(groups=str(body_groups_path(env.unwrapped.body)), overlap="first", babbling_samples=20_000,
                       random_state=args.random_state)
         wrapper_kwargs = command_wrapper_kwargs(env.unwrapped.model, config)
-        layout = GroupCommandAction(env, **wrapper_kwargs).layout if args.site_variances else None
+        layout = GroupLayout.from_env(env, config["groups"], overlap="first", check_observation=False)
         for variance, site_variance in settings:
             name = f"oracle-commands, variance {variance:g}"
             if site_variance is not None:

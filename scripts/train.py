@@ -29,7 +29,10 @@ same sizes or by one muscle per group (:mod:`grouping.learn.controls`), the cont
 whether the groups matter. Any body: ``--env musclegym/Reach-v1 --body model.xml --hand-sites
 tip`` (``--env-kwarg KEY=VALUE`` passes any other env keyword, VALUE read as JSON when it parses;
 ``--train-env-kwarg KEY=VALUE`` one for the training envs only, a reward shaping such as Reach's
-``precision_weight=0.5``: every evaluation scores the task without it).
+``precision_weight=0.5``: every evaluation scores the task without it). ``--init-from RUN``
+continues a finished group-command run, in the same or a finer command space (e.g.
+``--command-variance 0.99`` over a default run: the commands both spaces share keep the trained
+policy, the added ones start at their neutral value), for ``--steps`` more from its step count.
 
 Examples::
 
@@ -40,6 +43,7 @@ Examples::
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import logging
 import os
@@ -61,8 +65,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNorm
 import gymnasium as gym
 import musclegym  # noqa: F401  (registers the env ids)
 from grouping.learn.baselines import choose_rest_activation
-from grouping.learn.commands import (PCA_VARIANCE, GroupCommandAction, ResidualRamp, command_wrapper_kwargs,
-                                     site_command_variances)
+from grouping.learn.commands import (PCA_VARIANCE, GroupCommandAction, ResidualRamp, command_correspondence,
+                                     command_wrapper_kwargs, site_command_variances)
 from grouping.learn.controls import control_groups
 from grouping.learn.distributions import rest_dist_kwargs
 from grouping.learn.evaluation import evaluate, model_policy
@@ -73,11 +77,13 @@ from grouping.learn.policies import (
     GroupedActorCriticPolicy,
     GroupedSACPolicy,
     count_parameters,
+    transfer_grouped_policy,
 )
 from grouping.learn.ppo import GroupedPPO
+from grouping.learn.runs import RunFolderError, command_kwargs_of, load_run, run_info
 from grouping.learn.vecenv import SliceVecEnv
 from grouping.learn.wrappers import GroupLayout
-from musclegym.io import atomic_write_json, parse_key_values
+from musclegym.io import atomic_write_json, parse_key_values, read_json
 from musclegym.model import body_groups_path
 
 
@@ -119,6 +125,8 @@ class Args:
     """Reach tasks: the groups whose muscles move the hand sites keep this share instead, the others --command-variance (site_command_variances): finer commands where the task is, coarse ones elsewhere (0.99 with --command-variance 0.5 learned worse than the default on both humanoids, docs/results.md)."""
     command_full_gain_variance: float | None = None
     """PCA commands beyond this share of the variance get gains sqrt(eigenvalue ratio) below 1, so their noise moves the muscles less (default: all gains 1)."""
+    init_from: str | None = None
+    """Start from a trained run folder of this script (PPO, grouped, group commands, the same env, groups and seed) instead of from scratch: its trunks, critic, observation statistics and the policy of every command both spaces share are copied, the commands only this run has start at their neutral value, and training goes on from its step count for --steps more (e.g. a default run widened into --command-variance 0.99)."""
     residual: float = 0.0
     """Per-muscle residual scale of the command action space (0: pure group commands)."""
     command_init: Literal["neutral", "rest"] = "neutral"
@@ -340,6 +348,8 @@ def variant_name(args: Args) -> str:
         parts.append(f"lr{args.lr_schedule}")
     if args.train_env_kwarg:
         parts.append("shaped")
+    if args.init_from is not None:
+        parts.append("continued")
     if args.activation_init is not None:
         parts.append(f"start{args.activation_init}" if args.activation_init == "auto" else f"start{args.activation_init:g}")
     if args.grouping_control != "none":
@@ -359,6 +369,41 @@ def actor_parameters(policy) -> int:
     return n + (policy.log_std.numel() if hasattr(policy, "log_std") else 0)
 
 
+def continued_run(args: Args, probe: gym.Env, commands: GroupCommandAction):
+    """``(model, normalizer, action_map)`` of the ``--init-from`` run: its model and frozen
+    observation statistics, and for each of this run's commands the one of that run it continues
+    (:func:`~grouping.learn.commands.command_correspondence`, −1 for a new one). Every mismatch
+    with this run exits with a message naming it, before anything is written."""
+    try:
+        info = run_info(args.init_from)
+        saved = read_json(Path(args.init_from) / "summary.json", RunFolderError)["args"]
+    except (RunFolderError, KeyError) as err:
+        raise SystemExit(f"--init-from {args.init_from}: {err}") from None
+    wanted = {"env": args.env, "algo": "ppo", "obs": "grouped", "action_space": "commands", "seed": args.seed,
+              "action_dist": args.action_dist, "critic": args.critic, "net_arch": args.net_arch,
+              "critic_arch": args.critic_arch}
+    for key, value in wanted.items():
+        if saved.get(key) != value:
+            raise SystemExit(f"--init-from {args.init_from}: it ran with {key} {saved.get(key)!r}, this run has "
+                             f"{value!r}")
+    if info["env_kwargs"] != env_kwargs(args):
+        raise SystemExit(f"--init-from {args.init_from}: its env keywords {info['env_kwargs']} differ from this "
+                         f"run's {env_kwargs(args)}")
+    if bool(saved.get("normalize", True)) != args.normalize:
+        raise SystemExit(f"--init-from {args.init_from}: it ran with normalize {saved.get('normalize')}, this run "
+                         f"with {args.normalize}")
+    try:
+        model, normalizer = load_run(info["model_dir"], info["env"], "ppo", info["env_kwargs"], info["grouped_ppo"])
+        source_commands = GroupCommandAction(gym.make(args.env, **env_kwargs(args)), **command_kwargs_of(info))
+        action_map = command_correspondence(source_commands, commands)
+    except (RunFolderError, ValueError) as err:
+        raise SystemExit(f"--init-from {args.init_from}: {err}") from None
+    if not (action_map >= 0).any():
+        raise SystemExit(f"--init-from {args.init_from}: none of its commands is one of this run's (another "
+                         "babbling seed or other weights)")
+    return model, normalizer, action_map
+
+
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -369,6 +414,9 @@ def main(argv: list[str] | None = None) -> dict:
                         ("--command-full-gain-variance", args.command_full_gain_variance)):
         if share is not None and not 0.0 < share <= 1.0:
             raise SystemExit(f"{flag} must be in (0, 1], got {share}")
+    if args.init_from is not None and (args.algo != "ppo" or args.obs != "grouped" or args.action_space != "commands"):
+        raise SystemExit("--init-from needs --algo ppo --obs grouped --action-space commands (a grouped PPO over group "
+                         "commands continues one)")
     if args.site_command_variance is not None and args.action_space != "commands":
         raise SystemExit("--site-command-variance needs --action-space commands")
     if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):
@@ -413,6 +461,9 @@ def main(argv: list[str] | None = None) -> dict:
                               overlap="error", babbling_samples=20_000, random_state=args.seed)
         wrapper_kwargs = command_wrapper_kwargs(probe.unwrapped.model, command_config)
         commands = GroupCommandAction(probe, **wrapper_kwargs)
+    source = source_norm = action_map = None
+    if args.init_from is not None:
+        source, source_norm, action_map = continued_run(args, probe, commands)
     rest_activation, rest_scores = args.activation_init, None
     if rest_activation == "auto":
         rest_activation, rest_scores = choose_rest_activation(probe)
@@ -436,6 +487,8 @@ def main(argv: list[str] | None = None) -> dict:
             eval_env = GroupCommandAction(eval_env, **wrapper_kwargs)
     if args.normalize:
         vec_env = VecNormalize(vec_env, norm_obs=True, norm_reward=args.norm_reward, gamma=args.gamma)
+        if source_norm is not None:  # the statistics the continued policy was trained under
+            vec_env.obs_rms = copy.deepcopy(source_norm.obs_rms)
 
     policy_kwargs: dict = {}
     if layout is not None:
@@ -477,6 +530,17 @@ def main(argv: list[str] | None = None) -> dict:
         model = SAC(policy, vec_env, learning_rate=learning_rate(args), batch_size=args.batch_size, gamma=args.gamma,
                     learning_starts=args.learning_starts, policy_kwargs=policy_kwargs, seed=args.seed, device="cpu",
                     use_sde=args.use_sde, verbose=0)
+    init_from = None
+    if source is not None:
+        gaussian = policy_kwargs.get("action_dist") == "gaussian"  # its new commands' means: their neutral value
+        transfer = transfer_grouped_policy(source.policy, model.policy, action_map,
+                                           commands.neutral_command if gaussian else None)
+        model.num_timesteps = int(source.num_timesteps)  # learn(reset_num_timesteps=False) goes on from here
+        init_from = {"run": str(args.init_from), "steps": int(source.num_timesteps),
+                     "commands_kept": transfer["kept"], "commands_new": transfer["new"]}
+        logging.info("--init-from %s: %d of %d commands continue its policy, %d new; from step %d", args.init_from,
+                     transfer["kept"], transfer["kept"] + transfer["new"], transfer["new"], source.num_timesteps)
+    start_steps = int(model.num_timesteps)
     model.set_logger(configure(str(run_dir), ["csv", "tensorboard"]))
     n_params = count_parameters(model.policy)
     n_actor = actor_parameters(model.policy)
@@ -494,7 +558,8 @@ def main(argv: list[str] | None = None) -> dict:
         callbacks.append(ResidualRamp(*args.residual_ramp, final_scale=args.residual, initial_scale=0.0))
     start = time.perf_counter()
     try:
-        model.learn(total_timesteps=args.steps, callback=callbacks, progress_bar=args.progress)
+        model.learn(total_timesteps=args.steps, callback=callbacks, progress_bar=args.progress,
+                    reset_num_timesteps=source is None)
     except KeyboardInterrupt:
         raise SystemExit(f"{run_name}: interrupted at {model.num_timesteps} steps; nothing saved") from None
     seconds = time.perf_counter() - start
@@ -513,7 +578,8 @@ def main(argv: list[str] | None = None) -> dict:
         "args": dataclasses.asdict(args), "run_name": run_name, "variant": variant, "body": body,
         "grouping": grouping_source, "parameters": n_params, "actor_parameters": n_actor, "seconds": seconds,
         "steps": int(model.num_timesteps), "eval_seconds": eval_seconds,
-        "steps_per_second": model.num_timesteps / max(seconds - eval_seconds, 1e-9),
+        "steps_per_second": (model.num_timesteps - start_steps) / max(seconds - eval_seconds, 1e-9),
+        "init_from": init_from,
         "advantage_used": getattr(model, "advantage_used", None),
         "eval_return_mean": eval_mean, "eval_return_std": eval_std, "eval_success": eval_success,
         "eval_reached": eval_reached,

@@ -7,7 +7,8 @@ import pytest
 from gymnasium import spaces
 
 import musclegym  # noqa: F401  (registers the envs)
-from grouping.learn.commands import GroupCommandAction, ResidualRamp, pca_synergies, site_command_variances
+from grouping.learn.commands import (GroupCommandAction, ResidualRamp, command_correspondence, pca_synergies,
+                                     site_command_variances)
 from grouping.learn.wrappers import GroupedObservation, GroupLayout
 from musclegym.model import body_groups_path
 
@@ -401,3 +402,39 @@ def test_per_group_variance_and_the_groups_that_move_a_site():
     np.testing.assert_array_equal(mixed.weights["elbow"][:, 0], all_shares.weights["elbow"][:, 0])
     with pytest.raises(KeyError, match="no site 'nosuch'"):
         site_command_variances(model, layout, ["nosuch"], 1.0, 0.5)
+
+
+def test_command_correspondence_keeps_the_shared_components():
+    """A finer command space of the same babbling keeps each group's first PCA components: those
+    commands, the co-contractions and the residual entries continue the coarser space's; the added
+    components are new (−1). Other weights or other groups keep nothing or are refused."""
+    env = gym.make("musclegym/ArmReach-v1")
+    coarse = GroupCommandAction(env, body_groups_path("arm"), variance=0.5, residual=0.1, babbling_samples=3000)
+    fine = GroupCommandAction(env, body_groups_path("arm"), variance=1.0, residual=0.1, babbling_samples=3000)
+    mapping = command_correspondence(coarse, fine)
+    assert mapping.shape == (fine.n_commands,) and fine.n_commands > coarse.n_commands
+    for g in fine.layout.group_names:
+        k_c, k_f = coarse.weights[g].shape[1], fine.weights[g].shape[1]
+        own_c, own_f = coarse.command_indices[g], fine.command_indices[g]
+        assert mapping[own_f[:k_c]].tolist() == own_c[:k_c].tolist()  # the shared directions
+        assert (mapping[own_f[k_c:k_f]] == -1).all()  # the added ones
+        assert mapping[own_f[k_f]] == own_c[k_c]  # co-contraction
+    np.testing.assert_array_equal(mapping[fine.n_group_commands:],
+                                  coarse.n_group_commands + np.arange(fine.n_muscles))  # residual entries
+    assert int((mapping == -1).sum()) == fine.n_commands - coarse.n_commands
+    # the kept commands drive the muscles alike: a fine command built from a coarse one (new
+    # components at their neutral value) gives the same activations
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        c = rng.uniform(0, 1, coarse.n_commands)
+        f = fine.neutral_command.copy()
+        f[mapping >= 0] = c[mapping[mapping >= 0]]
+        np.testing.assert_allclose(fine.activations(f), coarse.activations(c), atol=1e-6)
+    # another babbling seed gives other weights: only the co-contractions and residual entries carry over
+    other = GroupCommandAction(env, body_groups_path("arm"), variance=1.0, residual=0.1, babbling_samples=3000,
+                               random_state=1)
+    directions = [i for g in other.layout.group_names for i in other.command_indices[g][: other.weights[g].shape[1]]]
+    assert (command_correspondence(coarse, other)[directions] == -1).all()
+    with pytest.raises(ValueError, match="different groups"):
+        command_correspondence(coarse, GroupCommandAction(env, {"all": list(coarse.layout.muscle_names)},
+                                                          babbling_samples=3000))

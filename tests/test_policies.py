@@ -130,3 +130,64 @@ def test_ppo_full_critic_and_overlap_duplicate():
     obs_sets = [set(ix) for ix in kw["obs_indices"]]
     assert b in obs_sets[0] and b in obs_sets[1]
     assert b in kw["action_indices"][0] and b not in kw["action_indices"][1]
+
+
+@pytest.mark.parametrize("action_dist", ["beta", "gaussian"])
+def test_transfer_grouped_policy_acts_as_the_source(action_dist):
+    """A trained policy over a coarse command space, copied into a finer one: the same values, the
+    same muscle activations (new commands at their neutral value) and the same log-probability of
+    every kept command; a policy of other widths, or a command moved to another group, is refused."""
+    from grouping.learn.commands import GroupCommandAction, command_correspondence
+    from grouping.learn.distributions import log_prob_per_action
+    from grouping.learn.policies import transfer_grouped_policy
+
+    env = gym.make("musclegym/ArmReach-v1")
+    coarse = GroupCommandAction(env, body_groups_path("arm"), variance=0.5, babbling_samples=3000)
+    fine = GroupCommandAction(env, body_groups_path("arm"), variance=1.0, babbling_samples=3000)
+    mapping = command_correspondence(coarse, fine)
+
+    def policy(wrapper, **kw):
+        kwargs = wrapper.policy_kwargs(action_dist=action_dist, **kw)
+        return GroupedActorCriticPolicy(env.observation_space, wrapper.action_space, lambda _: 1e-3, **kwargs)
+
+    th.manual_seed(0)
+    source, target = policy(coarse), policy(fine)
+    with th.no_grad():  # a "trained" source: every parameter away from its initial value
+        for p in source.parameters():
+            p.add_(0.3 * th.randn_like(p))
+    new_means = fine.neutral_command if action_dist == "gaussian" else None  # a Beta starts there already
+    assert transfer_grouped_policy(source, target, mapping, new_means) == {"kept": coarse.n_commands,
+                                                                "new": fine.n_commands - coarse.n_commands}
+    obs = th.as_tensor(np.random.default_rng(1).normal(size=(6, env.observation_space.shape[0])), dtype=th.float32)
+    with th.no_grad():
+        th.testing.assert_close(target.predict_values(obs), source.predict_values(obs))
+        d_s, d_t = source.get_distribution(obs), target.get_distribution(obs)
+        c_s, c_t = d_s.mode().numpy(), d_t.mode().numpy()
+        kept = mapping >= 0
+        np.testing.assert_allclose(c_t[:, kept], c_s[:, mapping[kept]], atol=1e-6)
+        np.testing.assert_allclose(c_t[:, ~kept], 0.5, atol=1e-6)  # the added directions: neutral
+        for a, b in zip(c_s, c_t):
+            np.testing.assert_allclose(fine.activations(b), coarse.activations(a), atol=1e-5)
+        # the log-probability of the kept commands is the source's (per action, summed)
+        sample = th.as_tensor(np.clip(c_t + 0.01, 0.0, 1.0), dtype=th.float32)
+        lp_t = log_prob_per_action(d_t, sample)[:, th.as_tensor(np.flatnonzero(kept))]
+        lp_s = log_prob_per_action(d_s, _reorder(sample, mapping, coarse.n_commands))
+        th.testing.assert_close(lp_t, lp_s[:, th.as_tensor(mapping[kept])], rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="hidden widths"):
+        transfer_grouped_policy(source, policy(fine, net_arch=[8]), mapping)
+    if action_dist == "beta":
+        with pytest.raises(ValueError, match="new_means is for Gaussian heads"):
+            transfer_grouped_policy(source, policy(fine), mapping, fine.neutral_command)
+    moved = mapping.copy()
+    a, b = fine.command_indices["shoulder"][0], fine.command_indices["elbow"][0]
+    moved[a], moved[b] = mapping[b], mapping[a]
+    with pytest.raises(ValueError, match="continues source action"):
+        transfer_grouped_policy(source, policy(fine), moved)
+
+
+def _reorder(target_actions: th.Tensor, mapping: np.ndarray, n_source: int) -> th.Tensor:
+    """Source-ordered actions from target-ordered ones (kept commands; the rest at 0.5)."""
+    out = th.full((target_actions.shape[0], n_source), 0.5)
+    kept = np.flatnonzero(mapping >= 0)
+    out[:, th.as_tensor(mapping[kept])] = target_actions[:, th.as_tensor(kept)]
+    return out

@@ -253,6 +253,39 @@ def test_train_site_command_variance(tmp_path):
     assert not (tmp_path / "r2").exists() and not (tmp_path / "r3").exists()
 
 
+def test_train_init_from_continues_a_run_in_a_finer_command_space(tmp_path):
+    """--init-from: a finished group-command run goes on in a finer command space from its step
+    count; its first evaluation is the source policy's (the kept commands act the same, the new
+    ones at their neutral value), and a run it cannot continue is refused before anything is written."""
+    train = load_script("train.py")
+    common = ["--env", "musclegym/ArmReach-v1", "--obs", "grouped", "--advantage", "shared", "--action-space",
+              "commands", "--n-envs", "1", "--n-steps", "64", "--batch-size", "64", "--eval-episodes", "2",
+              "--no-progress"]
+    first = train.main([*common, "--command-variance", "0.5", "--steps", "128", "--out", str(tmp_path / "a")])
+    source = tmp_path / "a" / first["run_name"]
+    second = train.main([*common, "--command-variance", "1.0", "--steps", "64", "--init-from", str(source),
+                         "--out", str(tmp_path / "b")])
+    assert second["run_name"] == "ArmReach-v1__ppo_grouped-shared-commands-pca-var1-continued__0"
+    assert second["steps"] == first["steps"] + 64
+    info = second["init_from"]
+    assert info["steps"] == first["steps"] and info["commands_kept"] == first["n_actions"]
+    assert info["commands_kept"] + info["commands_new"] == second["n_actions"] > first["n_actions"]
+    rows = (tmp_path / "b" / second["run_name"] / "eval.csv").read_text().splitlines()
+    assert int(rows[1].split(",")[0]) == first["steps"]  # the continued run's curve starts where the source ended
+    # the step-0 evaluation is the source's policy; only the normaliser's update at the first reset differs
+    # (measured: -22.10 against -22.08)
+    assert float(rows[1].split(",")[1]) == pytest.approx(first["eval_return_mean"], rel=0.01)
+    for extra, message in ((["--seed", "1"], "it ran with seed 0, this run has 1"),
+                           (["--net-arch", "8"], "it ran with net_arch None"),
+                           (["--obs", "full"], "--init-from needs --algo ppo --obs grouped")):
+        out = tmp_path / f"bad{len(extra[1])}{extra[0]}"
+        with pytest.raises(SystemExit, match=message):
+            train.main([*common, "--steps", "64", "--init-from", str(source), "--out", str(out), *extra])
+        assert not out.exists()
+    with pytest.raises(SystemExit, match="no such run folder"):
+        train.main([*common, "--init-from", str(tmp_path / "nothing"), "--out", str(tmp_path / "c")])
+
+
 @pytest.mark.thirdparty
 def test_bring_your_own_body(tmp_path):
     """The README's path for a body the user brings (MyoSuite's finger): group it, train on its

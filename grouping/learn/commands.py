@@ -88,7 +88,7 @@ from grouping.learn.wrappers import GroupLayout, OverlapRule
 logger = logging.getLogger(__name__)
 
 __all__ = ["PCA_VARIANCE", "GroupCommandAction", "ResidualRamp", "pca_synergies", "site_command_variances",
-           "command_wrapper_kwargs"]
+           "command_correspondence", "command_wrapper_kwargs"]
 
 _SYNERGIES = ("pca", "equal")
 
@@ -547,6 +547,45 @@ class ResidualRamp(BaseCallback):
                                                                      (self.final_scale, self.initial_scale)):
             self._set(value)
         return True
+
+
+def command_correspondence(source: GroupCommandAction, target: GroupCommandAction, *,
+                           atol: float = 1e-6) -> np.ndarray:
+    """For each command of ``target``, the index of the ``source`` command that does the same, or −1.
+
+    Two commands do the same when they belong to the same group and drive its muscles alike:
+    direction ``k`` of group ``g`` in both with the same weight column (``atol``), both groups'
+    co-contraction commands (same ``cocontraction_scale``), or both residual entries of one muscle.
+    A finer command space of the same babbling keeps a group's first PCA components, so a
+    policy over ``source`` carries over to ``target`` with only the added commands new
+    (:func:`grouping.learn.policies.transfer_grouped_policy`). The two must group the same muscles
+    into the same named groups: anything else is an error that names the first difference.
+    """
+    src, tgt = source.layout, target.layout
+    if list(src.muscle_names) != list(tgt.muscle_names):
+        diff = sorted(set(src.muscle_names) ^ set(tgt.muscle_names))
+        raise ValueError("the two command spaces act on different muscles"
+                         + (f": {diff[:5]}" if diff else " (same muscles, another order)"))
+    if list(src.group_names) != list(tgt.group_names):
+        raise ValueError(f"the two command spaces have different groups: {list(src.group_names)} and "
+                         f"{list(tgt.group_names)}")
+    for g in tgt.group_names:
+        if not np.array_equal(src.action_indices[g], tgt.action_indices[g]):
+            raise ValueError(f"group {g!r} holds different muscles in the two command spaces")
+    if source.synergies != target.synergies:
+        raise ValueError(f"synergies differ: {source.synergies!r} and {target.synergies!r}")
+    mapping = np.full(target.n_commands, -1, dtype=np.int64)
+    for g in tgt.group_names:
+        ws, wt = source.weights[g], target.weights[g]
+        s_own, t_own = source.command_indices[g], target.command_indices[g]
+        for k in range(min(ws.shape[1], wt.shape[1])):
+            if np.allclose(ws[:, k], wt[:, k], rtol=0.0, atol=atol):
+                mapping[t_own[k]] = s_own[k]
+        if source.cocontraction and target.cocontraction and source.cocontraction_scale == target.cocontraction_scale:
+            mapping[t_own[wt.shape[1]]] = s_own[ws.shape[1]]
+    if source.has_residual and target.has_residual:
+        mapping[target.n_group_commands:] = source.n_group_commands + np.arange(target.n_muscles)
+    return mapping
 
 
 def command_wrapper_kwargs(model, config: Mapping[str, Any]) -> dict[str, Any]:

@@ -63,6 +63,7 @@ __all__ = [
     "ActivationActorCriticPolicy",
     "GroupedSACPolicy",
     "grouped_policy_kwargs",
+    "transfer_grouped_policy",
     "GROUPED_PPO_ARCH",
     "GROUPED_SAC_ARCH",
     "count_parameters",
@@ -500,6 +501,86 @@ class GroupedActorCriticPolicy(_ActivationDistMixin, ActorCriticPolicy):
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = _with_group_parameters(self, super()._get_constructor_parameters(), vf=self.vf_arch)
         return self._dist_constructor_parameters(data)
+
+
+def transfer_grouped_policy(source: GroupedActorCriticPolicy, target: GroupedActorCriticPolicy,
+                            action_map: Sequence[int], new_means: Sequence[float] | None = None) -> dict[str, int]:
+    """Copy a trained grouped policy into one over another action vector of the same groups.
+
+    ``action_map[j]`` is the ``source`` action that target action ``j`` continues, or −1 for a
+    new action (:func:`grouping.learn.commands.command_correspondence` gives it for two group
+    command spaces). The trunks, the critic and, per kept action, its head outputs (the Beta's
+    ``(x_α, x_β)`` or the Gaussian's mean and log-std) are copied. A new action's head outputs are
+    set to 0: a Beta then sits at its initial distribution (a command's neutral value under
+    :meth:`~grouping.learn.commands.GroupCommandAction.action_dist_kwargs`), a Gaussian at mean
+    0, or at ``new_means[j]`` when given (one value per target action; e.g. the wrapper's
+    ``neutral_command``; Gaussian heads only). With the same initial distributions for kept
+    actions, ``target`` then acts exactly as ``source`` on them.
+
+    Both policies must read the same observations with the same groups and hidden widths, and a
+    kept action must stay in its group; anything else is a ``ValueError`` naming it. Returns
+    ``{"kept": ..., "new": ...}`` (action counts).
+    """
+    for p in (source, target):
+        if not isinstance(p, GroupedActorCriticPolicy):
+            raise TypeError(f"transfer_grouped_policy needs GroupedActorCriticPolicy, got {type(p).__name__}")
+    if source.obs_indices != target.obs_indices:
+        raise ValueError("the two policies' groups read different observations")
+    if type(source.action_dist) is not type(target.action_dist):
+        raise ValueError(f"action distributions differ: {type(source.action_dist).__name__} and "
+                         f"{type(target.action_dist).__name__}")
+    if (source.pi_arch, source.vf_arch, source.critic_kind) != (target.pi_arch, target.vf_arch, target.critic_kind):
+        raise ValueError(f"hidden widths or critics differ: actor {source.pi_arch} / {target.pi_arch}, critic "
+                         f"{source.critic_kind} {source.vf_arch} / {target.critic_kind} {target.vf_arch}")
+    n_src, n_tgt = int(source.action_space.shape[0]), int(target.action_space.shape[0])
+    amap = np.asarray(action_map, dtype=np.int64)
+    if amap.shape != (n_tgt,) or amap.max(initial=-1) >= n_src or amap.min(initial=0) < -1:
+        raise ValueError(f"action_map must hold {n_tgt} entries in [-1, {n_src}), got shape {amap.shape}")
+    kept = amap >= 0
+    beta = isinstance(target.action_dist, BetaDistribution)
+    if new_means is not None:
+        if beta:
+            raise ValueError("new_means is for Gaussian heads: a Beta head's new actions start at its initial "
+                             "distribution (action_dist_kwargs)")
+        new_means = np.asarray(new_means, dtype=np.float32)
+        if new_means.shape != (n_tgt,):
+            raise ValueError(f"new_means must hold {n_tgt} values, got shape {new_means.shape}")
+    if len(set(amap[kept].tolist())) != int(kept.sum()):
+        raise ValueError("action_map maps two target actions to one source action")
+    src_group = source.group_of_action.cpu().numpy()
+    tgt_group = target.group_of_action.cpu().numpy()
+    moved = np.flatnonzero(kept & (src_group[np.maximum(amap, 0)] != tgt_group))
+    if moved.size:
+        j = int(moved[0])
+        raise ValueError(f"target action {j} (group {target.group_names[tgt_group[j]]!r}) continues source action "
+                         f"{amap[j]} of group {source.group_names[src_group[amap[j]]]!r}")
+    with th.no_grad():
+        target.mlp_extractor.load_state_dict(source.mlp_extractor.state_dict())
+        target.value_net.load_state_dict(source.value_net.state_dict())
+        # head outputs: the Beta's (x_alpha, x_beta) of action i are outputs i and n + i
+        per_action = 2 if beta else 1
+        src_out = np.concatenate([np.where(kept, amap + r * n_src, -1) for r in range(per_action)])
+        src_w, src_b = source.action_net.linear._padded()
+        tgt_w, tgt_b = (t.clone() for t in target.action_net.linear._padded())
+        s_pos, t_pos = source.action_net.position, target.action_net.position
+        s_o, t_o = src_w.shape[2], tgt_w.shape[2]
+        for j, s in enumerate(src_out.tolist()):
+            g, k = divmod(int(t_pos[j]), t_o)
+            if s < 0:
+                tgt_w[g, :, k] = 0.0
+                tgt_b[g, 0, k] = 0.0 if new_means is None else float(new_means[j])
+            else:
+                gs, ks = divmod(int(s_pos[s]), s_o)
+                tgt_w[g, :, k], tgt_b[g, 0, k] = src_w[gs, :, ks], src_b[gs, 0, ks]
+        linear = target.action_net.linear
+        linear.weight.copy_(tgt_w[linear.mask])
+        linear.bias.copy_(tgt_b[linear.bias_mask])
+        linear._cache = None
+        if hasattr(target, "log_std"):
+            log_std = target.log_std.detach().clone()
+            log_std[th.as_tensor(np.flatnonzero(kept))] = source.log_std[th.as_tensor(amap[kept])]
+            target.log_std.copy_(log_std)
+    return {"kept": int(kept.sum()), "new": int((~kept).sum())}
 
 
 class _GroupedActor(Actor):

@@ -275,6 +275,17 @@ def test_train_init_from_continues_a_run_in_a_finer_command_space(tmp_path):
     # the step-0 evaluation is the source's policy; only the normaliser's update at the first reset differs
     # (measured: -22.10 against -22.08)
     assert float(rows[1].split(",")[1]) == pytest.approx(first["eval_return_mean"], rel=0.01)
+    # the dev tool draws source and continuation on one step axis, and scores the finals
+    refs = tmp_path / "references.json"
+    refs.write_text(json.dumps({"references": {"zero": {"mean": -30.0}, "oracle": {"mean": 10.0}}}))
+    table = load_script("dev/continued_curves.py").main(
+        ["--curves", f"source={tmp_path / 'a'}/*", f"continued={tmp_path / 'b'}/*", "--references", str(refs),
+         "--out", str(tmp_path / "curves.png")])
+    source_row, continued_row = table.splitlines()[2:]
+    assert f"| 0 | 0–{first['steps']} | {first['eval_return_mean']:+.2f} |" in source_row
+    assert f"| {first['steps']}–{second['steps']} | {second['eval_return_mean']:+.2f} |" in continued_row
+    assert continued_row.endswith(f"| {(second['eval_return_mean'] + 30) / 40:.0%} |")
+    assert (tmp_path / "curves.png").stat().st_size > 0 and (tmp_path / "curves.md").is_file()
     for extra, message in ((["--seed", "1"], "it ran with seed 0, this run has 1"),
                            (["--net-arch", "8"], "it ran with net_arch None"),
                            (["--obs", "full"], "--init-from needs --algo ppo --obs grouped")):

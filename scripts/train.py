@@ -369,6 +369,15 @@ def actor_parameters(policy) -> int:
     return n + (policy.log_std.numel() if hasattr(policy, "log_std") else 0)
 
 
+def check_init_folder(folder: Path) -> None:
+    """Exit early, with a pointer, when ``--init-from`` names a folder that holds no finished run
+    (e.g. a compare.py output folder, whose runs sit in its ``runs/``)."""
+    if folder.is_dir() and not (folder / "summary.json").is_file():
+        inside = sorted(p.name for p in (folder / "runs").glob("*") if (p / "summary.json").is_file())
+        hint = f"; compare.py keeps its runs in {folder / 'runs'}: {', '.join(inside[:4])}" if inside else ""
+        raise SystemExit(f"--init-from {folder}: not a finished run folder of scripts/train.py (no summary.json){hint}")
+
+
 def continued_run(args: Args, probe: gym.Env, commands: GroupCommandAction):
     """``(model, normalizer, action_map)`` of the ``--init-from`` run: its model and frozen
     observation statistics, and for each of this run's commands the one of that run it continues
@@ -417,6 +426,8 @@ def main(argv: list[str] | None = None) -> dict:
     if args.init_from is not None and (args.algo != "ppo" or args.obs != "grouped" or args.action_space != "commands"):
         raise SystemExit("--init-from needs --algo ppo --obs grouped --action-space commands (a grouped PPO over group "
                          "commands continues one)")
+    if args.init_from is not None:
+        check_init_folder(Path(args.init_from))
     if args.site_command_variance is not None and args.action_space != "commands":
         raise SystemExit("--site-command-variance needs --action-space commands")
     if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):

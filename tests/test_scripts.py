@@ -295,6 +295,11 @@ def test_train_init_from_continues_a_run_in_a_finer_command_space(tmp_path):
         assert not out.exists()
     with pytest.raises(SystemExit, match="no such run folder"):
         train.main([*common, "--init-from", str(tmp_path / "nothing"), "--out", str(tmp_path / "c")])
+    (tmp_path / "compared").mkdir()  # a compare.py output folder: its runs sit in runs/
+    (tmp_path / "a").rename(tmp_path / "compared" / "runs")
+    with pytest.raises(SystemExit, match=f"no summary.json.*compare.py keeps its runs in .*: {first['run_name']}"):
+        train.main([*common, "--init-from", str(tmp_path / "compared"), "--out", str(tmp_path / "c")])
+    assert not (tmp_path / "c").exists()
 
 
 @pytest.mark.thirdparty

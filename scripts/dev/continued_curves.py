@@ -1,12 +1,13 @@
-"""Development tool: learning curves of runs continued with ``train.py --init-from``, after their sources (issue 14).
+"""Development tool: learning curves of sets of runs on one step axis, such as runs continued with ``train.py --init-from`` after their sources (issue 14).
 
 Each ``--curves LABEL=RUN_DIR ...`` names a set of scripts/train.py run folders (one per seed,
 matched to each other by the seed in their ``summary.json``); each folder's ``eval.csv`` holds
 its evaluation curve. A continued run's curve starts at its source's step count, so the sources
 (0 → N steps) and their continuations (N → N + M) draw on one step axis. For every set it prints
 the final evaluation per seed, their mean ± std, the mean success and, with ``--references``
-(compare.py's ``references.json``: the zero and oracle controllers on the same evaluation
-episodes), the share of the way from zero to the oracle. Writes a PNG (mean and min–max over
+(compare.py's ``references.json``: the reference controllers on the same evaluation episodes),
+the share of the way from zero activation to ``--towards`` (the oracle; Pose's goal is stated
+toward the proportional controller). Writes a PNG (mean and min–max over
 seeds) and the table (markdown, with the command that made it)::
 
     python scripts/dev/continued_curves.py --curves "default=runs/a_s*/runs/*" "widened=runs/w/runs_0.99/*" \\
@@ -33,9 +34,11 @@ class Args:
     curves: list[str]
     """LABEL=PATTERN: the run folders of one curve (a glob pattern, or several separated by commas)."""
     references: Path | None = None
-    """compare.py's references.json of the same env and evaluation episodes: zero and oracle lines, and the share of the way between them."""
+    """compare.py's references.json of the same env and evaluation episodes: zero and --towards lines, and the share of the way between them."""
+    towards: str = "oracle"
+    """With --references: the controller the share of the way is measured toward, from zero (Pose's goal: proportional)."""
     goal: float = 0.9
-    """With --references: also draw this share of the way from zero to the oracle."""
+    """With --references: also draw this share of the way from zero to --towards."""
     out: Path = Path("continued_curves.png")
     """The PNG; the table goes next to it with the suffix .md."""
 
@@ -70,17 +73,20 @@ def main(argv: list[str] | None = None) -> str:
         if not sep or not label or not pattern:
             raise SystemExit(f"--curves {spec!r}: expected LABEL=PATTERN")
         sets[label] = {seed: _curve(folder) for seed, folder in _runs(label, pattern).items()}
-    zero = oracle = None
+    zero = towards = None
     if args.references is not None:
         refs = read_json(args.references, SystemExit)["references"]
-        zero, oracle = refs["zero"]["mean"], refs["oracle"]["mean"]
+        if args.towards not in refs or "zero" not in refs:
+            raise SystemExit(f"--references {args.references}: needs the zero and {args.towards!r} controllers, has "
+                             f"{sorted(refs)}")
+        zero, towards = refs["zero"]["mean"], refs[args.towards]["mean"]
 
     def way(r: float) -> str:
-        return "" if zero is None else f"{(r - zero) / (oracle - zero):.0%}"
+        return "" if zero is None else f"{(r - zero) / (towards - zero):.0%}"
 
     fig = Figure(figsize=(12, 4.5))
     ax_r, ax_s = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    rows = ["| curve | seeds | steps | final return per seed | mean ± std | success | zero → oracle |",
+    rows = [f"| curve | seeds | steps | final return per seed | mean ± std | success | zero → {args.towards} |",
             "|---|---|---|---|---|---|---|"]
     for k, (label, curves) in enumerate(sets.items()):
         n = min(len(c) for c in curves.values())  # runs cut short: the common part
@@ -96,8 +102,8 @@ def main(argv: list[str] | None = None) -> str:
                     f"{' / '.join(f'{r:+.2f}' for r in finals)} | {finals.mean():+.2f} ± {finals.std():.2f} | "
                     f"{stacked[:, -1, 2].mean():.0%} | {way(finals.mean())} |")
     if zero is not None:
-        goal = zero + args.goal * (oracle - zero)
-        for value, style, name in ((zero, ("black", "--"), "zero"), (oracle, ("tab:purple", "-"), "oracle"),
+        goal = zero + args.goal * (towards - zero)
+        for value, style, name in ((zero, ("black", "--"), "zero"), (towards, ("tab:purple", "-"), args.towards),
                                    (goal, ("tab:gray", ":"), f"{args.goal:.0%} of the way")):
             ax_r.axhline(value, color=style[0], ls=style[1], lw=1.2, label=f"{name} ({value:+.2f})")
     ax_r.set_ylabel("evaluation return")

@@ -280,7 +280,7 @@ def test_train_init_from_continues_a_run_in_a_finer_command_space(tmp_path):
     refs.write_text(json.dumps({"references": {"zero": {"mean": -30.0}, "oracle": {"mean": 10.0}}}))
     table = load_script("dev/continued_curves.py").main(
         ["--curves", f"source={tmp_path / 'a'}/*", f"continued={tmp_path / 'b'}/*", "--references", str(refs),
-         "--out", str(tmp_path / "curves.png")])
+         "--out", str(tmp_path / "curves.png"), "--table", str(tmp_path / "curves.md")])
     source_row, continued_row = table.splitlines()[2:]
     assert f"| 0 | 0–{first['steps']} | {first['eval_return_mean']:+.2f} |" in source_row
     assert f"| {first['steps']}–{second['steps']} | {second['eval_return_mean']:+.2f} |" in continued_row

@@ -8,7 +8,7 @@ the final evaluation per seed, their mean ± std, the mean success and, with ``-
 (compare.py's ``references.json``: the reference controllers on the same evaluation episodes),
 the share of the way from zero activation to ``--towards`` (the oracle; Pose's goal is stated
 toward the proportional controller). Writes a PNG (mean and min–max over
-seeds) and the table (markdown, with the command that made it)::
+seeds) and, with ``--table``, the table (markdown, with the command that made it)::
 
     python scripts/dev/continued_curves.py --curves "default=runs/a_s*/runs/*" "widened=runs/w/runs_0.99/*" \\
         --references runs/a_s0/references.json --out out/continued.png
@@ -40,7 +40,9 @@ class Args:
     goal: float = 0.9
     """With --references: also draw this share of the way from zero to --towards."""
     out: Path = Path("continued_curves.png")
-    """The PNG; the table goes next to it with the suffix .md."""
+    """The PNG."""
+    table: Path | None = None
+    """Also write the table here (markdown, with the command that made it)."""
 
 
 def _runs(label: str, pattern: str) -> dict[int, Path]:
@@ -119,7 +121,8 @@ def main(argv: list[str] | None = None) -> str:
     atomic_write_bytes(args.out, buf.getvalue())
     table = "\n".join(rows)
     command = "python scripts/dev/continued_curves.py " + shlex.join(sys.argv[1:] if argv is None else argv)
-    atomic_write_text(args.out.with_suffix(".md"), table + f"\n\nCommand: `{command}`\n")
+    if args.table is not None:
+        atomic_write_text(args.table, table + f"\n\nCommand: `{command}`\n")
     print(table)
     return table
 

@@ -61,6 +61,7 @@ import tyro
 from matplotlib.figure import Figure
 
 from grouping.learn.baselines import REFERENCE_CONTROLLERS, reference_returns
+from grouping.learn.runs import eval_curve
 from musclegym.io import atomic_write_bytes, atomic_write_json, atomic_write_text, parse_key_values
 
 _COMMANDS = ["--obs", "grouped", "--advantage", "shared", "--action-space", "commands"]
@@ -222,14 +223,6 @@ def run_one(args: Args, name: str, flags: list[str], seed: int, runs_dir: Path, 
         raise RuntimeError(f"{run_name} failed (exit {proc.returncode}); see {run_dir / 'stdout.log'}")
     logging.info("%s: done in %.0f s", run_name, time.perf_counter() - start)
     return run_dir
-
-
-def eval_curve(eval_csv: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Checkpoint steps, deterministic evaluation returns and success rates of one run."""
-    data = np.genfromtxt(eval_csv, delimiter=",", names=True, ndmin=1)
-    success = data["success"] if "success" in data.dtype.names else np.zeros(len(data))
-    return (np.asarray(data["step"], dtype=float), np.asarray(data["return_mean"], dtype=float),
-            np.asarray(success, dtype=float))
 
 
 def reached_text(reached: list[float | None]) -> str:

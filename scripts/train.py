@@ -83,7 +83,7 @@ from grouping.learn.ppo import GroupedPPO
 from grouping.learn.runs import RunFolderError, command_kwargs_of, load_run, run_info
 from grouping.learn.vecenv import SliceVecEnv
 from grouping.learn.wrappers import GroupLayout
-from musclegym.io import atomic_write_json, parse_key_values, read_json
+from musclegym.io import atomic_write_json, parse_key_values
 from musclegym.model import body_groups_path
 
 
@@ -385,9 +385,9 @@ def continued_run(args: Args, probe: gym.Env, commands: GroupCommandAction):
     with this run exits with a message naming it, before anything is written."""
     try:
         info = run_info(args.init_from)
-        saved = read_json(Path(args.init_from) / "summary.json", RunFolderError)["args"]
-    except (RunFolderError, KeyError) as err:
+    except RunFolderError as err:
         raise SystemExit(f"--init-from {args.init_from}: {err}") from None
+    saved = info["args"]
     wanted = {"env": args.env, "algo": "ppo", "obs": "grouped", "action_space": "commands", "seed": args.seed,
               "action_dist": args.action_dist, "critic": args.critic, "net_arch": args.net_arch,
               "critic_arch": args.critic_arch}
@@ -403,7 +403,7 @@ def continued_run(args: Args, probe: gym.Env, commands: GroupCommandAction):
                          f"with {args.normalize}")
     try:
         model, normalizer = load_run(info["model_dir"], info["env"], "ppo", info["env_kwargs"], info["grouped_ppo"])
-        source_commands = GroupCommandAction(gym.make(args.env, **env_kwargs(args)), **command_kwargs_of(info))
+        source_commands = GroupCommandAction(probe, **command_kwargs_of(info))  # only its model is read
         action_map = command_correspondence(source_commands, commands)
     except (RunFolderError, ValueError) as err:
         raise SystemExit(f"--init-from {args.init_from}: {err}") from None
@@ -423,10 +423,10 @@ def main(argv: list[str] | None = None) -> dict:
                         ("--command-full-gain-variance", args.command_full_gain_variance)):
         if share is not None and not 0.0 < share <= 1.0:
             raise SystemExit(f"{flag} must be in (0, 1], got {share}")
-    if args.init_from is not None and (args.algo != "ppo" or args.obs != "grouped" or args.action_space != "commands"):
-        raise SystemExit("--init-from needs --algo ppo --obs grouped --action-space commands (a grouped PPO over group "
-                         "commands continues one)")
     if args.init_from is not None:
+        if args.algo != "ppo" or args.obs != "grouped" or args.action_space != "commands":
+            raise SystemExit("--init-from needs --algo ppo --obs grouped --action-space commands (a grouped PPO over "
+                             "group commands continues one)")
         check_init_folder(Path(args.init_from))
     if args.site_command_variance is not None and args.action_space != "commands":
         raise SystemExit("--site-command-variance needs --action-space commands")

@@ -138,6 +138,13 @@ class GroupedLinear(nn.Module):
             self._cache = (key, w, b)
         return w, b
 
+    def load_padded(self, weight: th.Tensor, bias: th.Tensor) -> None:
+        """Set the parameters from a zero-padded ``(G, in, out)`` weight and ``(G, 1, out)`` bias
+        (the inverse of :meth:`_padded`; entries past a group's sizes are ignored)."""
+        with th.no_grad():
+            self.weight.copy_(weight[self.mask])
+            self.bias.copy_(bias[self.bias_mask])
+
     def forward(self, x: th.Tensor) -> th.Tensor:
         w, b = self._padded()
         # (G, B, in) @ (G, in, out) + (G, 1, out) -> (G, B, out)
@@ -572,10 +579,7 @@ def transfer_grouped_policy(source: GroupedActorCriticPolicy, target: GroupedAct
             else:
                 gs, ks = divmod(int(s_pos[s]), s_o)
                 tgt_w[g, :, k], tgt_b[g, 0, k] = src_w[gs, :, ks], src_b[gs, 0, ks]
-        linear = target.action_net.linear
-        linear.weight.copy_(tgt_w[linear.mask])
-        linear.bias.copy_(tgt_b[linear.bias_mask])
-        linear._cache = None
+        target.action_net.linear.load_padded(tgt_w, tgt_b)
         if hasattr(target, "log_std"):
             log_std = target.log_std.detach().clone()
             log_std[th.as_tensor(np.flatnonzero(kept))] = source.log_std[th.as_tensor(amap[kept])]

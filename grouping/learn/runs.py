@@ -5,7 +5,8 @@ A run folder holds ``model.zip`` (PPO or SAC, full or grouped policy), ``vecnorm
 algorithm, evaluation seeds, group commands) and ``grouping.json``. :func:`run_info` reads what
 the run was, :func:`load_run` loads its model and frozen statistics, :func:`make_run_env` builds
 its env (under the same :class:`~grouping.learn.commands.GroupCommandAction` when it acted
-through group commands), and :func:`load_run_policy` does all three for an evaluation.
+through group commands), and :func:`load_run_policy` does all three for an evaluation;
+:func:`eval_curve` reads its ``eval.csv`` (the evaluation curve).
 ``scripts/evaluate.py`` and the development tools read runs through this module only.
 
 Problems with a folder raise :class:`RunFolderError` naming the file and what is wrong.
@@ -17,10 +18,12 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from musclegym.io import read_json
 
-__all__ = ["RunFolderError", "command_kwargs_of", "load_run", "load_run_policy", "make_run_env", "run_info"]
+__all__ = ["RunFolderError", "command_kwargs_of", "eval_curve", "load_run", "load_run_policy", "make_run_env",
+           "run_info"]
 
 logger = logging.getLogger(__name__)
 
@@ -33,9 +36,19 @@ def _read_json(path: Path) -> dict[str, Any]:
     return read_json(path, RunFolderError)
 
 
+def eval_curve(eval_csv: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Checkpoint steps, deterministic evaluation returns and success rates of one run (its
+    ``eval.csv``; success 0 where an older run did not record it)."""
+    data = np.genfromtxt(eval_csv, delimiter=",", names=True, ndmin=1)
+    success = data["success"] if "success" in data.dtype.names else np.zeros(len(data))
+    return (np.asarray(data["step"], dtype=float), np.asarray(data["return_mean"], dtype=float),
+            np.asarray(success, dtype=float))
+
+
 def run_info(model_dir: str | Path, *, env: str | None = None, algo: str | None = None, seed: int | None = None,
              episodes: int | None = None, max_episode_steps: int | None = None) -> dict[str, Any]:
-    """Env id, ``gym.make`` keywords, algorithm, group commands and evaluation seeds of a run folder.
+    """Env id, ``gym.make`` keywords, algorithm, group commands and evaluation seeds of a run folder
+    (and ``args``: the training arguments its ``summary.json`` stores, ``{}`` without one).
 
     Each comes from the argument when given, then ``summary.json`` (``args``, as scripts/train.py
     writes it), then ``grouping.json``. The env keywords follow scripts/train.py: ``observe_error``
@@ -73,7 +86,7 @@ def run_info(model_dir: str | Path, *, env: str | None = None, algo: str | None 
                    if "obs" in saved else str(summary.get("variant", "")).startswith("grouped"))
     return {
         "model_dir": model_dir, "env": env_id, "algo": algo, "env_kwargs": kwargs, "grouped_ppo": grouped_ppo,
-        "commands": summary.get("commands"),
+        "commands": summary.get("commands"), "args": saved,
         "seed": seed if seed is not None else int(saved.get("eval_seed", 10_000)),
         "episodes": episodes if episodes is not None else int(saved.get("eval_episodes") or 5),
     }

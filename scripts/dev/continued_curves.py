@@ -26,6 +26,7 @@ import numpy as np
 import tyro
 from matplotlib.figure import Figure
 
+from grouping.learn.runs import eval_curve
 from musclegym.io import atomic_write_bytes, atomic_write_text, read_json
 
 
@@ -61,12 +62,6 @@ def _runs(label: str, pattern: str) -> dict[int, Path]:
     return runs
 
 
-def _curve(folder: Path) -> np.ndarray:
-    """(step, return, success) rows of a run's eval.csv."""
-    data = np.genfromtxt(folder / "eval.csv", delimiter=",", names=True, ndmin=1)
-    return np.column_stack([data["step"], data["return_mean"], data["success"]])
-
-
 def main(argv: list[str] | None = None) -> str:
     args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
     sets = {}
@@ -74,7 +69,8 @@ def main(argv: list[str] | None = None) -> str:
         label, sep, pattern = spec.partition("=")
         if not sep or not label or not pattern:
             raise SystemExit(f"--curves {spec!r}: expected LABEL=PATTERN")
-        sets[label] = {seed: _curve(folder) for seed, folder in _runs(label, pattern).items()}
+        sets[label] = {seed: np.column_stack(eval_curve(folder / "eval.csv"))
+                       for seed, folder in _runs(label, pattern).items()}
     zero = towards = None
     if args.references is not None:
         refs = read_json(args.references, SystemExit)["references"]

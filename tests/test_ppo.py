@@ -87,6 +87,25 @@ def test_beta_closed_form_matches_torch_in_value_and_gradient():
                                 th.full((3, 4), 0.05)))
 
 
+def test_beta_log_prob_without_gradient_is_the_same_to_the_bit(monkeypatch):
+    # a rollout step (no gradient) skips the digammas: the same log-probability, bit for bit, as
+    # with autograd on, and no digamma is computed for it
+    th.manual_seed(2)
+    params = th.randn(64, 10) * 3
+    x = th.rand(64, 5)
+    with_grad = BetaDistribution(5).proba_distribution(params.clone().requires_grad_(True)).log_prob(x)
+    calls = []
+    digamma = th.digamma
+    monkeypatch.setattr(th, "digamma", lambda t: calls.append(1) or digamma(t))
+    with th.no_grad():
+        d = BetaDistribution(5).proba_distribution(params)
+        without = d.log_prob(x)
+        assert not calls
+        assert th.equal(without, with_grad.detach())
+        d.entropy()  # the entropy still gets its digammas
+        assert len(calls) == 3
+
+
 def test_beta_initial_distribution_and_bad_arguments():
     d = BetaDistribution(3).proba_distribution(th.zeros(1, 6))
     th.testing.assert_close(d.alpha, th.full((1, 3), 1.5))

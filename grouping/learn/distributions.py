@@ -159,6 +159,10 @@ class BetaDistribution(Distribution):
         return self._terms
 
     def _log_beta_function(self) -> th.Tensor:
+        if self._terms is None and not (th.is_grad_enabled() and (self.alpha.requires_grad or self.beta.requires_grad)):
+            # no gradient (a rollout step): the digammas serve only the gradient and the entropy, so skip
+            # them; the same expression as _LogBetaAndDigammas.forward, so the same bits
+            return th.lgamma(self.alpha) + th.lgamma(self.beta) - th.lgamma(self.alpha + self.beta)
         return self._beta_terms()[0]
 
     def _clamp(self, actions: th.Tensor) -> th.Tensor:

@@ -173,6 +173,8 @@ class Args:
     """Mini-batch size (PPO and SAC)."""
     learning_starts: int = 1000
     """SAC: random steps before learning starts."""
+    gradient_steps: int = 1
+    """SAC: gradient steps after each step of the n_envs envs (SB3's default 1: one per n_envs transitions, what docs/results.md's SAC runs used; -1: one per transition, SAC's usual ratio, about 8x slower with 8 envs)."""
     log_std_init: float = -1.0
     """Initial log std of the gaussian / sigmoid distributions (unused by beta)."""
     activation_init: float | Literal["auto"] | None = None
@@ -539,7 +541,8 @@ def main(argv: list[str] | None = None) -> dict:
     else:
         policy = GroupedSACPolicy if args.obs == "grouped" else "MlpPolicy"
         model = SAC(policy, vec_env, learning_rate=learning_rate(args), batch_size=args.batch_size, gamma=args.gamma,
-                    learning_starts=args.learning_starts, policy_kwargs=policy_kwargs, seed=args.seed, device="cpu",
+                    learning_starts=args.learning_starts, gradient_steps=args.gradient_steps,
+                    policy_kwargs=policy_kwargs, seed=args.seed, device="cpu",
                     use_sde=args.use_sde, verbose=0)
     init_from = None
     if source is not None:

@@ -18,6 +18,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3 import SAC
 from script_loader import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -73,6 +74,20 @@ def test_train(tmp_path, algo, obs, advantage):
         assert sorted(m for g in grouping["groups"].values() for m in g) == sorted(grouping["muscles"])
     else:
         assert not (run / "grouping.json").exists()
+
+
+def test_train_sac_gradient_steps(tmp_path):
+    """--gradient-steps -1 gives SAC one update per transition; the default, SB3's 1, one per step of the n_envs."""
+    updates = {}
+    for steps in ("1", "-1"):
+        _run("train.py", "--env", "musclegym/ArmPose-v0", "--algo", "sac", "--obs", "full", "--steps", "256",
+             "--n-envs", "2", "--batch-size", "32", "--learning-starts", "64", "--gradient-steps", steps,
+             "--eval-episodes", "0", "--out", f"runs{steps}", "--no-progress", cwd=tmp_path)
+        model = SAC.load(tmp_path / f"runs{steps}" / "ArmPose-v0__sac_full__0" / "model.zip", device="cpu")
+        assert model.gradient_steps == int(steps)
+        updates[steps] = model._n_updates
+    # 256 steps of 2 envs, learning from step 64: ~96 vec steps after it, one or two updates each
+    assert 80 <= updates["1"] <= 100 and 2 * updates["1"] - 4 <= updates["-1"] <= 2 * updates["1"] + 4, updates
 
 
 def test_train_trial_of_a_result_with_unmoved_muscles(tmp_path):

@@ -111,8 +111,8 @@ class Args:
     """Trial of a result JSON to use (default: the best one)."""
     overlap: Literal["first", "duplicate"] = "first"
     """Rule for muscles listed in two groups (duplicate: observations only)."""
-    grouping_control: Literal["none", "random", "singletons"] = "none"
-    """Replace the groups by a control: random groups of the same sizes (seeded by --control-seed) or one muscle per group."""
+    grouping_control: Literal["none", "random", "singletons", "whole"] = "none"
+    """Replace the groups by a control: random groups of the same sizes (seeded by --control-seed), one muscle per group, or one group of every muscle (whole: with --action-space commands, whole-body PCA synergies; match the command count with --command-max-per-group)."""
     control_seed: int = 0
     """Seed of the random control grouping."""
     action_space: Literal["muscles", "commands"] = "muscles"
@@ -121,6 +121,8 @@ class Args:
     """Command weights: signed PCA of each group's babbled lengths, or one equal command per group."""
     command_variance: float = PCA_VARIANCE
     """Share of each group's standardised length variance its PCA commands keep (GroupCommandAction's variance): more commands, finer control."""
+    command_max_per_group: int | None = None
+    """Most PCA direction commands per group (GroupCommandAction's max_per_group; default: no limit)."""
     site_command_variance: float | None = None
     """Reach tasks: the groups whose muscles move the hand sites keep this share instead, the others --command-variance (site_command_variances): finer commands where the task is, coarse ones elsewhere (0.99 with --command-variance 0.5 learned worse than the default on both humanoids, docs/results.md)."""
     command_full_gain_variance: float | None = None
@@ -336,6 +338,7 @@ def variant_name(args: Args) -> str:
     parts = [args.obs if args.obs == "full" or args.algo == "sac" else f"grouped-{args.advantage}"]
     if args.action_space == "commands":
         parts.append(f"commands-{args.synergies}" + (f"-var{args.command_variance:g}" if args.command_variance != PCA_VARIANCE else "")
+                     + (f"-max{args.command_max_per_group}" if args.command_max_per_group is not None else "")
                      + (f"-site{args.site_command_variance:g}" if args.site_command_variance is not None else "")
                      + (f"-gain{args.command_full_gain_variance:g}" if args.command_full_gain_variance is not None else "")
                      + (f"-res{args.residual:g}" if args.residual else "")
@@ -430,6 +433,9 @@ def main(argv: list[str] | None = None) -> dict:
             raise SystemExit("--init-from needs --algo ppo --obs grouped --action-space commands (a grouped PPO over "
                              "group commands continues one)")
         check_init_folder(Path(args.init_from))
+    if args.command_max_per_group is not None and (args.action_space != "commands" or args.command_max_per_group < 1):
+        raise SystemExit(f"--command-max-per-group needs --action-space commands and a value >= 1, got "
+                         f"{args.command_max_per_group}")
     if args.site_command_variance is not None and args.action_space != "commands":
         raise SystemExit("--site-command-variance needs --action-space commands")
     if args.residual_ramp is not None and (args.action_space != "commands" or args.residual <= 0):
@@ -470,6 +476,7 @@ def main(argv: list[str] | None = None) -> dict:
             variance = site_command_variances(probe.unwrapped.model, layout, sites, args.site_command_variance,
                                               args.command_variance)
         command_config = dict(groups=layout.groups_by_name(), synergies=args.synergies, variance=variance,
+                              max_per_group=args.command_max_per_group,
                               full_gain_variance=args.command_full_gain_variance, residual=args.residual,
                               overlap="error", babbling_samples=20_000, random_state=args.seed)
         wrapper_kwargs = command_wrapper_kwargs(probe.unwrapped.model, command_config)

@@ -9,7 +9,7 @@ import pytest
 
 import musclegym
 from grouping.learn.baselines import reference_returns, run_controller
-from grouping.learn.controls import control_groups, random_groups_like, singleton_groups
+from grouping.learn.controls import control_groups, random_groups_like, singleton_groups, whole_body_group
 from grouping.learn.evaluation import evaluate, run_episode
 from musclegym.controllers import ComputedMuscleControl, length_tracking_action, target_lengths
 from musclegym.kinematics import muscle_lengths_at, sample_postures, scalar_joints, site_chain_dofs
@@ -247,6 +247,7 @@ def test_control_groupings():
     assert shuffled == random_groups_like(groups, seed=0)
     assert any(random_groups_like(groups, seed=s) != groups for s in range(3))
     assert singleton_groups(["x", "y"]) == {"x": ["x"], "y": ["y"]}
+    assert whole_body_group(["x", "y"]) == {"whole_body": ["x", "y"]} == control_groups("whole", groups, ["x", "y"])
     assert control_groups("none", groups, []) == groups
     with pytest.raises(ValueError, match="partition"):
         random_groups_like({"a": ["m0"], "b": ["m0"]})

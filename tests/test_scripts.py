@@ -231,13 +231,34 @@ def test_train_command_variance_and_the_command_space_cap(tmp_path):
     assert summary["commands"]["variance"] == 1.0 and summary["commands"]["full_gain_variance"] == 0.5
     assert summary["n_actions"] > summary["n_muscles"] == 16  # every component of every group, and co-contraction
     table = _run("dev/command_space_cap.py", "--envs", "musclegym/ArmReach-v1", "--variances", "1.0", "0.5",
-                 "--episodes", "2", "--out", "cap.md", cwd=tmp_path)
+                 "--episodes", "2", "--whole-body", "--out", "cap.md", cwd=tmp_path)
     assert (tmp_path / "cap.md").read_text().startswith(table.strip())
     shares = {row.split("|")[2].strip(): float(row.split("|")[5].strip().rstrip("%")) for row in table.splitlines()
               if row.startswith("| musclegym/")}
     assert shares["zero"] == 0.0 and shares["oracle"] == 100.0
     assert shares["oracle-commands, variance 1"] == pytest.approx(100.0, abs=0.5)
     assert shares["oracle-commands, variance 0.5"] < shares["oracle-commands, variance 1"]
+    # --whole-body: one group of every muscle with as many commands as the grouped setting beside it
+    counts = {row.split("|")[2].strip(): int(row.split("|")[3]) for row in table.splitlines()
+              if row.startswith("| musclegym/")}
+    # (at most one direction per muscle: 16 + co-contraction where the groups have more)
+    for v in ("1", "0.5"):
+        assert counts[f"oracle-commands, variance {v}; whole-body synergies, as many commands"] == \
+            min(counts[f"oracle-commands, variance {v}"], 16 + 1)
+    assert counts["oracle-commands, variance 1"] > 17
+    # train.py's whole-body control: the same synergies as a run's command space
+    _run("train.py", "--env", "musclegym/ArmReach-v1", "--obs", "full", "--action-space", "commands",
+         "--grouping-control", "whole", "--command-variance", "1.0", "--command-max-per-group", "3",
+         "--steps", "128", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--eval-episodes", "1",
+         "--out", "runs", "--no-progress", cwd=tmp_path)
+    run = tmp_path / "runs" / "ArmReach-v1__ppo_full-commands-pca-var1-max3-whole__0"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["n_actions"] == 4 and summary["commands"]["max_per_group"] == 3  # 3 directions, co-contraction
+    assert list(summary["commands"]["groups"]) == ["whole_body"]
+    assert sorted(summary["commands"]["groups"]["whole_body"]) == sorted(json.loads(
+        (run / "grouping.json").read_text())["muscles"])
+    assert "--command-max-per-group needs --action-space commands" in _run(
+        "train.py", "--command-max-per-group", "3", cwd=tmp_path, fail=True, timeout=120)
     # --site-variances: on ArmReach-v1 every group moves the hand, so 1.0 for them is variance 1 everywhere
     table = _run("dev/command_space_cap.py", "--envs", "musclegym/ArmReach-v1", "--variances", "0.5",
                  "--site-variances", "1.0", "--episodes", "2", cwd=tmp_path)

@@ -7,6 +7,10 @@ everything but the groups' meaning:
   at random (seeded): the same parameter count and action layout, no functional relation.
 * :func:`singleton_groups` — one muscle per group: per-muscle networks and commands, no
   sharing at all.
+* :func:`whole_body_group` — the other extreme: one group of every muscle. Under group commands
+  (:class:`~grouping.learn.commands.GroupCommandAction`) it gives whole-body PCA synergies, the
+  synergy action space without any grouping (a dense policy over them is the "synergies, no
+  groups" baseline).
 
 Both return plain ``group → muscles`` partitions in model order, which every grouped wrapper
 and policy accepts.
@@ -17,10 +21,10 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["GROUPING_CONTROLS", "random_groups_like", "singleton_groups", "control_groups"]
+__all__ = ["GROUPING_CONTROLS", "random_groups_like", "singleton_groups", "whole_body_group", "control_groups"]
 
 #: The control groupings :func:`control_groups` builds.
-GROUPING_CONTROLS = ("none", "random", "singletons")
+GROUPING_CONTROLS = ("none", "random", "singletons", "whole")
 
 
 def random_groups_like(groups: Mapping[str, Sequence[str]], seed: int = 0) -> dict[str, list[str]]:
@@ -44,6 +48,11 @@ def singleton_groups(muscle_names: Sequence[str]) -> dict[str, list[str]]:
     return {m: [m] for m in muscle_names}
 
 
+def whole_body_group(muscle_names: Sequence[str]) -> dict[str, list[str]]:
+    """One group, ``"whole_body"``, of every muscle in model order."""
+    return {"whole_body": list(muscle_names)}
+
+
 def control_groups(control: str, groups: Mapping[str, Sequence[str]], muscle_names: Sequence[str],
                    seed: int = 0) -> dict[str, list[str]]:
     """``groups`` itself (``"none"``), or the control grouping named by ``control``."""
@@ -53,4 +62,6 @@ def control_groups(control: str, groups: Mapping[str, Sequence[str]], muscle_nam
         return random_groups_like(groups, seed)
     if control == "singletons":
         return singleton_groups(muscle_names)
+    if control == "whole":
+        return whole_body_group(muscle_names)
     raise ValueError(f"unknown grouping control {control!r}: choose from {', '.join(GROUPING_CONTROLS)}")

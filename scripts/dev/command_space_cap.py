@@ -15,6 +15,9 @@ choice made here is not made on the episodes it is reported on.
 
     python scripts/dev/command_space_cap.py --envs musclegym/KengoroReach-v1 musclegym/MusashiReach-v1 \\
         --variances 0.9 0.95 0.97 0.98 0.99 0.995 --out out/command_space_cap.md
+
+``--whole-body`` adds, beside each setting, the same number of whole-body PCA synergies (one group
+of every muscle): what the synergy action space expresses without the groups.
 """
 from __future__ import annotations
 
@@ -32,6 +35,7 @@ from tqdm.auto import tqdm
 import musclegym  # noqa: F401  (registers the ids)
 from grouping.learn.baselines import run_controller
 from grouping.learn.commands import GroupCommandAction, command_wrapper_kwargs, site_command_variances
+from grouping.learn.controls import whole_body_group
 from grouping.learn.wrappers import GroupLayout
 from musclegym.io import atomic_write_text
 from musclegym.model import body_groups_path
@@ -46,6 +50,11 @@ class Args:
     site_variances: list[float] = dataclasses.field(default_factory=list)
     """Reach tasks: also measure each of these for the groups that move the hand sites, the
     others at each --variances value (site_command_variances; train.py --site-command-variance)."""
+    whole_body: bool = False
+    """Also measure, for each setting, whole-body PCA synergies with as many commands: one group of
+    every muscle (train.py --grouping-control whole), its direction commands capped one below the
+    grouped setting's command count (at most one per muscle), plus its co-contraction command: the
+    synergy space without groups."""
     first_seed: int = 10_000
     """First reset seed of the episodes."""
     episodes: int = 40
@@ -64,7 +73,8 @@ def main(argv: list[str] | None = None) -> str:
              "|---|---|---|---|---|---|---|"]
     settings = [(v, None) for v in args.variances] if not args.site_variances else [
         (v, s) for s in args.site_variances for v in args.variances]
-    bar = tqdm(total=len(args.envs) * (2 + len(settings)), desc="command_space_cap", unit="controller")
+    per_setting = 2 if args.whole_body else 1
+    bar = tqdm(total=len(args.envs) * (2 + per_setting * len(settings)), desc="command_space_cap", unit="controller")
     for env_id in args.envs:
         env = gym.make(env_id)
         refs = {c: run_controller(env, c, seeds) for c in ("zero", "oracle")}
@@ -87,6 +97,12 @@ def main(argv: list[str] | None = None) -> str:
             rows.append((name, wrapped.n_commands,
                          run_controller(wrapped, "oracle-commands", seeds)))
             bar.update()
+            if args.whole_body:
+                whole = GroupCommandAction(env, **{**wrapper_kwargs, "groups": whole_body_group(layout.muscle_names)},
+                                           variance=1.0, max_per_group=max(1, wrapped.n_commands - 1))
+                rows.append((f"{name}; whole-body synergies, as many commands", whole.n_commands,
+                             run_controller(whole, "oracle-commands", seeds)))
+                bar.update()
         for name, n_actions, r in rows:
             share = (r["mean"] - zero) / (oracle - zero) if oracle != zero else float("nan")
             lines.append(f"| {env_id} | {name} | {n_actions} | {r['mean']:+.2f} | {share:.1%} | {r['success']:.0%} | "

@@ -176,7 +176,7 @@ class Args:
     learning_starts: int = 1000
     """SAC: random steps before learning starts."""
     gradient_steps: int = 1
-    """SAC: gradient steps after each step of the n_envs envs (SB3's default 1: one per n_envs transitions, what docs/results.md's SAC runs used; -1: one per transition, SAC's usual ratio, about 8x slower with 8 envs)."""
+    """SAC: gradient steps after each step of the n_envs envs (SB3's default 1: one per n_envs transitions, what docs/results.md's SAC runs used; -1: one per transition, SAC's usual ratio, several times slower with 8 envs)."""
     log_std_init: float = -1.0
     """Initial log std of the gaussian / sigmoid distributions (unused by beta)."""
     activation_init: float | Literal["auto"] | None = None

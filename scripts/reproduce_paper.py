@@ -231,7 +231,8 @@ def main() -> int:
         dyn_rows: dict[str, list] = {}
         ests = estimators(body, len(truth), args.quick)
         ests["paper"].set_params(batch_size=50)
-        ests["ours"].set_params(combine=AUTO_BY_MODE["dynamic"]["combine"])  # as musclegym group does
+        ests["ours"].set_params(combine=AUTO_BY_MODE["dynamic"]["combine"],  # as musclegym group does
+                                source_weight=AUTO_BY_MODE["dynamic"]["source_weight"])
         ests = {"paper": ests["paper"], "ours": ests["ours"]}
         babble_seconds = []
         for seed in tqdm(range(args.trials), desc=f"{body} dynamic", unit="trial"):

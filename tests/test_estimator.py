@@ -217,15 +217,25 @@ def test_every_hyperparameter_is_a_group_flag(capsys, monkeypatch):
 
 
 def test_default_affinity_is_the_documented_formula():
-    """README: A = F + 0.2 · exp(-(d/σ)²), F = |corr| (scaled to a maximum of 1, zero diagonal),
-    σ = the median muscle distance; computed here with numpy alone."""
+    """README: A = F + 0.2 · exp(-(d/σ)²) + 1 · Q C Qᵀ, F = |corr| (scaled to a maximum of 1,
+    zero diagonal), σ = the median muscle distance, Q the ICA shares (the sources explaining at
+    least half a muscle's variance), C[c, c'] = cos(√Q_c, √Q_c') + 0.25 · K̄[c, c'] off the
+    diagonal, K̄ the kernel averaged over the two sources' muscles and scaled to 1 on its
+    diagonal; computed here with numpy alone from the estimator's ICA shares."""
     X, d, _ = _planted()
     est = MuscleGrouper(n_groups=3, distance_noise_std=0.0, random_state=0).fit(X, distances=d)
     F = np.abs(np.corrcoef(X, rowvar=False))
     np.fill_diagonal(F, 0.0)
     F /= F.max()
     sigma = np.median(d[~np.eye(len(d), dtype=bool)])
-    expected = F + 0.2 * np.exp(-(d / sigma) ** 2)
+    K = np.exp(-(d / sigma) ** 2)
+    Q = est.source_shares_[:, est.source_shares_.sum(axis=0) >= 0.5]
+    P = np.sqrt(Q) / np.linalg.norm(np.sqrt(Q), axis=0)
+    W = Q / Q.sum(axis=0)
+    Kbar = W.T @ K @ W
+    C = P.T @ P + 0.25 * Kbar / np.sqrt(np.outer(np.diag(Kbar), np.diag(Kbar)))
+    np.fill_diagonal(C, 0.0)
+    expected = F + 0.2 * K + 1.0 * Q @ C @ Q.T
     np.fill_diagonal(expected, 0.0)
     np.testing.assert_allclose(est.affinity_, expected, rtol=0, atol=1e-12)
 

@@ -70,15 +70,17 @@ def test_group_other_methods(tmp_path, extra, key, measured):
 
 
 
-@pytest.mark.parametrize("mode, combine, overlap", [("posture", "additive", "ica"), ("dynamic", "gated", "none")])
-def test_group_auto_settings_follow_the_babbling_mode(tmp_path, mode, combine, overlap):
-    # posture: joints move independently (ICA overlap; correlation needs no spatial gate);
-    # dynamic: joints couple through the dynamics (no overlap; far functional links gated)
+@pytest.mark.parametrize("mode, combine, overlap, source_weight",
+                         [("posture", "additive", "ica", 1.0), ("dynamic", "gated", "none", 0.0)])
+def test_group_auto_settings_follow_the_babbling_mode(tmp_path, mode, combine, overlap, source_weight):
+    # posture: joints move independently (ICA overlap and the between-source affinity; correlation
+    # needs no spatial gate); dynamic: joints couple through the dynamics (no overlap, no sources;
+    # far functional links gated)
     out = tmp_path / "r.json"
     assert main(["group", "arm", "--mode", mode, "--samples", "300" if mode == "dynamic" else "1500",
                  "--out", str(out), "--no-plot", "--no-progress"]) == 0
     config = json.loads(out.read_text())["config"]
-    assert (config["combine"], config["overlap"]) == (combine, overlap)
+    assert (config["combine"], config["overlap"], config["source_weight"]) == (combine, overlap, source_weight)
 
 def test_dynamic_settings_on_the_command_line(tmp_path, capsys):
     out = tmp_path / "r.json"

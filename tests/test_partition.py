@@ -49,7 +49,10 @@ def test_affinity_stage_names_stay_importable_from_partition():
     import grouping
     from grouping.discovery import affinity, partition
 
-    for name in affinity.__all__:
+    # the names that lived in partition before the affinity stage had its own module
+    moved = ("COMBINES", "SPATIAL_FLOOR", "SPATIAL_SCALE", "functional_affinity", "muscle_affinity", "spatial_kernel")
+    assert set(moved) <= set(affinity.__all__)
+    for name in moved:
         assert getattr(partition, name) is getattr(affinity, name), name
     assert grouping.muscle_affinity is affinity.muscle_affinity
     assert not hasattr(partition, "paper_partition_reference")  # the loop lives with its benchmark
@@ -460,3 +463,76 @@ def test_estimator_with_spectral_in_place_gives_the_same_fit(monkeypatch):
     np.testing.assert_array_equal(a.affinity_, b.affinity_)
     assert a.score_ == b.score_ and a.restart_scores_ == b.restart_scores_
     np.testing.assert_array_equal(a.distances_, b.distances_)
+
+
+def _two_axis_sources():
+    """Shares of 7 muscles over 3 sources: sources 0 and 1 are the two axes of one joint (muscles
+    0-1 on axis 0, 2-3 on axis 1, muscle 4 on both), source 2 another joint's (muscles 5-6)."""
+    share = np.zeros((7, 3))
+    share[[0, 1], 0] = share[[2, 3], 1] = share[[5, 6], 2] = 1.0
+    share[4, :2] = 0.5
+    pos = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0], [0.05, 0.05, 0], [3, 0, 0], [3.1, 0, 0]])
+    return share, np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+
+
+def test_source_factors_link_the_axes_of_one_joint():
+    from grouping.discovery.affinity import source_factors
+
+    share, d = _two_axis_sources()
+    Q, C = source_factors(share, None, spatial_floor=0.0)
+    np.testing.assert_array_equal(Q, share)
+    assert np.all(np.diag(C) == 0) and np.allclose(C, C.T)
+    assert C[0, 1] > 0.1 and C[0, 2] == 0 and C[1, 2] == 0  # a shared muscle links the axes, nothing else
+    _, Cs = source_factors(share, d, spatial_floor=0.5)
+    assert Cs[0, 1] > C[0, 1] and Cs[0, 1] > 5 * Cs[0, 2]  # place adds most between axes at one place
+    # a source explaining less than min_mass muscles' worth of variance is left out
+    weak = np.hstack([share, np.full((7, 1), 0.01)])
+    weak /= weak.sum(axis=1, keepdims=True)
+    Qw, Cw = source_factors(weak, d, min_mass=0.5)
+    assert Qw.shape == (7, 3) and Cw.shape == (3, 3)
+    with pytest.raises(ValueError, match="distances"):
+        source_factors(share, d[:5, :5])
+
+
+def test_add_source_affinity_is_the_formula_in_blocks():
+    from grouping.discovery.affinity import add_source_affinity, source_factors
+
+    share, d = _two_axis_sources()
+    Q, C = source_factors(share, d)
+    base = np.random.default_rng(0).uniform(size=(7, 7))
+    base = (base + base.T) / 2
+    np.fill_diagonal(base, 0.0)
+    expected = base + 0.75 * Q @ C @ Q.T
+    np.fill_diagonal(expected, 0.0)
+    for block in (1, 3, 1024):
+        np.testing.assert_allclose(add_source_affinity(base.copy(), Q, C, 0.75, block=block), expected, rtol=1e-12)
+    np.testing.assert_array_equal(add_source_affinity(base.copy(), Q, C, 0.0), base)
+    # muscles of the two axes (0 and 2) are linked; the far joint's muscles gain nothing from them
+    added = expected - base
+    assert added[0, 2] > 0.2 and added[0, 5] < 0.05 * added[0, 2]
+
+
+def test_estimator_adds_the_between_source_affinity_by_default():
+    """source_weight="auto" is the estimator's affinity plus 1 · Q C Qᵀ of its own ICA shares;
+    source_weight=0 is the affinity without it (as before the term existed)."""
+    from grouping.discovery.affinity import SOURCE_WEIGHT, source_factors
+
+    rng = np.random.default_rng(3)
+    z = rng.uniform(-1, 1, size=(2000, 4))
+    axis = np.repeat(np.arange(4), 3)
+    X = np.stack([np.sin(z[:, a] * (1 + k / 7)) for k, a in enumerate(axis)], axis=1) + 0.01 * rng.normal(size=(2000, 12))
+    pos = np.repeat(np.array([[0.0, 0, 0], [0.2, 0, 0], [2, 0, 0], [2.2, 0, 0]]), 3, axis=0) + 0.05 * rng.normal(size=(12, 3))
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    on = MuscleGrouper(n_groups=2, distance_noise_std=0.0, random_state=0).fit(X, distances=d)
+    off = MuscleGrouper(n_groups=2, distance_noise_std=0.0, source_weight=0.0, random_state=0).fit(X, distances=d)
+    assert on.source_weight == "auto" and SOURCE_WEIGHT == 1.0
+    Q, C = source_factors(on.source_shares_, d)
+    expected = off.affinity_ + SOURCE_WEIGHT * Q @ C @ Q.T
+    np.fill_diagonal(expected, 0.0)
+    np.testing.assert_allclose(on.affinity_, expected, rtol=1e-10, atol=1e-12)
+    assert _same_partition(on.labels_, axis // 2)  # the two axes at each place make one group
+    # Algorithm 1 reads no affinity, and too few samples give no usable sources: no term
+    few = MuscleGrouper(n_groups=2, distance_noise_std=0.0, overlap="none", random_state=0).fit(X[:100], distances=d)
+    few_off = MuscleGrouper(n_groups=2, distance_noise_std=0.0, overlap="none", source_weight=0.0,
+                            random_state=0).fit(X[:100], distances=d)
+    np.testing.assert_array_equal(few.affinity_, few_off.affinity_)

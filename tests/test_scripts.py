@@ -543,7 +543,9 @@ def test_dev_affinity_fits_the_estimator():
     truth = {f"j{g}": names[4 * g:4 * g + 4] for g in range(3)}
     rows = dev._candidates(X, d, 3, 7, truth, names, overlap=True)
     est = MuscleGrouper(3, muscle_names=names, random_state=7).fit(X, distances=d)
-    assert dev.DEFAULT == "additive 0.2 σ=1" and (est.combine, est.spatial_floor, est.spatial_scale) == ("auto", 0.2, 1.0)
+    assert dev.DEFAULT == "additive 0.2 σ=1 + sources 1/0.25"
+    assert (est.combine, est.spatial_floor, est.spatial_scale, est.source_weight, est.source_floor) == \
+        ("auto", 0.2, 1.0, "auto", 0.25) and est._source_weight() == 1.0
     for key, groups in (("", est.primary_), ("_overlap", est.groups_)):
         rates = all_rates(truth, list(groups.values()), names)
         for k in ("PC", "mA1", "A0"):
@@ -665,8 +667,12 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     partial = tmp_path / "p.partial.jsonl"
     partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "fastica"}) + "\n")
     jobs = [(0.4, 16, 1000, ("new",))]
-    assert list(bench._load_partial(partial, jobs, True, None, "fastica")) == [(0.4, 16, 1000)]
-    assert bench._load_partial(partial, jobs, True, None, "picard") == {}
+    assert list(bench._load_partial(partial, jobs, True, None, "fastica", 0.0)) == [(0.4, 16, 1000)]
+    assert bench._load_partial(partial, jobs, True, None, "picard", 0.0) == {}
+    # ... and the between-source weight (a row from before it existed ran without it)
+    assert bench._load_partial(partial, jobs, True, None, "fastica") == {}
+    partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "picard", "source_weight": 1.0}) + "\n")
+    assert list(bench._load_partial(partial, jobs, True, None, "picard")) == [(0.4, 16, 1000)]
 
 
 def test_body_stats_table(tmp_path):
@@ -693,9 +699,16 @@ def test_dev_affinity_and_refuses_report_seeds(tmp_path):
     assert all(0.0 <= c["PC"] <= 1.0 and 0.0 <= c["mA1_overlap"] <= 1.0 and c["gap"] >= -1e-9
                for c in row["out"].values())
     assert "eigengap picks" in stdout
-    assert set(row["out"]["additive 0.2 σ=1"]["min_r2"]) == {"0.0", "0.005", "0.01", "0.02", "0.05", "0.1"}
+    assert set(row["out"]["additive 0.2 σ=1 + sources 1/0.25"]["min_r2"]) == {"0.0", "0.005", "0.01", "0.02", "0.05", "0.1"}
     err = _run("dev/dev_affinity.py", "--first-seed", "1000", "--humanoids", "--out", str(out), fail=True, timeout=120)
     assert "0–99" in err
+    # --candidates: those (and the default, whose dependence-test sweep the report prints)
+    _run("dev/dev_affinity.py", "--sizes", "16", "--p", "0.4", "--seeds", "1", "--samples", "3000",
+         "--humanoids", "--n-jobs", "1", "--candidates", "|corr|", "--out", str(out))
+    (row,) = json.loads(out.read_text())["rows"]
+    assert set(row["out"]) == {"|corr|", "additive 0.2 σ=1 + sources 1/0.25"}
+    err = _run("dev/dev_affinity.py", "--candidates", "nope", "--humanoids", "--out", str(out), fail=True, timeout=120)
+    assert "unknown 'nope'" in err
 
 
 def test_dev_overlap_threshold_and_refuses_report_seeds(tmp_path):

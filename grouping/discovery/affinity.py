@@ -11,6 +11,23 @@ reads the relational graph instead, :func:`grouping.discovery.partition.build_gr
 * :func:`muscle_affinity` — ``F`` and ``K`` combined (``additive``, ``gated`` or ``mean``:
   :data:`COMBINES`), with the defaults :data:`SPATIAL_FLOOR` and :data:`SPATIAL_SCALE` that
   :class:`~grouping.discovery.estimator.MuscleGrouper`'s signature uses.
+* :func:`source_factors` and :func:`add_source_affinity` — the *between-source* affinity:
+  links between muscles driven by *different* independent sources (ICA of the lengths,
+  :func:`grouping.discovery.overlap.source_shares`) that belong together, added to the
+  affinity with the weight :data:`SOURCE_WEIGHT`.
+
+Why the between-source term. Under posture babbling the ICA sources are (nearly) the joint
+axes. Two muscles that each act about one axis of the same 3-DOF joint have uncorrelated
+lengths, so ``F`` does not link them, and ``K`` links them only as much as it links any two
+close muscles, including a neighbouring group's. The sources see more: two axes of one joint
+load on muscles that lie at the same place (all of each source's muscles, not one pair), and
+axes of one joint often share muscles. So the sources are linked to one another
+(``C[c, c'] = cos(√share_c, √share_c') + source_floor · K̄[c, c']``, where ``K̄`` is the
+spatial kernel averaged over the two sources' muscles, normalised to 1 on the diagonal), and
+each pair of muscles inherits the links of its sources: ``Q C Qᵀ`` with ``Q`` the shares.
+``C``'s diagonal is left out: a muscle pair driven by one source is linked by ``F`` already,
+and doubling that link would split a joint's axes apart (measured: the bundled kengoro's
+forearm rotation then becomes a group of its own).
 """
 from __future__ import annotations
 
@@ -23,6 +40,11 @@ __all__ = [
     "functional_affinity",
     "spatial_kernel",
     "muscle_affinity",
+    "SOURCE_WEIGHT",
+    "SOURCE_FLOOR",
+    "SOURCE_MIN_MASS",
+    "source_factors",
+    "add_source_affinity",
 ]
 
 COMBINES = ("additive", "gated", "mean")
@@ -31,6 +53,12 @@ COMBINES = ("additive", "gated", "mean")
 #: (and through it the pipeline and the CLI), so they are written once.
 SPATIAL_FLOOR = 0.2
 SPATIAL_SCALE = 1.0
+#: Weight of the between-source affinity (:func:`add_source_affinity`), its sources' spatial
+#: floor, and the fewest muscles' worth of variance (the sum of a source's shares) a source must
+#: explain to count: chosen on development bodies only (docs/grouping.md §4).
+SOURCE_WEIGHT = 1.0
+SOURCE_FLOOR = 0.25
+SOURCE_MIN_MASS = 0.5
 
 
 def functional_affinity(functional_weights: np.ndarray) -> np.ndarray:
@@ -219,3 +247,67 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
     _symmetrize_(A)
     np.fill_diagonal(A, 0.0)
     return np.clip(A, 0.0, None, out=A)
+
+
+def source_factors(share: np.ndarray, distances: np.ndarray | None, spatial_floor: float = SOURCE_FLOOR,
+                   spatial_scale: float = SPATIAL_SCALE, min_mass: float = SOURCE_MIN_MASS,
+                   block: int = 512) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, C)``: the loadings ``Q`` (muscles × sources kept) and the between-source affinity
+    ``C`` (sources × sources, zero diagonal) whose product ``Q C Qᵀ`` is the between-source
+    muscle affinity (module doc).
+
+    Args:
+        share: ``muscles × sources`` variance shares (rows sum to 1).
+        distances: ``muscles × muscles`` distances, or None (then ``C`` has no spatial part).
+        spatial_floor: weight of the sources' averaged spatial kernel in ``C``.
+        spatial_scale: σ of the kernel in median distances, as :func:`spatial_kernel`.
+        min_mass: sources whose shares sum to less (less than that many muscles' worth of
+            variance: noise, small non-linear terms) are left out; all are kept if none passes.
+
+    The kernel is read row block by row block (nothing ``M × M`` is allocated).
+    """
+    share = np.asarray(share, dtype=np.float64)
+    if share.ndim != 2:
+        raise ValueError(f"share must be a (muscles × sources) array, got shape {share.shape}")
+    if not min_mass >= 0 or not spatial_floor >= 0:
+        raise ValueError(f"min_mass and spatial_floor must be ≥ 0, got {min_mass}, {spatial_floor}")
+    mass = share.sum(axis=0)
+    keep = mass >= min_mass
+    if not keep.any():
+        keep[:] = True
+    Q = np.ascontiguousarray(share[:, keep])
+    P = np.sqrt(Q)
+    P /= np.maximum(np.linalg.norm(P, axis=0, keepdims=True), 1e-300)
+    C = P.T @ P
+    if distances is not None and spatial_floor > 0:
+        d = np.asarray(distances, dtype=np.float64)
+        if d.shape != (len(Q), len(Q)):
+            raise ValueError(f"distances {d.shape} do not match {len(Q)} muscles")
+        sigma = _kernel_sigma(d, spatial_scale)
+        Wt = Q / np.maximum(Q.sum(axis=0, keepdims=True), 1e-300)  # each source's muscles, weights sum to 1
+        KW = np.empty_like(Wt)
+        for a in range(0, len(d), block):  # K W, one row block of the kernel at a time
+            KW[a:a + block] = _kernel_rows(d[a:a + block], sigma) @ Wt
+        Kbar = Wt.T @ KW
+        diag = np.sqrt(np.maximum(np.diag(Kbar), 1e-300))
+        C += spatial_floor * (Kbar / np.outer(diag, diag))
+    np.fill_diagonal(C, 0.0)
+    C = (C + C.T) / 2
+    return Q, C
+
+
+def add_source_affinity(A: np.ndarray, Q: np.ndarray, C: np.ndarray, weight: float = SOURCE_WEIGHT,
+                        block: int = 1024) -> np.ndarray:
+    """``A ← A + weight · Q C Qᵀ`` in place (zero diagonal kept), row block by row block."""
+    if weight == 0:
+        return A
+    if A.shape != (len(Q), len(Q)) or C.shape != (Q.shape[1], Q.shape[1]):
+        raise ValueError(f"affinity {A.shape}, loadings {Q.shape} and source affinity {C.shape} do not fit")
+    QC = (Q @ C).astype(A.dtype, copy=False)
+    Qt = Q.T.astype(A.dtype, copy=False)
+    for a in range(0, len(A), block):
+        rows = QC[a:a + block] @ Qt
+        rows *= weight
+        A[a:a + block] += rows
+    np.fill_diagonal(A, 0.0)
+    return A

@@ -36,7 +36,16 @@ from grouping.discovery.overlap import (
     source_shares,
 )
 from grouping.discovery.functional import PAPER_SCHEDULE
-from grouping.discovery.affinity import COMBINES, SPATIAL_FLOOR, SPATIAL_SCALE, muscle_affinity
+from grouping.discovery.affinity import (
+    COMBINES,
+    SOURCE_FLOOR,
+    SOURCE_WEIGHT,
+    SPATIAL_FLOOR,
+    SPATIAL_SCALE,
+    add_source_affinity,
+    muscle_affinity,
+    source_factors,
+)
 from grouping.discovery.partition import (
     BASELINES,
     RANDOMIZED_BASELINES,
@@ -117,6 +126,16 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             ``musclegym group`` ``additive`` for posture and ``gated`` for dynamic babbling.
         spatial_floor: additive/gated: the weight of space alone.
         spatial_scale: additive/gated: σ in units of the median muscle distance.
+        source_weight: weight of the between-source affinity added to the library
+            partitioners' affinity: muscles driven by different ICA sources of the lengths
+            are linked as much as their sources are, by shared muscles and by place
+            (:func:`grouping.discovery.affinity.add_source_affinity`; it joins the axes of one
+            multi-DOF joint, whose muscles' lengths are uncorrelated); 0 turns it off;
+            ``auto`` (default): 1 here, and in ``musclegym group`` 1 for posture and 0
+            for dynamic babbling (whose sources are not the joint axes). Needs ≥ 10 samples
+            per muscle, as the overlap does.
+        source_floor: the weight of place (the spatial kernel averaged over two sources'
+            muscles) in the between-source affinity.
         n_iter: Algorithm 1's N_iter.
         alpha: Algorithm 1's α (weight of the spatial term).
         min_x: N_x^min, the fewest muscles per group (every partitioner).
@@ -219,6 +238,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "combine": [StrOptions(set(COMBINES) | {"auto"})],
         "spatial_floor": [Interval(Real, 0, None, closed="left")],
         "spatial_scale": [Interval(Real, 0, None, closed="neither")],
+        "source_weight": [Interval(Real, 0, None, closed="left"), StrOptions({"auto"})],
+        "source_floor": [Interval(Real, 0, None, closed="left")],
         "n_iter": [Interval(Integral, 1, None, closed="left")],
         "alpha": [Interval(Real, 0, None, closed="left")],
         "min_x": [Interval(Integral, 1, None, closed="left")],
@@ -249,6 +270,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  connections: str = "both", functional: str = "correlation",
                  n_latent: int | None = None, method: str = "spectral", combine: str = "auto",
                  spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE,
+                 source_weight: float | Literal["auto"] = "auto", source_floor: float = SOURCE_FLOOR,
                  n_iter: int = 30000, alpha: float = 10.0, min_x: int = 2, min_z: int = 1,
                  use_abs: bool = True, distance_noise_std: float = 0.1, beta_scale: float = 0.3,
                  n_restarts: int = 10, restart_select: str = "objective", refine: bool = False,
@@ -267,6 +289,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.combine = combine
         self.spatial_floor = spatial_floor
         self.spatial_scale = spatial_scale
+        self.source_weight = source_weight
+        self.source_floor = source_floor
         self.n_iter = n_iter
         self.alpha = alpha
         self.min_x = min_x
@@ -295,6 +319,13 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
     # -- parameter checks --------------------------------------------------------------
     def _uses_latents(self) -> bool:
         return self.connections in ("func", "both") and self.functional == "autoencoder"
+
+    def _source_weight(self) -> float:
+        """The between-source affinity's weight, 0 where it does not apply (Algorithm 1 reads no
+        affinity; space alone has no sources)."""
+        if self.method == "paper" or self.connections == "spac":
+            return 0.0
+        return SOURCE_WEIGHT if self.source_weight == "auto" else float(self.source_weight)
 
     def _auto_groups(self) -> bool:
         return self.n_groups is None or self.n_groups == "auto"
@@ -393,7 +424,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         the overlap stage will need them, :mod:`grouping.discovery.overlap`)."""
         m = X.shape[1]
         self.source_shares_ = None
-        if (self.overlap in ("ica", "auto") and not self._too_few(X)) or self._auto_groups():
+        wants_sources = self.overlap in ("ica", "auto") or self._source_weight() > 0
+        self._enough_for_sources_ = not self._too_few(X)
+        if (wants_sources and self._enough_for_sources_) or self._auto_groups():
             self.source_shares_ = source_shares(X, solver=self.ica_solver, random_state=seed)
         if self._auto_groups():
             n_auto, crit = choose_n_groups(self.source_shares_, max_groups=max(1, m // int(self.min_x)))
@@ -500,10 +533,25 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         the noisy distances' memory when they are a private copy."""
         if noisy is None and self._plain_distances_ is not None:
             noisy = self._noisy_distances()
+        factors = self._source_factors(noisy)  # before the affinity may overwrite the distances
         combine = "additive" if self.combine == "auto" else self.combine
-        return muscle_affinity(W, noisy, self.connections, combine=combine,
-                               spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale),
-                               overwrite_distances=noisy is not None and noisy is not self._plain_distances_)
+        A = muscle_affinity(W, noisy, self.connections, combine=combine,
+                            spatial_floor=float(self.spatial_floor), spatial_scale=float(self.spatial_scale),
+                            overwrite_distances=noisy is not None and noisy is not self._plain_distances_)
+        if factors is not None:
+            add_source_affinity(A, *factors, weight=self._source_weight())
+        return A
+
+    def _source_factors(self, noisy: np.ndarray | None):
+        """The between-source affinity's factors (computed once a fit), or None when it is off
+        or there are no usable ICA shares (too few samples)."""
+        if (self._source_weight() <= 0 or self.source_shares_ is None or not self._enough_for_sources_
+                or len(self.source_shares_) < 2):
+            return None
+        if getattr(self, "_source_factors_", None) is None:
+            self._source_factors_ = source_factors(self.source_shares_, noisy, float(self.source_floor),
+                                                   float(self.spatial_scale))
+        return self._source_factors_
 
     def _fit_partition(self, W, n_groups: int, seeds: list[int]) -> np.ndarray:
         """Partition: primary labels of the moved muscles, 0.. in order of first appearance."""

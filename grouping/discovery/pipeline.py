@@ -20,6 +20,7 @@ import tyro
 from sklearn.base import clone
 from sklearn.utils._param_validation import StrOptions
 
+from grouping.discovery.affinity import SOURCE_WEIGHT
 from grouping.discovery.babbling import DynamicConfig, babble
 from grouping.discovery.babbling_data import BabblingData, load_babbling
 from grouping.discovery.estimator import MuscleGrouper
@@ -105,7 +106,7 @@ def _grouper_params_class() -> type:
             continue
         annotation = param.annotation
         options = [c for c in constraints.get(name, ()) if isinstance(c, StrOptions)]
-        if options and isinstance(param.default, str):  # choices on the command line (n_groups keeps int | "auto")
+        if options and annotation is str:  # choices on the command line (n_groups, source_weight keep X | "auto")
             annotation = Literal[tuple(sorted(options[0].options))]
         if name in _ALIASES or name in _CLI_HELP:
             annotation = Annotated[annotation, tyro.conf.arg(aliases=_ALIASES.get(name), help=_CLI_HELP.get(name))]
@@ -164,9 +165,10 @@ def _truth_for(body: str, model) -> tuple[dict[str, list[str]], str]:
 #: What the grouper's ``"auto"`` settings mean for each babbling mode. ICA overlap assumes joints
 #: that move independently (posture babbling), and without the dynamics a correlation can only
 #: come from a shared joint, so it needs no spatial gate; dynamic babbling couples far-apart
-#: muscles through the whole body (docs/grouping.md §2, §4).
-AUTO_BY_MODE = {"posture": {"overlap": "ica", "combine": "additive"},
-                "dynamic": {"overlap": "none", "combine": "gated"}}
+#: muscles through the whole body (docs/grouping.md §2, §4), and its ICA sources are not the
+#: joint axes the between-source affinity links.
+AUTO_BY_MODE = {"posture": {"overlap": "ica", "combine": "additive", "source_weight": SOURCE_WEIGHT},
+                "dynamic": {"overlap": "none", "combine": "gated", "source_weight": 0.0}}
 
 
 def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) -> dict[str, Any]:

@@ -45,6 +45,7 @@ from typing import Literal
 
 import numpy as np
 
+from grouping.discovery.affinity import SOURCE_WEIGHT
 from grouping.discovery.babbling import DynamicConfig
 from grouping.discovery.overlap import ICA_SOLVER, ICA_SOLVERS
 
@@ -90,6 +91,9 @@ class Args:
     """new / new_auto on dynamic babbling: this overlap instead of the dynamic mode's."""
     ica_solver: Literal[ICA_SOLVERS] = ICA_SOLVER
     """new / new_auto: the ICA of the overlap and the automatic N (MuscleGrouper's ica_solver)."""
+    source_weight: float | None = None
+    """new / new_auto on posture babbling: this weight of the between-source affinity instead of
+    the default's (0: the default before session 2026-12-24 d)."""
     paper_max_muscles: int = 50
     """Run paper / paper_plus only on bodies with at most this many muscles."""
     paper_seeds: int = 1
@@ -124,9 +128,9 @@ def _grouper(method: str, n_groups, names, mode: str = "posture", settings: dict
     if method in ("new_auto", "new_auto_refine"):
         return MuscleGrouper(n_groups="auto", muscle_names=names, refine=method == "new_auto_refine", **auto)
     if method == "partition":
-        return MuscleGrouper(n_groups=n_groups, muscle_names=names, combine="gated", overlap="none")
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, combine="gated", overlap="none", source_weight=0.0)
     if method == "dynsyn":
-        return MuscleGrouper(n_groups=n_groups, muscle_names=names, connections="func",
+        return MuscleGrouper(n_groups=n_groups, muscle_names=names, connections="func", source_weight=0.0,
                              method="kmedoids", overlap="none")
     if method == "paper_plus":  # the presets of grouping.discovery.estimator.PRESETS (fast AE schedule)
         return MuscleGrouper(n_groups=n_groups, muscle_names=names, **PRESETS["paper+"])
@@ -310,9 +314,10 @@ def _uses_ica(methods) -> bool:
 
 
 def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None,
-                  ica_solver: str = ICA_SOLVER) -> dict[tuple, dict]:
+                  ica_solver: str = ICA_SOLVER, source_weight: float = SOURCE_WEIGHT) -> dict[tuple, dict]:
     """Rows of an interrupted run, by (p, size, seed), when they scored the methods this run asks
-    for (with the same dynamic babbling settings, where it babbles dynamically, and ICA solver)."""
+    for (with the same dynamic babbling settings, where it babbles dynamically, ICA solver and
+    between-source weight; rows written before that weight existed ran without it)."""
     done: dict[tuple, dict] = {}
     if not (resume and path.is_file()):
         return done
@@ -324,7 +329,9 @@ def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: 
             continue
         key = (row["p"], row["size"], row["seed"])
         same_ica = not _uses_ica(wanted.get(key, ())) or row.get("ica_solver", "fastica") == ica_solver  # older rows: FastICA
-        if key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting and same_ica:
+        same_sources = not _uses_ica(wanted.get(key, ())) or row.get("source_weight", 0.0) == source_weight
+        if (key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting
+                and same_ica and same_sources):
             done[key] = row
     return done
 
@@ -346,14 +353,16 @@ def main(argv: list[str] | None = None) -> int:
     jobs = _cells(args)
     settings = {k: v for k, v in (("combine", args.dynamic_combine), ("overlap", args.dynamic_overlap)) if v}
     solver = {"ica_solver": args.ica_solver}
-    dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings={**settings, **solver}, posture_settings=solver)
+    posture = {**solver, **({} if args.source_weight is None else {"source_weight": args.source_weight})}
+    dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings={**settings, **solver}, posture_settings=posture)
     start = time.perf_counter()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_suffix(".partial.jsonl")
     # what the dynamic rows depend on beyond their names (None without dynamic babbling)
     dynamic_setting = ({"dynamic": dataclasses.asdict(args.dynamic), **settings} if args.dynamic_samples else None)
-    done = _load_partial(partial, jobs, args.resume, dynamic_setting, args.ica_solver)
+    source_weight = SOURCE_WEIGHT if args.source_weight is None else float(args.source_weight)
+    done = _load_partial(partial, jobs, args.resume, dynamic_setting, args.ica_solver, source_weight)
     if done:
         logger.info("resuming: %d of %d bodies already scored in %s", len(done), len(jobs), partial)
     rows = list(done.values())
@@ -365,6 +374,7 @@ def main(argv: list[str] | None = None) -> int:
                 for p, size, seed, methods in todo):
             row["dynamic_setting"] = dynamic_setting
             row["ica_solver"] = args.ica_solver
+            row["source_weight"] = source_weight
             rows.append(row)
             log.write(json.dumps(row) + "\n")
             log.flush()

@@ -3,8 +3,8 @@ spatial scale, and how strict is the overlap's dependence test? (issue 8; docs/g
 
 For each synthetic development body (seeds in 0–99 only) and, as a check that chooses nothing,
 each bundled humanoid trial (posture and dynamic babbling), ``MuscleGrouper`` is fitted with each
-candidate muscle affinity (its parameters ``combine``, ``spatial_floor``, ``spatial_scale``; the
-script rebuilds no stage by hand) and scored (PC, mA1, A0) on its partition (``primary_``) and
+candidate muscle affinity (its parameters ``combine``, ``spatial_floor``, ``spatial_scale``,
+``source_weight``, ``source_floor``; the script rebuilds no stage by hand) and scored (PC, mA1, A0) on its partition (``primary_``) and
 with the default ICA overlap on top (``groups_``), together with the eigengap λ_{N+1} − λ_N of each
 affinity's normalized Laplacian (the textbook rule for a kernel scale: pick the largest gap).
 Candidates: ``gated`` ``(|corr| + floor)·exp(-(d/σ)²)`` and ``additive``
@@ -26,17 +26,20 @@ from pathlib import Path
 
 import numpy as np
 
-#: name → (combine, spatial floor, σ in median distances); None: |corr| alone
-CANDIDATES: dict[str, tuple[str, float, float] | None] = {
-    "gated 0.2 σ=1": ("gated", 0.2, 1.0), "gated 0.2 σ=2": ("gated", 0.2, 2.0),
-    "gated 0.2 σ=4": ("gated", 0.2, 4.0), "gated 0.2 σ=8": ("gated", 0.2, 8.0), "|corr|": None,
-    "additive 0.2 σ=1": ("additive", 0.2, 1.0), "additive 0.1 σ=1": ("additive", 0.1, 1.0),
-    "additive 0.05 σ=1": ("additive", 0.05, 1.0), "additive 0.1 σ=0.5": ("additive", 0.1, 0.5),
-    "additive 0.1 σ=2": ("additive", 0.1, 2.0),
-    "additive 0.4 σ=1": ("additive", 0.4, 1.0), "additive 0.8 σ=1": ("additive", 0.8, 1.0),
-    "additive 0.4 σ=2": ("additive", 0.4, 2.0),
+#: name → MuscleGrouper parameters of the affinity; None: |corr| alone. The between-source term
+#: (``source_weight``, ``source_floor``; :func:`grouping.discovery.affinity.add_source_affinity`)
+#: is off in the rows that came before it (session 2026-12-24 d) and on in the rows that say so.
+CANDIDATES: dict[str, dict | None] = {
+    **{f"{c} {f} σ={k:g}": dict(combine=c, spatial_floor=f, spatial_scale=k, source_weight=0.0)
+       for c, f, k in (("gated", 0.2, 1.0), ("gated", 0.2, 2.0), ("gated", 0.2, 4.0), ("gated", 0.2, 8.0))},
+    "|corr|": None,
+    **{f"additive {f} σ={k:g}": dict(combine="additive", spatial_floor=f, spatial_scale=k, source_weight=0.0)
+       for f, k in ((0.2, 1.0), (0.1, 1.0), (0.05, 1.0), (0.1, 0.5), (0.1, 2.0), (0.4, 1.0), (0.8, 1.0), (0.4, 2.0))},
+    **{f"additive 0.2 σ=1 + sources {w:g}/{f:g}": dict(combine="additive", spatial_floor=0.2, spatial_scale=1.0,
+                                                       source_weight=w, source_floor=f)
+       for w in (0.5, 0.75, 1.0, 1.5) for f in (0.1, 0.25, 0.5)},
 }
-DEFAULT = "additive 0.2 σ=1"
+DEFAULT = "additive 0.2 σ=1 + sources 1/0.25"
 MIN_R2 = (0.0, 0.005, 0.01, 0.02, 0.05, 0.1)
 
 
@@ -53,12 +56,16 @@ class Args:
     samples: int = 20_000
     humanoids: tuple[str, ...] = ("musashi", "kengoro")
     """Bundled bodies to check (posture 100,000 and dynamic 3000 samples, seeds 0–2); () to skip."""
+    humanoid_modes: tuple[str, ...] = ("posture", "dynamic")
+    """Babbling modes of the humanoid checks."""
+    candidates: tuple[str, ...] = ()
+    """Only these candidates (names of ``CANDIDATES``; the default is always run); () = all."""
     n_jobs: int = 2
     out: str = "out/dev_affinity.json"
 
 
 def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed: int, truth: dict,
-                names: list[str], overlap: bool = True):
+                names: list[str], overlap: bool = True, only: tuple[str, ...] = ()):
     """Every candidate affinity as the estimator fits it: one ``MuscleGrouper`` per candidate
     (its distance noise, affinity, spectral partition and, with ``overlap``, its ICA overlap),
     scored on ``primary_`` (the partition alone) and ``groups_`` (with the overlap)."""
@@ -73,8 +80,7 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
     F = correlation_affinity(lengths)
 
     def fit(cand, **params):
-        conn = dict(connections="func") if cand is None else dict(
-            connections="both", combine=cand[0], spatial_floor=cand[1], spatial_scale=cand[2])
+        conn = dict(connections="func", source_weight=0.0) if cand is None else dict(connections="both", **cand)
         est = MuscleGrouper(n_groups, muscle_names=names, method="spectral", overlap="ica" if overlap else "none",
                             random_state=seed, **conn, **params)
         return est.fit(lengths, distances=None if cand is None else distances, functional_weights=F)
@@ -85,6 +91,8 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
 
     out = {}
     for name, cand in CANDIDATES.items():
+        if only and name not in only:
+            continue
         est = fit(cand)
         W = est.affinity_ + 1e-9  # what the spectral partition embeds
         np.fill_diagonal(W, 0.0)
@@ -107,7 +115,7 @@ def _candidates(lengths: np.ndarray, distances: np.ndarray, n_groups: int, seed:
     return out
 
 
-def _synthetic(p: float | str, size: int, seed: int, samples: int) -> dict:
+def _synthetic(p: float | str, size: int, seed: int, samples: int, only: tuple[str, ...] = ()) -> dict:
     from envs_assets.synthetic import benchmark_body
     from grouping.discovery.truth import identifiable_truth
     from grouping.discovery.babbling import babble
@@ -122,11 +130,12 @@ def _synthetic(p: float | str, size: int, seed: int, samples: int) -> dict:
     X = babble(model, samples, seed=seed).lengths
     moved, _ = split_unmoved(X, names)
     d = muscle_distances(model)[np.ix_(moved, moved)]
-    out = _candidates(X[:, moved], d, len(truth["groups"]), seed, truth["groups"], [names[i] for i in moved])
+    out = _candidates(X[:, moved], d, len(truth["groups"]), seed, truth["groups"], [names[i] for i in moved],
+                      only=only)
     return dict(kind="synthetic", p=p, size=size, seed=seed, out=out)
 
 
-def _humanoid(body: str, mode: str, seed: int) -> dict:
+def _humanoid(body: str, mode: str, seed: int, only: tuple[str, ...] = ()) -> dict:
     from grouping.discovery.babbling import babble
     from grouping.discovery.spatial import muscle_distances
     from musclegym.model import body_groups_path, load_model, muscle_names
@@ -136,7 +145,8 @@ def _humanoid(body: str, mode: str, seed: int) -> dict:
     truth = json.loads(Path(body_groups_path(body)).read_text())["groups"]
     X = babble(model, None, mode=mode, seed=seed).lengths  # 100,000 postures or 3000 dynamic samples
     # dynamic babbling groups without overlap (its joints move together through the dynamics)
-    out = _candidates(X, muscle_distances(model), len(truth), seed, truth, muscle_names(model), overlap=mode == "posture")
+    out = _candidates(X, muscle_distances(model), len(truth), seed, truth, muscle_names(model),
+                      overlap=mode == "posture", only=only)
     return dict(kind="humanoid", body=body, mode=mode, seed=seed, out=out)
 
 
@@ -150,16 +160,20 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if args.first_seed < 0 or args.first_seed + args.seeds > 100:
         raise SystemExit("development seeds are 0–99: the report seeds (≥ 1000) must not choose anything")
-    jobs = [delayed(_synthetic)(p, size, args.first_seed + k, args.samples)
+    unknown = [c for c in args.candidates if c not in CANDIDATES]
+    if unknown:
+        raise SystemExit(f"--candidates: unknown {', '.join(map(repr, unknown))}; known: {', '.join(CANDIDATES)}")
+    chosen = tuple(c for c in CANDIDATES if not args.candidates or c in args.candidates or c == DEFAULT)
+    jobs = [delayed(_synthetic)(p, size, args.first_seed + k, args.samples, chosen)
             for size in args.sizes for p in (args.presets or args.p) for k in range(args.seeds)]
-    jobs += [delayed(_humanoid)(body, mode, seed) for body in args.humanoids for mode in ("posture", "dynamic")
+    jobs += [delayed(_humanoid)(body, mode, seed, chosen) for body in args.humanoids for mode in args.humanoid_modes
              for seed in range(3)]
     rows = Parallel(n_jobs=args.n_jobs)(jobs)
     synth = [r for r in rows if r["kind"] == "synthetic"]
-    pick = lambda r: max(CANDIDATES, key=lambda k: r["out"][k]["gap"])
+    pick = lambda r: max(chosen, key=lambda k: r["out"][k]["gap"])
     for suffix, title in (("", "the spectral partition alone"), ("_overlap", "with the default ICA overlap on top")):
         print(f"mean PC / mA1 per p, {title}")
-        for name in list(CANDIDATES) + ["eigengap pick"]:
+        for name in list(chosen) + ["eigengap pick"]:
             cells = []
             for p in (args.presets or args.p):
                 cs = [r["out"][pick(r) if name == "eigengap pick" else name] for r in synth if r["p"] == p]
@@ -168,12 +182,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {name:20s} " + "  ".join(f"p={p}: {c}" for p, c in zip(args.presets or args.p, cells)))
     if synth:
         print("eigengap picks: " + ", ".join(f"{k} {np.mean([pick(r) == k for r in synth]):.0%}"
-                                             for k in CANDIDATES if any(pick(r) == k for r in synth)))
+                                             for k in chosen if any(pick(r) == k for r in synth)))
     for r in rows:
         if r["kind"] == "humanoid":
             key = "A0_overlap" if r["mode"] == "posture" else "A0"
             print(f"{r['body']} {r['mode']} seed {r['seed']}: A0 ({'with overlap' if r['mode'] == 'posture' else 'partition'}) " +
-                  "  ".join(f"{k}: {r['out'][k][key]:.2f}" for k in CANDIDATES) + f"  eigengap picks {pick(r)}")
+                  "  ".join(f"{k}: {r['out'][k][key]:.2f}" for k in chosen) + f"  eigengap picks {pick(r)}")
     print(f"the overlap's dependence test on {DEFAULT}: mean PC / mA1 per p (synthetic), A0 (humanoids, posture)")
     for tau in map(str, MIN_R2):
         cells = [f"{np.mean([r['out'][DEFAULT]['min_r2'][tau]['PC'] for r in synth if r['p'] == p]):.3f} / "

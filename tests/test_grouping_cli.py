@@ -71,11 +71,11 @@ def test_group_other_methods(tmp_path, extra, key, measured):
 
 
 @pytest.mark.parametrize("mode, combine, overlap, source_weight",
-                         [("posture", "additive", "ica", 1.0), ("dynamic", "gated", "none", 0.0)])
+                         [("posture", "additive", "ica", 1.0), ("dynamic", "gated", "none", 1.0)])
 def test_group_auto_settings_follow_the_babbling_mode(tmp_path, mode, combine, overlap, source_weight):
-    # posture: joints move independently (ICA overlap and the between-source affinity; correlation
-    # needs no spatial gate); dynamic: joints couple through the dynamics (no overlap, no sources;
-    # far functional links gated)
+    # posture: joints move independently (ICA overlap; correlation needs no spatial gate); dynamic:
+    # joints couple through the dynamics (no overlap; far functional links gated); the
+    # between-source affinity in both
     out = tmp_path / "r.json"
     assert main(["group", "arm", "--mode", mode, "--samples", "300" if mode == "dynamic" else "1500",
                  "--out", str(out), "--no-plot", "--no-progress"]) == 0

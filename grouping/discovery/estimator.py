@@ -131,9 +131,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             are linked as much as their sources are, by shared muscles and by place
             (:func:`grouping.discovery.affinity.add_source_affinity`; it joins the axes of one
             multi-DOF joint, whose muscles' lengths are uncorrelated); 0 turns it off;
-            ``auto`` (default): 1 here, and in ``musclegym group`` 1 for posture and 0
-            for dynamic babbling (whose sources are not the joint axes). Needs ≥ 10 samples
-            per muscle, as the overlap does.
+            ``auto`` (default): 1 (``musclegym group``: in both babbling modes). Needs ≥ 10
+            samples per muscle, as the overlap does.
         source_floor: the weight of place (the spatial kernel averaged over two sources'
             muscles) in the between-source affinity.
         n_iter: Algorithm 1's N_iter.

@@ -165,10 +165,11 @@ def _truth_for(body: str, model) -> tuple[dict[str, list[str]], str]:
 #: What the grouper's ``"auto"`` settings mean for each babbling mode. ICA overlap assumes joints
 #: that move independently (posture babbling), and without the dynamics a correlation can only
 #: come from a shared joint, so it needs no spatial gate; dynamic babbling couples far-apart
-#: muscles through the whole body (docs/grouping.md §2, §4), and its ICA sources are not the
-#: joint axes the between-source affinity links.
+#: muscles through the whole body (docs/grouping.md §2, §4). The between-source affinity is on
+#: in both modes (under dynamic babbling its sources are not clean joint axes, but on the
+#: development presets it still raised PC by 0.03-0.04; docs/grouping.md §7).
 AUTO_BY_MODE = {"posture": {"overlap": "ica", "combine": "additive", "source_weight": SOURCE_WEIGHT},
-                "dynamic": {"overlap": "none", "combine": "gated", "source_weight": 0.0}}
+                "dynamic": {"overlap": "none", "combine": "gated", "source_weight": SOURCE_WEIGHT}}
 
 
 def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) -> dict[str, Any]:

@@ -89,6 +89,8 @@ class Args:
     """new / new_auto on dynamic babbling: this affinity instead of the dynamic mode's."""
     dynamic_overlap: Literal["ica", "none"] | None = None
     """new / new_auto on dynamic babbling: this overlap instead of the dynamic mode's."""
+    dynamic_source_weight: float | None = None
+    """new / new_auto on dynamic babbling: this between-source weight instead of the dynamic mode's."""
     ica_solver: Literal[ICA_SOLVERS] = ICA_SOLVER
     """new / new_auto: the ICA of the overlap and the automatic N (MuscleGrouper's ica_solver)."""
     source_weight: float | None = None
@@ -351,7 +353,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("grouping", "musclegym", "envs_assets"):
         logging.getLogger(name).setLevel(logging.ERROR)
     jobs = _cells(args)
-    settings = {k: v for k, v in (("combine", args.dynamic_combine), ("overlap", args.dynamic_overlap)) if v}
+    settings = {k: v for k, v in (("combine", args.dynamic_combine), ("overlap", args.dynamic_overlap),
+                                  ("source_weight", args.dynamic_source_weight)) if v is not None}
     solver = {"ica_solver": args.ica_solver}
     posture = {**solver, **({} if args.source_weight is None else {"source_weight": args.source_weight})}
     dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings={**settings, **solver}, posture_settings=posture)

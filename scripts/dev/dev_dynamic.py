@@ -50,13 +50,16 @@ BABBLING: dict[str, dict] = {
     "posture_noise0": dict(mode="posture", noise_std=0.0),
     "posture_noise1mm": dict(mode="posture", noise_std=0.001),
 }
-#: name → MuscleGrouper parameters (without the between-source affinity, which the dynamic mode
-#: does not use: these were measured before it existed)
+#: name → MuscleGrouper parameters (the first four without the between-source affinity: they
+#: were measured before it existed)
 GROUPERS: dict[str, dict] = {
     "gated_none": dict(combine="gated", overlap="none", source_weight=0.0),
     "additive_none": dict(combine="additive", overlap="none", source_weight=0.0),
     "additive_ica": dict(combine="additive", overlap="ica", source_weight=0.0),
     "gated_ica": dict(combine="gated", overlap="ica", source_weight=0.0),
+    # with the between-source affinity (session 2026-12-24 d; gated_none_sources: the dynamic default since)
+    "gated_none_sources": dict(combine="gated", overlap="none", source_weight=1.0),
+    "additive_ica_sources": dict(combine="additive", overlap="ica", source_weight=1.0),
 }
 
 

@@ -14,6 +14,12 @@ with its dependence test at several ``min_r2`` (:func:`grouping.discovery.overla
 0 = no test). Writes every row to ``--out``.
 
     python scripts/dev/dev_affinity.py --first-seed 30 --seeds 10 --out out/dev_affinity.json
+
+The between-source term (session 2026-12-24 d; docs/grouping.md §4, "Fourth round") was chosen
+with ``--first-seed 10 --seeds 4 --sizes 40 120 --presets hand shoulder generic --humanoid-modes
+posture --candidates ...`` and ``--first-seed 30 --seeds 5 --sizes 50 200 --humanoids
+--candidates ...``; there the humanoids' trials were a constraint (a candidate had to keep them
+at A0 = 100 %), not only a check.
 """
 from __future__ import annotations
 

@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from grouping.discovery.overlap import source_cosines
+
 __all__ = [
     "COMBINES",
     "SPATIAL_FLOOR",
@@ -276,9 +278,7 @@ def source_factors(share: np.ndarray, distances: np.ndarray | None, spatial_floo
     if not keep.any():
         keep[:] = True
     Q = np.ascontiguousarray(share[:, keep])
-    P = np.sqrt(Q)
-    P /= np.maximum(np.linalg.norm(P, axis=0, keepdims=True), 1e-300)
-    C = P.T @ P
+    C = source_cosines(Q)
     if distances is not None and spatial_floor > 0:
         d = np.asarray(distances, dtype=np.float64)
         if d.shape != (len(Q), len(Q)):

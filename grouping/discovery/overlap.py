@@ -48,7 +48,7 @@ from threadpoolctl import threadpool_limits
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["source_shares", "source_linkage", "choose_n_groups", "overlap_memberships",
+__all__ = ["source_shares", "source_cosines", "source_linkage", "choose_n_groups", "overlap_memberships",
            "overlapping_groups", "extra_membership_candidates", "near_groups", "dependence_r2", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE",
            "OVERLAP_MIN_R2", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
 
@@ -196,17 +196,23 @@ def source_shares(X: np.ndarray, explained_variance: float = EXPLAINED_VARIANCE,
     return A2 / np.maximum(A2.sum(axis=1, keepdims=True), 1e-300)
 
 
-def source_linkage(share: np.ndarray, muscle_weights: np.ndarray | None = None) -> np.ndarray:
-    """Average-linkage dendrogram (scipy ``Z``) of the sources on ``1 - cos`` of √share profiles
-    (each muscle's row times ``muscle_weights`` when given)."""
-    from scipy.cluster.hierarchy import linkage
-    from scipy.spatial.distance import squareform
-
+def source_cosines(share: np.ndarray, muscle_weights: np.ndarray | None = None) -> np.ndarray:
+    """``sources × sources``: the cosines of the sources' √share profiles over the muscles (each
+    muscle's row times ``muscle_weights`` when given): how much two sources load on the same muscles."""
     P = np.sqrt(np.asarray(share, dtype=np.float64))
     if muscle_weights is not None:
         P = P * np.asarray(muscle_weights, dtype=np.float64)[:, None]
     P = P / np.maximum(np.linalg.norm(P, axis=0, keepdims=True), 1e-300)
-    D = np.clip(1.0 - P.T @ P, 0.0, None)
+    return P.T @ P
+
+
+def source_linkage(share: np.ndarray, muscle_weights: np.ndarray | None = None) -> np.ndarray:
+    """Average-linkage dendrogram (scipy ``Z``) of the sources on ``1 - cos`` of √share profiles
+    (:func:`source_cosines`)."""
+    from scipy.cluster.hierarchy import linkage
+    from scipy.spatial.distance import squareform
+
+    D = np.clip(1.0 - source_cosines(share, muscle_weights), 0.0, None)
     np.fill_diagonal(D, 0.0)
     D = (D + D.T) / 2
     return linkage(squareform(D, checks=False), method="average")

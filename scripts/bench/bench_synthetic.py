@@ -330,8 +330,10 @@ def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: 
         except json.JSONDecodeError:  # a line cut short by the interruption
             continue
         key = (row["p"], row["size"], row["seed"])
-        same_ica = not _uses_ica(wanted.get(key, ())) or row.get("ica_solver", "fastica") == ica_solver  # older rows: FastICA
-        same_sources = not _uses_ica(wanted.get(key, ())) or row.get("source_weight", 0.0) == source_weight
+        # older rows: FastICA, and no between-source affinity
+        uses_ica = _uses_ica(wanted.get(key, ()))
+        same_ica = not uses_ica or row.get("ica_solver", "fastica") == ica_solver
+        same_sources = not uses_ica or row.get("source_weight", 0.0) == source_weight
         if (key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting
                 and same_ica and same_sources):
             done[key] = row

@@ -162,7 +162,8 @@ class Args:
     learning_rate: float = 1e-3
     """Adam learning rate."""
     lr_schedule: Literal["constant", "linear"] = "constant"
-    """Learning rate over training: constant, or linear from --learning-rate down to 0 at --steps."""
+    """Learning rate over training: constant, or linear from --learning-rate down to 0 at --steps (with
+    --init-from: over this run's --steps, from its first update)."""
     n_steps: int = 128
     """PPO rollout length per env and update (the rollout holds n_steps * n_envs steps)."""
     gamma: float = 0.95
@@ -305,13 +306,15 @@ def resolve_layout(args: Args, env: gym.Env) -> tuple[GroupLayout, str]:
     return layout, source
 
 
-def learning_rate(args: Args):
-    """SB3's learning_rate argument: the constant, or a schedule of the remaining progress
-    (1 at the start, 0 at the end), which SB3 calls before each update."""
+def learning_rate(args: Args, start_steps: int = 0):
+    """SB3's learning_rate argument: the constant, or a schedule of the remaining progress,
+    which SB3 calls before each update. A run continued from ``start_steps`` (``--init-from``)
+    decays over its own ``--steps``: SB3's progress counts from step 0 to ``start_steps + steps``,
+    so its remaining share is rescaled to this run's (1 at its first update, 0 at its end)."""
     if args.lr_schedule == "constant":
         return args.learning_rate
-    start = float(args.learning_rate)
-    return lambda progress_remaining: start * progress_remaining
+    start, scale = float(args.learning_rate), (start_steps + args.steps) / args.steps
+    return lambda progress_remaining: start * min(1.0, progress_remaining * scale)
 
 
 #: SB3's own default hidden widths of its dense policies (ActorCriticPolicy, SACPolicy).
@@ -527,6 +530,7 @@ def main(argv: list[str] | None = None) -> dict:
     if args.net_arch or args.critic_arch:
         policy_kwargs["net_arch"] = net_arch_kwarg(args)
 
+    source_steps = 0 if source is None else int(source.num_timesteps)  # where a continued run starts
     if args.algo == "ppo":
         action_dist = "gaussian" if args.use_sde else args.action_dist
         policy_kwargs.update(action_dist=action_dist)
@@ -536,7 +540,7 @@ def main(argv: list[str] | None = None) -> dict:
             policy_kwargs["action_dist_kwargs"] = commands.action_dist_kwargs(action_dist)
         if rest_activation is not None:
             policy_kwargs["action_dist_kwargs"] = rest_dist_kwargs(action_dist, rest_activation)
-        common = dict(learning_rate=learning_rate(args), n_steps=args.n_steps, batch_size=args.batch_size,
+        common = dict(learning_rate=learning_rate(args, source_steps), n_steps=args.n_steps, batch_size=args.batch_size,
                       gamma=args.gamma, gae_lambda=args.gae_lambda, n_epochs=args.n_epochs,
                       policy_kwargs=policy_kwargs, seed=args.seed, device="cpu", verbose=0)
         if args.obs == "full":
@@ -547,7 +551,7 @@ def main(argv: list[str] | None = None) -> dict:
             model = GroupedPPO(GroupedActorCriticPolicy, vec_env, advantage=args.advantage, **common)
     else:
         policy = GroupedSACPolicy if args.obs == "grouped" else "MlpPolicy"
-        model = SAC(policy, vec_env, learning_rate=learning_rate(args), batch_size=args.batch_size, gamma=args.gamma,
+        model = SAC(policy, vec_env, learning_rate=learning_rate(args, source_steps), batch_size=args.batch_size, gamma=args.gamma,
                     learning_starts=args.learning_starts, gradient_steps=args.gradient_steps,
                     policy_kwargs=policy_kwargs, seed=args.seed, device="cpu",
                     use_sde=args.use_sde, verbose=0)

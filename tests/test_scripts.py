@@ -122,6 +122,23 @@ def test_train_linear_learning_rate_reaches_zero(tmp_path):
     assert rates == pytest.approx([0.0015, 0.001, 0.0005])
 
 
+def test_train_linear_learning_rate_of_a_continued_run_decays_over_its_own_steps(tmp_path):
+    """--init-from with --lr-schedule linear: the rate starts at --learning-rate and falls to 0 over
+    the continued run's own --steps, not over the source's steps plus them (SB3 counts progress
+    from step 0, so without the rescaling it would start at 256 / 384 of the rate)."""
+    train = load_script("train.py")
+    common = ["--env", "musclegym/ArmReach-v1", "--obs", "grouped", "--advantage", "shared", "--action-space",
+              "commands", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
+              "--eval-episodes", "1", "--no-progress"]
+    first = train.main([*common, "--steps", "256", "--out", str(tmp_path / "a")])
+    second = train.main([*common, "--steps", "512", "--lr-schedule", "linear", "--learning-rate", "0.002",
+                         "--init-from", str(tmp_path / "a" / first["run_name"]), "--out", str(tmp_path / "b")])
+    rows = list(csv.DictReader((tmp_path / "b" / second["run_name"] / "progress.csv").open()))
+    rates = [float(r["train/learning_rate"]) for r in rows if r.get("train/learning_rate")]
+    assert rates == pytest.approx([0.0015, 0.001, 0.0005])  # as a fresh run of 512 steps (the test above)
+    assert train.learning_rate(train.parse_args(["--steps", "512", "--lr-schedule", "linear"]), 256)(1.0) == 0.001
+
+
 def test_train_activation_init_auto_records_its_choice(tmp_path):
     """--activation-init auto: the start is the best constant activation, recorded with the scores;
     the policy's deterministic action at initialisation is that activation."""

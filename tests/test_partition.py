@@ -494,6 +494,25 @@ def test_source_factors_link_the_axes_of_one_joint():
         source_factors(share, d[:5, :5])
 
 
+def test_source_factors_isolated_floor_places_what_nothing_functional_links():
+    """floor_rule="isolated": a pair's floor is scaled by 1 − the largest cosine of the more
+    isolated of its two sources; a source sharing no muscle (the far joint's) keeps the full floor."""
+    from grouping.discovery.affinity import source_factors
+
+    share, d = _two_axis_sources()
+    _, cos = source_factors(share, None, spatial_floor=0.0)
+    _, every = source_factors(share, d, spatial_floor=0.5)
+    _, isolated = source_factors(share, d, spatial_floor=0.5, floor_rule="isolated")
+    assert 0.1 < cos[0, 1] < 1 and np.allclose(isolated, isolated.T) and np.all(np.diag(isolated) == 0)
+    # the two axes share muscle 4: their place counts 1 − cos less
+    assert isolated[0, 1] - cos[0, 1] == pytest.approx((1 - cos[0, 1]) * (every[0, 1] - cos[0, 1]))
+    # the far joint's source shares nothing with anyone: every pair with it keeps the full floor
+    assert isolated[0, 2] == pytest.approx(every[0, 2]) and isolated[1, 2] == pytest.approx(every[1, 2])
+    assert isolated[0, 2] > 0
+    with pytest.raises(ValueError, match="floor_rule"):
+        source_factors(share, d, floor_rule="some")
+
+
 def test_add_source_affinity_is_the_formula_in_blocks():
     from grouping.discovery.affinity import add_source_affinity, source_factors
 

@@ -653,7 +653,8 @@ def test_dev_auto_n(tmp_path):
     data = json.loads(out.read_text())
     dev = load_script("dev/dev_auto_n.py")
     assert [r["cell"] for r in data["rows"]] == ["hand", 0.4]
-    assert all(set(r["N"]) == {name for name, _ in dev.CANDIDATES} and r["N_ident"] >= 1 for r in data["rows"])
+    names = {name for name, _ in dev.CANDIDATES} | set(dev.AFFINITY_CANDIDATES)
+    assert all(set(r["N"]) == names and r["N_ident"] >= 1 for r in data["rows"])
     assert data["table"] in stdout and "| default (2 clusters, power 2) |" in stdout
     assert "keep development seeds below 100" in _run("dev/dev_auto_n.py", "--first-seed", "1000", fail=True)
 

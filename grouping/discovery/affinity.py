@@ -253,7 +253,7 @@ def muscle_affinity(functional_weights: np.ndarray | None, distances: np.ndarray
 
 def source_factors(share: np.ndarray, distances: np.ndarray | None, spatial_floor: float = SOURCE_FLOOR,
                    spatial_scale: float = SPATIAL_SCALE, min_mass: float = SOURCE_MIN_MASS,
-                   block: int = 512) -> tuple[np.ndarray, np.ndarray]:
+                   block: int = 512, floor_rule: str = "all") -> tuple[np.ndarray, np.ndarray]:
     """``(Q, C)``: the loadings ``Q`` (muscles × sources kept) and the between-source affinity
     ``C`` (sources × sources, zero diagonal) whose product ``Q C Qᵀ`` is the between-source
     muscle affinity (module doc).
@@ -265,6 +265,10 @@ def source_factors(share: np.ndarray, distances: np.ndarray | None, spatial_floo
         spatial_scale: σ of the kernel in median distances, as :func:`spatial_kernel`.
         min_mass: sources whose shares sum to less (less than that many muscles' worth of
             variance: noise, small non-linear terms) are left out; all are kept if none passes.
+        floor_rule: ``all``: every pair of sources gets the floor; ``isolated``: a pair gets it
+            scaled by how little the more isolated of the two shares muscles with any other
+            source (1 − its largest cosine), so place links the sources that nothing functional
+            links, and less so sources already tied by shared muscles.
 
     The kernel is read row block by row block (nothing ``M × M`` is allocated).
     """
@@ -290,7 +294,14 @@ def source_factors(share: np.ndarray, distances: np.ndarray | None, spatial_floo
             KW[a:a + block] = _kernel_rows(d[a:a + block], sigma) @ Wt
         Kbar = Wt.T @ KW
         diag = np.sqrt(np.maximum(np.diag(Kbar), 1e-300))
-        C += spatial_floor * (Kbar / np.outer(diag, diag))
+        floor = spatial_floor * (Kbar / np.outer(diag, diag))
+        if floor_rule == "isolated":
+            off = C - np.diag(np.diag(C))
+            isolation = np.clip(1.0 - off.max(axis=1), 0.0, 1.0)
+            floor *= np.maximum(isolation[:, None], isolation[None, :])
+        elif floor_rule != "all":
+            raise ValueError(f"floor_rule must be 'all' or 'isolated', got {floor_rule!r}")
+        C += floor
     np.fill_diagonal(C, 0.0)
     C = (C + C.T) / 2
     return Q, C

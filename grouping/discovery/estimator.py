@@ -135,6 +135,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             samples per muscle, as the overlap does.
         source_floor: the weight of place (the spatial kernel averaged over two sources'
             muscles) in the between-source affinity.
+        source_floor_rule: which source pairs get that floor: ``all``, or ``isolated``
+            (scaled by how little the more isolated of the two shares muscles with any other
+            source: place links what nothing functional links).
         n_iter: Algorithm 1's N_iter.
         alpha: Algorithm 1's α (weight of the spatial term).
         min_x: N_x^min, the fewest muscles per group (every partitioner).
@@ -239,6 +242,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "spatial_scale": [Interval(Real, 0, None, closed="neither")],
         "source_weight": [Interval(Real, 0, None, closed="left"), StrOptions({"auto"})],
         "source_floor": [Interval(Real, 0, None, closed="left")],
+        "source_floor_rule": [StrOptions({"all", "isolated"})],
         "n_iter": [Interval(Integral, 1, None, closed="left")],
         "alpha": [Interval(Real, 0, None, closed="left")],
         "min_x": [Interval(Integral, 1, None, closed="left")],
@@ -270,6 +274,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  n_latent: int | None = None, method: str = "spectral", combine: str = "auto",
                  spatial_floor: float = SPATIAL_FLOOR, spatial_scale: float = SPATIAL_SCALE,
                  source_weight: float | Literal["auto"] = "auto", source_floor: float = SOURCE_FLOOR,
+                 source_floor_rule: str = "all",
                  n_iter: int = 30000, alpha: float = 10.0, min_x: int = 2, min_z: int = 1,
                  use_abs: bool = True, distance_noise_std: float = 0.1, beta_scale: float = 0.3,
                  n_restarts: int = 10, restart_select: str = "objective", refine: bool = False,
@@ -290,6 +295,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.spatial_scale = spatial_scale
         self.source_weight = source_weight
         self.source_floor = source_floor
+        self.source_floor_rule = source_floor_rule
         self.n_iter = n_iter
         self.alpha = alpha
         self.min_x = min_x
@@ -549,7 +555,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             return None
         if getattr(self, "_source_factors_", None) is None:
             self._source_factors_ = source_factors(self.source_shares_, noisy, float(self.source_floor),
-                                                   float(self.spatial_scale))
+                                                   float(self.spatial_scale), floor_rule=self.source_floor_rule)
         return self._source_factors_
 
     def _fit_partition(self, W, n_groups: int, seeds: list[int]) -> np.ndarray:

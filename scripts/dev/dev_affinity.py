@@ -44,6 +44,10 @@ CANDIDATES: dict[str, dict | None] = {
     **{f"additive 0.2 σ=1 + sources {w:g}/{f:g}": dict(combine="additive", spatial_floor=0.2, spatial_scale=1.0,
                                                        source_weight=w, source_floor=f)
        for w in (0.5, 0.75, 1.0, 1.5) for f in (0.1, 0.25, 0.5)},
+    **{f"additive 0.2 σ=1 + sources {w:g}/{f:g} isolated": dict(combine="additive", spatial_floor=0.2,
+                                                                spatial_scale=1.0, source_weight=w, source_floor=f,
+                                                                source_floor_rule="isolated")
+       for w in (0.75, 1.0, 1.5) for f in (0.25, 0.5, 1.0)},
 }
 DEFAULT = "additive 0.2 σ=1 + sources 1/0.25"
 MIN_R2 = (0.0, 0.005, 0.01, 0.02, 0.05, 0.1)

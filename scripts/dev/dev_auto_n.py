@@ -7,7 +7,8 @@ default ``MuscleGrouper`` is fitted once with ``n_groups="auto"`` on its posture
 leaves the ICA source shares (``source_shares_``); then only the choice of N
 (:func:`grouping.discovery.overlap.choose_n_groups`) is re-run for each candidate setting of its
 second pass (source clusters per group, the power of the muscle weights, or none) and of its
-gap (difference or ratio of successive dendrogram heights). Each N is compared with the body's
+gap (difference or ratio of successive dendrogram heights); two more candidates read N off the
+fitted affinity instead (the eigengap of its normalized Laplacian). Each N is compared with the body's
 identifiable N (:func:`grouping.discovery.truth.identifiable_truth`).
 
 Prints, per candidate and body family, the share of bodies within 1 of the identifiable N and
@@ -29,10 +30,13 @@ import numpy as np
 CANDIDATES = (
     ("default (2 clusters, power 2)", {}),
     ("no second pass", {"reweight": False}),
-    ("3 clusters, power 2", {"reweight_clusters": 3}),
-    ("4 clusters, power 2", {"reweight_clusters": 4}),
-    ("2 clusters, power 1", {"reweight_power": 1.0}),
     ("2 clusters, power 4", {"reweight_power": 4.0}),
+    ("3 clusters, power 2", {"reweight_clusters": 3, "reweight_power": 2.0}),
+    ("4 clusters, power 2", {"reweight_clusters": 4, "reweight_power": 2.0}),
+    ("2 clusters, power 1", {"reweight_power": 1.0}),
+    ("2 clusters, power 3", {"reweight_power": 3.0}),
+    ("2 clusters, power 6", {"reweight_power": 6.0}),
+    ("2 clusters, power 8", {"reweight_power": 8.0}),
     ("3 clusters, power 4", {"reweight_clusters": 3, "reweight_power": 4.0}),
     ("default, ratio gap", {"log_heights": True}),
     ("3 clusters, ratio gap", {"reweight_clusters": 3, "log_heights": True}),
@@ -55,6 +59,25 @@ class Args:
     out: str = "out/dev_auto_n.json"
 
 
+#: candidates read from the fitted affinity instead of the ICA sources: the largest gap between
+#: successive eigenvalues of its normalized Laplacian (the textbook spectral-clustering rule),
+#: as a difference or as a ratio
+AFFINITY_CANDIDATES = ("affinity eigengap", "affinity eigengap, ratio")
+
+
+def _affinity_eigengaps(affinity: np.ndarray, max_groups: int) -> dict[str, int]:
+    from scipy.linalg import eigh
+    from scipy.sparse.csgraph import laplacian
+
+    hi = max(2, min(int(max_groups), len(affinity) - 1))
+    ev = eigh(laplacian(np.asarray(affinity, dtype=np.float64), normed=True), eigvals_only=True,
+              subset_by_index=[0, hi])
+    ks = np.arange(2, hi + 1)  # N = k: the gap between eigenvalues k − 1 and k (0-based, ascending)
+    diff = ev[ks] - ev[ks - 1]
+    ratio = ev[ks] / np.maximum(ev[ks - 1], 1e-3)
+    return {AFFINITY_CANDIDATES[0]: int(ks[np.argmax(diff)]), AFFINITY_CANDIDATES[1]: int(ks[np.argmax(ratio)])}
+
+
 def _body(cell, size: int, seed: int, samples: int) -> dict:
     from envs_assets.synthetic import benchmark_body
     from grouping.discovery.babbling import babble
@@ -73,6 +96,7 @@ def _body(cell, size: int, seed: int, samples: int) -> dict:
     m = est.source_shares_.shape[0]
     max_groups = max(1, m // int(est.min_x))
     ns = {name: int(choose_n_groups(est.source_shares_, max_groups=max_groups, **kw)[0]) for name, kw in CANDIDATES}
+    ns.update(_affinity_eigengaps(est.affinity_, max_groups))
     if ns[CANDIDATES[0][0]] != est.n_groups_:
         raise RuntimeError(f"{cell}/{size}/{seed}: the default candidate gives {ns[CANDIDATES[0][0]]}, "
                            f"the estimator chose {est.n_groups_}")
@@ -97,7 +121,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                       key=lambda f: (f == "default generator", f))
     header = "| candidate | " + " | ".join(f"{f}: within 1, N − N_ident" for f in families) + " | all: within 1 |"
     lines = [header, "|---" * (len(families) + 2) + "|"]
-    for name, _ in CANDIDATES:
+    for name in [c for c, _ in CANDIDATES] + list(AFFINITY_CANDIDATES):
         cells = []
         for f in families:
             fam = [r for r in rows if (r["cell"] if isinstance(r["cell"], str) else "default generator") == f]
@@ -106,7 +130,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         every = np.mean([abs(r["N"][name] - r["N_ident"]) <= 1 for r in rows])
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {every:.0%} |")
     print("\n".join(lines))
-    atomic_write_json(args.out, {"args": dataclasses.asdict(args), "candidates": dict(CANDIDATES), "rows": rows,
+    atomic_write_json(args.out, {"args": dataclasses.asdict(args), "candidates": {**dict(CANDIDATES), **{c: "affinity" for c in AFFINITY_CANDIDATES}}, "rows": rows,
                                  "table": "\n".join(lines)})
     return rows
 

@@ -67,6 +67,30 @@ def test_hand_error_is_hand_minus_target_and_inside_the_space():
     assert env.observation_space.contains(obs)
 
 
+def test_info_has_every_hands_distance_and_run_episode_keeps_its_final_and_closest():
+    env = gym.make("musclegym/KengoroReach-v1")
+    env.reset(seed=3)
+    _, _, _, _, info = env.step(env.action_space.sample())
+    u = env.unwrapped
+    expected = np.linalg.norm(u.data.site_xpos[u._hand_ids] - u.target_pos, axis=1)
+    np.testing.assert_allclose(info["hand_distances"], expected)
+    assert len(expected) == 2 and info["distance"] == pytest.approx(expected.mean())
+    seen = []
+    rng = np.random.default_rng(0)
+
+    def act(obs):
+        if seen:  # the distances after the previous step
+            seen[-1] = np.linalg.norm(u.data.site_xpos[u._hand_ids] - u.target_pos, axis=1)
+        seen.append(None)
+        return rng.uniform(size=env.action_space.shape).astype(np.float32)
+
+    episode = run_episode(env, act, seed=5)
+    seen[-1] = np.linalg.norm(u.data.site_xpos[u._hand_ids] - u.target_pos, axis=1)
+    np.testing.assert_allclose(episode["final_hand_distances"], seen[-1])
+    np.testing.assert_allclose(episode["closest_hand_distances"], np.min(seen, axis=0))
+    assert episode["final_error"] == pytest.approx(np.mean(seen[-1]))
+
+
 def test_far_threshold_ends_the_episode():
     env = gym.make("musclegym/ArmReach-v1", far_threshold=1e-6)
     env.reset(seed=0)

@@ -234,6 +234,12 @@ def test_train_commands_then_evaluate(tmp_path):
     gap, parts = float(cells[7]), [float(c) for c in cells[8:13]]
     assert gap == pytest.approx(sum(parts), abs=0.03)
     assert float(cells[1]) == pytest.approx(result["return_mean"], abs=0.006)
+    # then the episodes it ended without success, each hand's final / closest distance in cm
+    failed_line = next(line for line in table.splitlines() if line.startswith(f"- {run.name}: "))
+    failed = [e for e in result["episodes"] if not e["success"]]
+    expected = ", ".join(f"{e['seed']} ({100 * e['final_hand_distances'][0]:.1f} / "
+                         f"{100 * e['closest_hand_distances'][0]:.1f})" for e in failed) or "none failed"
+    assert failed_line == f"- {run.name}: {expected}"
 
 
 def test_train_command_variance_and_the_command_space_cap(tmp_path):

@@ -45,7 +45,9 @@ def model_policy(model, normalizer=None, deterministic: bool = True) -> Policy:
 
 def run_episode(env: gym.Env, act: Policy, seed: int, *, frames: list | None = None,
                 frame_every: int = 1, render: Callable[[], np.ndarray] | None = None) -> dict[str, Any]:
-    """One episode of ``act`` reset with ``seed``: return, length, success and error.
+    """One episode of ``act`` reset with ``seed``: return, length, success and error (on Reach
+    also every hand's distance to its target at the end and its closest, from
+    ``info["hand_distances"]``; None elsewhere).
 
     With ``frames``, the reset frame and every ``frame_every``-th step's frame are appended:
     ``render()`` (default ``env.render``).
@@ -55,6 +57,7 @@ def run_episode(env: gym.Env, act: Policy, seed: int, *, frames: list | None = N
     if frames is not None:
         frames.append(render())
     total, length, successes, errors, done = 0.0, 0, [], [], False
+    hands = []  # Reach: every hand's distance to its target, step by step
     error_key = None
     terms: dict[str, float] = {}
     while not done:
@@ -68,6 +71,8 @@ def run_episode(env: gym.Env, act: Policy, seed: int, *, frames: list | None = N
         error_key = error_key or next((k for k in ERROR_KEYS if k in info), None)
         if error_key:
             errors.append(float(info[error_key]))
+        if "hand_distances" in info:
+            hands.append(np.asarray(info["hand_distances"], dtype=np.float64))
         done = terminated or truncated
         if frames is not None and length % frame_every == 0:
             frames.append(render())
@@ -80,6 +85,8 @@ def run_episode(env: gym.Env, act: Policy, seed: int, *, frames: list | None = N
         "error_name": error_key,
         "final_error": errors[-1] if errors else None,
         "mean_error": float(np.mean(errors)) if errors else None,
+        "final_hand_distances": hands[-1].tolist() if hands else None,
+        "closest_hand_distances": np.min(hands, axis=0).tolist() if hands else None,
         "reward_terms": terms,
     }
 

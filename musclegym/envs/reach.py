@@ -88,8 +88,8 @@ class ReachEnv(MuscleEnv):
       centimetres, where ``reward_distance`` changes little; a training-time shaping, off in
       every registered version (``scripts/train.py --train-env-kwarg precision_weight=0.5``)
 
-    The reward is their sum; each is in ``info`` with ``distance`` (mean ``d_h``) and
-    ``success``.
+    The reward is their sum; each is in ``info`` with ``distance`` (mean ``d_h``),
+    ``hand_distances`` (every ``d_h``, in ``hand_sites`` order) and ``success``.
 
     ## Starting State
     As :class:`~musclegym.envs.babble.BabbleEnv`; targets drawn with the env's ``np_random``;
@@ -270,6 +270,7 @@ class ReachEnv(MuscleEnv):
             "reward_success": reward_success,
             "reward_precision": reward_precision,
             "distance": mean_dist,
+            "hand_distances": dist,
             "success": success,
         }
         return reward_distance + reward_ctrl + reward_success + reward_precision, info

@@ -9,7 +9,9 @@ then the sum of its columns: the distance term; the success bonus (paid while ev
 inside the threshold), lost in episodes the run never arrives in, by arriving later than the
 oracle, and by leaving the target after arriving; and the activation cost.
 
-Prints a markdown table (and writes it to ``--out``, with the command that made it).
+Prints a markdown table (and writes it to ``--out``, with the command that made it), then one
+line per run with the episodes it ends without success: every hand's distance at the end and its
+closest in the episode (a near miss, or one hand that never gets there).
 
     python scripts/dev/reach_breakdown.py runs/musashi_reach_600k/runs/* --out out/breakdown.md
 """
@@ -68,6 +70,14 @@ def _first(episode: dict) -> int:
     return episode["first_success_step"] or episode["length"] + 1
 
 
+def _failed(episode: dict) -> str:
+    """``seed (final / closest, ...)``: each hand's distance in cm at the episode's end and at its closest."""
+    final, closest = episode["final_hand_distances"], episode["closest_hand_distances"]
+    if final is None:
+        return f"{episode['seed']}"
+    return f"{episode['seed']} (" + ", ".join(f"{100 * f:.1f} / {100 * c:.1f}" for f, c in zip(final, closest)) + ")"
+
+
 def _summary(result: dict) -> dict:
     """The parts of an :func:`~grouping.learn.evaluation.evaluate` result the table reads."""
     return {"episodes": result["episodes"], "return": result["return_mean"], "reward_terms": result["reward_terms_mean"],
@@ -88,7 +98,7 @@ def main(argv: list[str] | None = None) -> str:
 
     torch.set_num_threads(1)
 
-    rows, oracles = [], {}
+    rows, oracles, failed = [], {}, []
     for run in args.runs:
         try:  # the run's own evaluation episodes, as scripts/evaluate.py runs them
             info, env, act = load_run_policy(run_info(run))
@@ -105,10 +115,14 @@ def main(argv: list[str] | None = None) -> str:
             env.close()
             rows.append(_row(f"oracle ({info['env'].split('/')[-1]})", oracles[key], None))
         rows.append(_row(run.name, _summary(result), oracles[key]))
+        failed.append(f"- {run.name}: " + (", ".join(_failed(e) for e in result["episodes"] if not e["success"])
+                                           or "none failed"))
     header = ("| run | return | distance term | bonus steps | first step within | reached / success | final distance (cm) "
               "| gap to the oracle | of it: distance | bonus: never arrived | arrived later | left the target "
               "| activation cost |\n" + "|---" * 13 + "|")
     table = header + "\n" + "\n".join(rows) + "\n"
+    table += ("\nEpisodes ended without success (reset seed: every hand's final distance / its closest, cm):\n\n"
+              + "\n".join(failed) + "\n")
     print(table)
     if args.out is not None:
         command = shlex.join(["python", "scripts/dev/reach_breakdown.py", *(argv if argv is not None else sys.argv[1:])])

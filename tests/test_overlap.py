@@ -8,7 +8,7 @@ import pytest
 
 from grouping.discovery.estimator import MuscleGrouper
 from grouping.discovery.overlap import (choose_n_groups, dependence_r2, near_groups, overlap_memberships,
-                                        overlapping_groups)
+                                        overlapping_groups, reassign_primary)
 from test_unmoved import chain_spec
 
 
@@ -121,6 +121,59 @@ def test_memberships_from_hand_made_shares():
         overlapping_groups(memb, labels, threshold=0.0)
     with pytest.raises(ValueError, match="4 muscles, labels 3"):
         overlap_memberships(share, labels[:3])
+
+
+def test_reassign_primary_moves_a_muscle_the_sources_place_elsewhere():
+    # sources 0 and 1 belong to groups 0 and 1; muscle 2 sits in group 0 but all its variance is
+    # source 1's (the partition put it with joints it does not cross); muscle 6 is biarticular,
+    # 40 % / 60 %, primary in group 0
+    share = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.4, 0.6]])
+    labels = np.array([0, 0, 0, 1, 1, 1, 0])
+    same, moves = reassign_primary(share, labels, margin=float("inf"))  # inf: no reassignment
+    assert moves == 0 and same.tolist() == labels.tolist()
+    assert reassign_primary(share, labels)[0].tolist() == [0, 0, 1, 1, 1, 1, 0]  # the default margin, 0.7
+    fixed, moves = reassign_primary(share, labels, margin=0.5)
+    assert moves == 1 and fixed.tolist() == [0, 0, 1, 1, 1, 1, 0]  # 0.6 − 0.4 < 0.5: the biarticular stays
+    assert labels.tolist() == [0, 0, 0, 1, 1, 1, 0]  # the input is not changed
+    fixed, moves = reassign_primary(share, labels, margin=0.1)
+    assert moves == 2 and fixed.tolist() == [0, 0, 1, 1, 1, 1, 1]
+    # a group is never left with fewer than min_size members
+    kept, moves = reassign_primary(share[[0, 2, 3, 4]], np.array([0, 0, 1, 1]), margin=0.5, min_size=2)
+    assert moves == 0 and kept.tolist() == [0, 0, 1, 1]
+    moved, moves = reassign_primary(share[[0, 2, 3, 4]], np.array([0, 0, 1, 1]), margin=0.5, min_size=1)
+    assert moves == 1 and moved.tolist() == [0, 1, 1, 1]
+    # a move needs the new group's members to explain the muscle (the dependence test): lengths of
+    # independent muscles give no evidence, lengths where muscle 2 moves with group 1's do
+    rng = np.random.default_rng(0)
+    lengths = rng.normal(size=(3000, 7))
+    assert reassign_primary(share, labels, margin=0.5, lengths=lengths, random_state=0)[1] == 0
+    lengths[:, 2] = lengths[:, 3] + lengths[:, 4] + 0.1 * rng.normal(size=3000)
+    fixed, moves = reassign_primary(share, labels, margin=0.5, lengths=lengths, random_state=0)
+    assert moves == 1 and fixed[2] == 1
+    # ... and the muscle near the new group (the distance test)
+    far = np.ones((7, 7)) - np.eye(7)
+    far[2, 3:6] = far[3:6, 2] = 50.0
+    assert reassign_primary(share, labels, margin=0.5, distances=far)[1] == 0
+    with pytest.raises(ValueError, match="margin must be ≥ 0"):
+        reassign_primary(share, labels, margin=-0.1)
+
+
+def test_estimator_reassignment_is_the_function_on_its_own_partition(chain):
+    _, _, names, data, d, _ = chain
+    X = data.lengths
+    off = MuscleGrouper(3, muscle_names=names, random_state=0, reassign_margin=float("inf")).fit(X, distances=d)
+    on = MuscleGrouper(3, muscle_names=names, random_state=0, reassign_margin=0.0).fit(X, distances=d)
+    assert off.reassign_moves_ == 0
+    expected, moves = reassign_primary(off.source_shares_, off.labels_, 0.0, off.source_purity, min_size=off.min_x,
+                                       distances=d, lengths=X, random_state=np.random.default_rng(0).integers(
+                                           0, 2**31 - 1, size=4 + off.n_restarts)[-1])
+    assert on.reassign_moves_ == moves
+    # same partition up to the group numbers (both renumbered in order of first appearance)
+    assert {frozenset(np.flatnonzero(on.labels_ == g)) for g in range(3)} == \
+        {frozenset(np.flatnonzero(expected == g)) for g in range(3)}
+    np.testing.assert_allclose(on.memberships_, overlap_memberships(on.source_shares_, on.labels_, on.source_purity))
+    none = MuscleGrouper(3, muscle_names=names, random_state=0, overlap="none", reassign_margin=0.0).fit(X, distances=d)
+    assert none.reassign_moves_ == 0  # no memberships without the overlap: nothing to reassign by
 
 
 def test_choose_n_groups_on_block_shares():

@@ -691,12 +691,17 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     partial = tmp_path / "p.partial.jsonl"
     partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "fastica"}) + "\n")
     jobs = [(0.4, 16, 1000, ("new",))]
-    assert list(bench._load_partial(partial, jobs, True, None, "fastica", 0.0)) == [(0.4, 16, 1000)]
-    assert bench._load_partial(partial, jobs, True, None, "picard", 0.0) == {}
-    # ... and the between-source weight (a row from before it existed ran without it)
+    old_defaults = bench._posture_setting(0.0, 0.3, float("inf"))
+    assert list(bench._load_partial(partial, jobs, True, None, "fastica", old_defaults)) == [(0.4, 16, 1000)]
+    assert bench._load_partial(partial, jobs, True, None, "picard", old_defaults) == {}
+    # ... and the posture setting (a row from before it was recorded ran with its time's defaults)
     assert bench._load_partial(partial, jobs, True, None, "fastica") == {}
     partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "picard", "source_weight": 1.0}) + "\n")
+    assert bench._load_partial(partial, jobs, True, None, "picard") == {}  # threshold 0.3, no reassignment
+    partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "picard",
+                                   "posture_setting": bench._posture_setting()}) + "\n")
     assert list(bench._load_partial(partial, jobs, True, None, "picard")) == [(0.4, 16, 1000)]
+    assert bench._load_partial(partial, jobs, True, None, "picard", bench._posture_setting(reassign_margin=0.5)) == {}
 
 
 def test_body_stats_table(tmp_path):
@@ -738,13 +743,14 @@ def test_dev_affinity_and_refuses_report_seeds(tmp_path):
 def test_dev_overlap_threshold_and_refuses_report_seeds(tmp_path):
     out = tmp_path / "dev.json"
     stdout = _run("dev/dev_overlap_threshold.py", "--sizes", "24", "--p", "0.6", "hand", "--seeds", "1", "--samples",
-                  "3000", "--thresholds", "0.05", "0.3", "--n-jobs", "1", "--out", str(out))
+                  "3000", "--thresholds", "0.05", "0.3", "--margins", "inf", "0", "--n-jobs", "1", "--out", str(out))
     row, preset = json.loads(out.read_text())["rows"]
     assert (row["p"], preset["p"]) == (0.6, "hand") and "hand: " in stdout  # a preset by its name
-    low, high = row["out"]["0.05"], row["out"]["0.3"]
-    assert all(0.0 <= v <= 1.0 for v in (*low.values(), *high.values()))
+    low, high = row["out"]["margin inf / threshold 0.05 / min_r2 0.02"], row["out"]["margin inf / threshold 0.3 / min_r2 0.02"]
+    assert all(0.0 <= low[k] <= 1.0 and 0.0 <= high[k] <= 1.0 for k in ("MR", "MP", "PC", "mA1"))
     assert low["MR"] >= high["MR"]  # a lower share threshold adds memberships (and, on this body, recall)
-    assert "threshold 0.05" in stdout and "threshold 0.3" in stdout
+    assert low["moves"] == high["moves"] == 0  # margin inf: the spectral partition as it is
+    assert len(row["out"]) == 4 and "margin 0 / threshold 0.3 / min_r2 0.02" in stdout
     assert "0–99" in _run("dev/dev_overlap_threshold.py", "--first-seed", "1000", "--out", str(out), fail=True)
 
 

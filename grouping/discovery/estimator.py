@@ -29,10 +29,12 @@ from grouping.discovery.overlap import (
     OVERLAP_DISTANCE,
     OVERLAP_MIN_R2,
     OVERLAP_THRESHOLD,
+    REASSIGN_MARGIN,
     SOURCE_PURITY,
     choose_n_groups,
     overlap_memberships,
     overlapping_groups,
+    reassign_primary,
     source_shares,
 )
 from grouping.discovery.functional import PAPER_SCHEDULE
@@ -180,6 +182,13 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             (:func:`grouping.discovery.overlap.dependence_r2`); 0 turns the test off.
         source_purity: an independent source counts for a group only when ≥ this part of its
             loading mass lies in the group's primary members.
+        reassign_margin: before the overlap, a muscle whose membership in another group
+            exceeds its membership in its primary group by at least this much moves there
+            (repeated while muscles move, at most 5 passes; no group drops below min_x
+            members; :func:`grouping.discovery.overlap.reassign_primary`): the sources say the
+            partition put it with joints it does not cross. A move passes the distance and
+            dependence tests of an extra membership (overlap_distance, overlap_min_r2).
+            ``inf`` turns it off; no effect without the ICA overlap.
         ica_solver: the ICA of the overlap and of the automatic N: ``picard`` (default:
             python-picard's Picard-O with the extended density, run to convergence) or
             ``fastica`` (scikit-learn's FastICA, 200 iterations, the default before issue 16;
@@ -214,6 +223,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         score_: Algorithm 1's objective for the paper method; the mean within-group affinity
             for the others. restart_scores_: one score per restart.
         refine_moves_: muscles moved by ``refine`` (0 without it; None for ``paper``).
+        reassign_moves_: moves made by ``reassign_margin`` (0 when off or without the overlap).
         connection_: the fitted AutoEncoder (or None).
 
     Every fit resets all of them.
@@ -264,6 +274,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "overlap_distance": [Interval(Real, 0, None, closed="right")],  # inf turns the test off
         "overlap_min_r2": [Interval(Real, 0, 1, closed="both")],
         "source_purity": [Interval(Real, 0, 1, closed="both")],
+        "reassign_margin": [Interval(Real, 0, None, closed="both")],  # inf turns it off
         "ica_solver": [StrOptions(set(ICA_SOLVERS))],
         "progress": ["boolean"],
         "random_state": ["random_state", np.random.Generator],
@@ -283,7 +294,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  batch_size: int = 100, hidden: int = 300, overlap: str = "auto",
                  overlap_threshold: float = OVERLAP_THRESHOLD, overlap_distance: float = OVERLAP_DISTANCE,
                  overlap_min_r2: float = OVERLAP_MIN_R2, source_purity: float = SOURCE_PURITY,
-                 ica_solver: str = ICA_SOLVER, progress: bool = False, random_state: int | None = None):
+                 reassign_margin: float = REASSIGN_MARGIN, ica_solver: str = ICA_SOLVER, progress: bool = False,
+                 random_state: int | None = None):
         self.n_groups = n_groups
         self.muscle_names = muscle_names
         self.connections = connections
@@ -317,6 +329,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.overlap_distance = overlap_distance
         self.overlap_min_r2 = overlap_min_r2
         self.source_purity = source_purity
+        self.reassign_margin = reassign_margin
         self.ica_solver = ica_solver
         self.progress = progress
         self.random_state = random_state
@@ -576,7 +589,13 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             logger.warning("%d samples are too few for overlapping groups of %d muscles (need %d × muscles); "
                            "groups = the primary partition", len(X), m, MIN_SAMPLES_PER_MUSCLE)
             overlap = False
+        self.reassign_moves_ = 0
         if overlap:
+            labels, self.reassign_moves_ = reassign_primary(
+                self.source_shares_, labels, float(self.reassign_margin), float(self.source_purity),
+                min_size=int(self.min_x), distances=plain_d, max_distance=float(self.overlap_distance), lengths=X,
+                min_r2=float(self.overlap_min_r2), random_state=seed)
+            labels = _relabel(labels)
             memb = overlap_memberships(self.source_shares_, labels, float(self.source_purity))
             over = overlapping_groups(memb, labels, float(self.overlap_threshold), distances=plain_d,
                                       max_distance=float(self.overlap_distance), lengths=X,

@@ -34,9 +34,14 @@ From the shares (:func:`source_shares`):
   the group's members that do not span its own group, one that does not is independent of
   them, however ICA mixed the sources (nearly Gaussian sources, which ICA cannot separate).
 
-Constants (``purity`` 0.5, ``threshold`` 0.3, ``max_distance`` 3, ``min_r2`` 0.02, 99.9 % of
-the variance kept, at most 20,000 samples) were chosen on development bodies only (see
-docs/grouping.md).
+Before the groups, :func:`reassign_primary` moves a muscle whose sources lie almost all in
+another group (membership there ≥ its own + ``margin``, under the same distance and dependence
+tests) to that group: the spectral partition sometimes puts a polyarticular muscle with joints it
+does not cross.
+
+Constants (``purity`` 0.5, ``threshold`` 0.15, ``margin`` 0.7, ``max_distance`` 3, ``min_r2``
+0.02, 99.9 % of the variance kept, at most 20,000 samples) were chosen on development bodies only
+(see docs/grouping.md).
 """
 from __future__ import annotations
 
@@ -49,11 +54,12 @@ from threadpoolctl import threadpool_limits
 logger = logging.getLogger(__name__)
 
 __all__ = ["source_shares", "source_cosines", "source_linkage", "choose_n_groups", "overlap_memberships",
-           "overlapping_groups", "extra_membership_candidates", "near_groups", "dependence_r2", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE",
+           "reassign_primary", "overlapping_groups", "extra_membership_candidates", "near_groups", "dependence_r2", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE",
            "OVERLAP_MIN_R2", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
 
-OVERLAP_THRESHOLD = 0.3
-"""A muscle joins a group besides its primary one when ≥ this part of its variance comes from it."""
+OVERLAP_THRESHOLD = 0.15
+"""A muscle joins a group besides its primary one when ≥ this part of its variance comes from it
+(0.3 until session 2026-12-24 f, chosen together with :data:`REASSIGN_MARGIN`; docs/grouping.md §4)."""
 OVERLAP_DISTANCE = 3.0
 """... and when its path centre is within this many typical within-group spacings of the group's
 nearest primary member (:func:`near_groups`)."""
@@ -68,6 +74,11 @@ DEPENDENCE_SHARED = 0.1
 """A member of the group "spans" the muscle's primary group when its membership there is ≥ this."""
 SOURCE_PURITY = 0.5
 """A source is given to a group only when ≥ this part of its loading mass lies in that group."""
+REASSIGN_MARGIN = 0.7
+"""A muscle moves to the group whose sources explain ≥ this much more of its variance than its
+primary group's do (:func:`reassign_primary`); ``inf``: never (the default until session 2026-12-24 f)."""
+REASSIGN_PASSES = 5
+"""... re-deciding after every pass (the sources' owners follow the moved muscles), at most this often."""
 EXPLAINED_VARIANCE = 0.999
 """Number of sources: the principal components that explain this part of the variance."""
 REWEIGHT_CLUSTERS = 2
@@ -293,6 +304,65 @@ def overlap_memberships(share: np.ndarray, labels: np.ndarray, purity: float = S
     total = memb.sum(axis=1, keepdims=True)
     memb = np.where(total > 1e-12, memb / np.maximum(total, 1e-300), onehot)
     return memb
+
+
+def reassign_primary(share: np.ndarray, labels: np.ndarray, margin: float = REASSIGN_MARGIN,
+                     purity: float = SOURCE_PURITY, min_size: int = 1, max_passes: int = REASSIGN_PASSES, *,
+                     distances: np.ndarray | None = None, max_distance: float = OVERLAP_DISTANCE,
+                     lengths: np.ndarray | None = None, min_r2: float = OVERLAP_MIN_R2,
+                     random_state=None) -> tuple[np.ndarray, int]:
+    """The primary partition corrected by the memberships it induces.
+
+    A spectral partition can put a polyarticular muscle in a group none of whose joints it
+    crosses; its memberships (:func:`overlap_memberships`) then say so: the sources of that group
+    explain little of its variance, another group's sources most of it. Each pass moves every
+    muscle whose membership in some other group exceeds its membership in its primary group by at
+    least ``margin`` to the group of its largest membership (weakest own membership first, never
+    leaving a group with fewer than ``min_size`` members), then recomputes the memberships: a
+    source's owner is the group holding most of its loading mass, which the moves change. Stops
+    when a pass moves nothing, after ``max_passes`` passes.
+
+    A move must pass the tests an extra membership passes (:func:`overlapping_groups`): with
+    ``distances``, the muscle within ``max_distance`` of the new group's nearest member; with
+    ``lengths``, the new group's members explaining ≥ ``min_r2`` of its variance
+    (:func:`dependence_r2`). ICA leaves some sources mixed over neighbouring groups (kengoro's neck
+    and scapulae), and those shares alone would move scapula muscles into the neck.
+
+    Returns ``(labels, moves)``: the corrected labels (same group numbers; no group is emptied)
+    and the number of moves made.
+    """
+    labels = np.array(labels, dtype=np.int64)
+    if not margin >= 0:
+        raise ValueError(f"margin must be ≥ 0 (inf: no reassignment), got {margin}")
+    if min_size < 1:
+        raise ValueError(f"min_size must be ≥ 1, got {min_size}")
+    moves = 0
+    if not np.isfinite(margin) or len(labels) == 0:
+        return labels, moves
+    rows = np.arange(len(labels))
+    for _ in range(int(max_passes)):
+        memb = overlap_memberships(share, labels, purity)
+        own = memb[rows, labels]
+        best = memb.argmax(axis=1)
+        want = np.flatnonzero(memb[rows, best] >= own + margin + 1e-12)
+        if distances is not None and np.isfinite(max_distance) and len(want):
+            want = want[near_groups(distances, labels)[want, best[want]] <= max_distance]
+        if lengths is not None and min_r2 > 0 and len(want):
+            r2 = dependence_r2(lengths, labels, memb, zip(want, best[want]), random_state=random_state)
+            want = np.array([i for i in want if r2[(int(i), int(best[i]))] >= min_r2], dtype=np.int64)
+        counts = np.bincount(labels, minlength=memb.shape[1])
+        moved = 0
+        for i in want[np.argsort(own[want], kind="stable")]:
+            if counts[labels[i]] <= min_size:
+                continue
+            counts[labels[i]] -= 1
+            counts[best[i]] += 1
+            labels[i] = best[i]
+            moved += 1
+        moves += moved
+        if moved == 0:
+            break
+    return labels, moves
 
 
 def near_groups(distances: np.ndarray, labels: np.ndarray) -> np.ndarray:

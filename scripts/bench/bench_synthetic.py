@@ -47,7 +47,7 @@ import numpy as np
 
 from grouping.discovery.affinity import SOURCE_WEIGHT
 from grouping.discovery.babbling import DynamicConfig
-from grouping.discovery.overlap import ICA_SOLVER, ICA_SOLVERS
+from grouping.discovery.overlap import ICA_SOLVER, ICA_SOLVERS, OVERLAP_THRESHOLD, REASSIGN_MARGIN
 
 logger = logging.getLogger("bench_synthetic")
 
@@ -96,6 +96,12 @@ class Args:
     source_weight: float | None = None
     """new / new_auto on posture babbling: this weight of the between-source affinity instead of
     the default's (0: the default before session 2026-12-24 d)."""
+    overlap_threshold: float | None = None
+    """new / new_auto on posture babbling: this overlap_threshold instead of the default's (0.3:
+    the default before session 2026-12-24 f)."""
+    reassign_margin: float | None = None
+    """new / new_auto on posture babbling: this reassign_margin instead of the default's (inf: no
+    reassignment, the default before session 2026-12-24 f)."""
     paper_max_muscles: int = 50
     """Run paper / paper_plus only on bodies with at most this many muscles."""
     paper_seeds: int = 1
@@ -315,11 +321,25 @@ def _uses_ica(methods) -> bool:
     return any(_method_mode(m)[0].startswith("new") for m in methods)
 
 
+def _posture_setting(source_weight: float = SOURCE_WEIGHT, overlap_threshold: float = OVERLAP_THRESHOLD,
+                     reassign_margin: float = REASSIGN_MARGIN) -> dict:
+    """What a posture row of new / new_auto depends on beyond its name (JSON: no margin is None)."""
+    return {"source_weight": float(source_weight), "overlap_threshold": float(overlap_threshold),
+            "reassign_margin": None if reassign_margin == float("inf") else float(reassign_margin)}
+
+
+def _row_posture_setting(row: dict) -> dict:
+    """A row's posture setting; rows written before it was recorded ran with the defaults of their
+    time: the between-source weight they name (0 before it existed), threshold 0.3, no reassignment."""
+    return row.get("posture_setting") or _posture_setting(row.get("source_weight", 0.0), 0.3, float("inf"))
+
+
 def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None,
-                  ica_solver: str = ICA_SOLVER, source_weight: float = SOURCE_WEIGHT) -> dict[tuple, dict]:
+                  ica_solver: str = ICA_SOLVER, posture_setting: dict | None = None) -> dict[tuple, dict]:
     """Rows of an interrupted run, by (p, size, seed), when they scored the methods this run asks
     for (with the same dynamic babbling settings, where it babbles dynamically, ICA solver and
-    between-source weight; rows written before that weight existed ran without it)."""
+    posture setting, :func:`_posture_setting`, default: the defaults')."""
+    posture_setting = posture_setting or _posture_setting()
     done: dict[tuple, dict] = {}
     if not (resume and path.is_file()):
         return done
@@ -333,9 +353,9 @@ def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: 
         # older rows: FastICA, and no between-source affinity
         uses_ica = _uses_ica(wanted.get(key, ()))
         same_ica = not uses_ica or row.get("ica_solver", "fastica") == ica_solver
-        same_sources = not uses_ica or row.get("source_weight", 0.0) == source_weight
+        same_posture = not uses_ica or _row_posture_setting(row) == posture_setting
         if (key in wanted and wanted[key] <= set(row["methods"]) and row.get("dynamic_setting") == dynamic_setting
-                and same_ica and same_sources):
+                and same_ica and same_posture):
             done[key] = row
     return done
 
@@ -358,7 +378,9 @@ def main(argv: list[str] | None = None) -> int:
     settings = {k: v for k, v in (("combine", args.dynamic_combine), ("overlap", args.dynamic_overlap),
                                   ("source_weight", args.dynamic_source_weight)) if v is not None}
     solver = {"ica_solver": args.ica_solver}
-    posture = {**solver, **({} if args.source_weight is None else {"source_weight": args.source_weight})}
+    posture = {**solver, **{k: v for k, v in (("source_weight", args.source_weight),
+                                              ("overlap_threshold", args.overlap_threshold),
+                                              ("reassign_margin", args.reassign_margin)) if v is not None}}
     dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings={**settings, **solver}, posture_settings=posture)
     start = time.perf_counter()
     out = Path(args.out)
@@ -366,8 +388,10 @@ def main(argv: list[str] | None = None) -> int:
     partial = out.with_suffix(".partial.jsonl")
     # what the dynamic rows depend on beyond their names (None without dynamic babbling)
     dynamic_setting = ({"dynamic": dataclasses.asdict(args.dynamic), **settings} if args.dynamic_samples else None)
-    source_weight = SOURCE_WEIGHT if args.source_weight is None else float(args.source_weight)
-    done = _load_partial(partial, jobs, args.resume, dynamic_setting, args.ica_solver, source_weight)
+    posture_setting = _posture_setting(*(default if v is None else v for v, default in (
+        (args.source_weight, SOURCE_WEIGHT), (args.overlap_threshold, OVERLAP_THRESHOLD),
+        (args.reassign_margin, REASSIGN_MARGIN))))
+    done = _load_partial(partial, jobs, args.resume, dynamic_setting, args.ica_solver, posture_setting)
     if done:
         logger.info("resuming: %d of %d bodies already scored in %s", len(done), len(jobs), partial)
     rows = list(done.values())
@@ -379,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
                 for p, size, seed, methods in todo):
             row["dynamic_setting"] = dynamic_setting
             row["ica_solver"] = args.ica_solver
-            row["source_weight"] = source_weight
+            row["posture_setting"] = posture_setting
             rows.append(row)
             log.write(json.dumps(row) + "\n")
             log.flush()

@@ -967,7 +967,7 @@ class SynthArgs:
     """Generate a synthetic muscle-driven body and its ground-truth groups.json."""
 
     out: Path
-    """Folder to write ``<name>.xml`` and ``groups.json`` into."""
+    """Folder to write <name>.xml and groups.json into."""
     preset: Literal["hand", "shoulder", "generic"] | None = None
     """A body with real models' traits (realistic_spec); a flag left at its default takes the preset's value."""
     muscles: int = 200

@@ -53,9 +53,7 @@ def test_default_connections_ask_for_the_distances_instead_of_grouping_by_functi
         MuscleGrouper(n_groups=3, connections="spac").fit(X)
 
 
-def test_group_help_is_plain_text_and_says_what_no_groups_value_does(capsys, monkeypatch):
-    import re
-
+def test_group_help_says_what_no_groups_value_does(capsys, monkeypatch):
     from grouping.cli import main
 
     monkeypatch.setenv("COLUMNS", "120")  # one column of options (wider, older tyro sets sections side by side)
@@ -63,7 +61,6 @@ def test_group_help_is_plain_text_and_says_what_no_groups_value_does(capsys, mon
         main(["group", "--help"])
     assert exit_.value.code == 0
     text = " ".join(capsys.readouterr().out.replace("│", " ").split())
-    assert not re.search(r":(func|class|mod|meth|data|attr):|``", text), re.findall(r".{30}(?:``|:func:).{30}", text)
     groups = text[text.index("--groups"):text.index("--connections")]
     assert "Without a value (the default): the identifiable number of ground-truth groups" in groups
     assert "exactly the same muscles count once" in groups
@@ -320,3 +317,24 @@ def test_fit_keeps_no_copy_of_the_distances_and_recomputes_the_noisy_ones_exactl
     np.testing.assert_array_equal(d, _planted()[1])  # the given distances are not changed
     with pytest.raises(AttributeError, match="distances_"):
         MuscleGrouper().distances_
+
+
+def _tyro_commands():
+    from grouping.cli import _TYRO_COMMANDS
+
+    return sorted(_TYRO_COMMANDS)
+
+
+@pytest.mark.parametrize("command", _tyro_commands())
+def test_every_command_help_is_plain_text(command, capsys, monkeypatch):
+    """Docstring markup (``x``, :func:) is for the API docs; a user reading --help sees it raw."""
+    import re
+
+    from grouping.cli import main
+
+    monkeypatch.setenv("COLUMNS", "120")
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    text = " ".join(capsys.readouterr().out.replace("│", " ").split())
+    assert not re.search(r":(func|class|mod|meth|data|attr):|``", text), re.findall(r".{30}(?:``|:func:).{30}", text)

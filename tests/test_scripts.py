@@ -746,11 +746,11 @@ def test_dev_overlap_threshold_and_refuses_report_seeds(tmp_path):
                   "3000", "--thresholds", "0.05", "0.3", "--margins", "inf", "0", "--n-jobs", "1", "--out", str(out))
     row, preset = json.loads(out.read_text())["rows"]
     assert (row["p"], preset["p"]) == (0.6, "hand") and "hand: " in stdout  # a preset by its name
-    low, high = row["out"]["margin inf / threshold 0.05 / min_r2 0.02"], row["out"]["margin inf / threshold 0.3 / min_r2 0.02"]
+    low, high = row["out"]["margin inf / threshold 0.05 / min_r2 0.02 / distance 3"], row["out"]["margin inf / threshold 0.3 / min_r2 0.02 / distance 3"]
     assert all(0.0 <= low[k] <= 1.0 and 0.0 <= high[k] <= 1.0 for k in ("MR", "MP", "PC", "mA1"))
     assert low["MR"] >= high["MR"]  # a lower share threshold adds memberships (and, on this body, recall)
     assert low["moves"] == high["moves"] == 0  # margin inf: the spectral partition as it is
-    assert len(row["out"]) == 4 and "margin 0 / threshold 0.3 / min_r2 0.02" in stdout
+    assert len(row["out"]) == 4 and "margin 0 / threshold 0.3 / min_r2 0.02 / distance 3" in stdout
     assert "0–99" in _run("dev/dev_overlap_threshold.py", "--first-seed", "1000", "--out", str(out), fail=True)
 
 

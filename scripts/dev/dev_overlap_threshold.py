@@ -7,7 +7,7 @@ the default generator and the realistic presets' names, ``hand``, ``shoulder``, 
 ``MuscleGrouper`` is fitted once with its defaults (the identifiable N, scored against the
 identifiable truth: joint groups with identical muscle sets count once) with its primary
 reassignment off (``reassign_margin=inf``); then the overlap stage alone is re-run for each
-candidate ``reassign_margin`` × ``overlap_threshold`` × ``overlap_min_r2``: the spectral partition
+candidate ``reassign_margin`` × ``overlap_threshold`` × ``overlap_min_r2`` × ``overlap_distance``: the spectral partition
 corrected by :func:`grouping.discovery.overlap.reassign_primary` (its moves under the same distance
 and dependence tests as the extra memberships), then
 :func:`grouping.discovery.overlap.overlapping_groups` with the fitted ICA shares, the path
@@ -18,11 +18,12 @@ fraction (or preset); writes every row to ``--out``.
 
     python scripts/dev/dev_overlap_threshold.py --first-seed 40 --seeds 6 --out out/dev_overlap.json
     python scripts/dev/dev_overlap_threshold.py --p hand shoulder generic --sizes 40 120 --first-seed 10 \
-        --seeds 8 --margins inf 0.3 0.5 --thresholds 0.1 0.3 --min-r2s 0.02 0.05
+        --seeds 8 --margins inf 0.3 0.5 --thresholds 0.1 0.3 --min-r2s 0.02 0.05 --distances 3 inf
 """
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 import os
 from dataclasses import dataclass
@@ -47,16 +48,19 @@ class Args:
     """Candidate ``reassign_margin`` values (inf: the spectral partition as it is)."""
     min_r2s: tuple[float, ...] = (0.02,)
     """Candidate ``overlap_min_r2`` values."""
+    distances: tuple[float, ...] = (3.0,)
+    """Candidate ``overlap_distance`` values (inf: no distance test), for the reassignment and the
+    extra memberships alike, as in the estimator."""
     n_jobs: int = 2
     out: str = "out/dev_overlap.json"
 
 
-def _candidate(margin: float, threshold: float, min_r2: float) -> str:
-    return f"margin {margin:g} / threshold {threshold:g} / min_r2 {min_r2:g}"
+def _candidate(margin: float, threshold: float, min_r2: float, distance: float) -> str:
+    return f"margin {margin:g} / threshold {threshold:g} / min_r2 {min_r2:g} / distance {distance:g}"
 
 
 def _body(p: float | str, size: int, seed: int, samples: int, thresholds, margins=(float("inf"),),
-          min_r2s=(0.02,)) -> dict:
+          min_r2s=(0.02,), distances=(3.0,)) -> dict:
     from envs_assets.synthetic import benchmark_body
     from grouping.discovery.babbling import babble
     from grouping.discovery.estimator import MuscleGrouper
@@ -78,19 +82,16 @@ def _body(p: float | str, size: int, seed: int, samples: int, thresholds, margin
     est = MuscleGrouper(len(truth["groups"]), muscle_names=names, random_state=seed,
                         reassign_margin=float("inf")).fit(X, distances=d)
     out = {}
-    for margin in margins:
-        for min_r2 in min_r2s:
-            labels, moves = reassign_primary(est.source_shares_, est.labels_, float(margin), float(est.source_purity),
-                                             min_size=int(est.min_x), distances=d,
-                                             max_distance=float(est.overlap_distance), lengths=X,
-                                             min_r2=float(min_r2), random_state=seed)
-            memb = overlap_memberships(est.source_shares_, labels, float(est.source_purity))
-            for t in thresholds:
-                groups = overlapping_groups(memb, labels, float(t), distances=d,
-                                            max_distance=float(est.overlap_distance), lengths=X,
-                                            min_r2=float(min_r2), random_state=seed)
-                r = all_rates(truth["groups"], [[names[i] for i in g] for g in groups], names)
-                out[_candidate(margin, t, min_r2)] = {**{k: float(r[k]) for k in SCORES}, "moves": int(moves)}
+    for margin, min_r2, distance in itertools.product(margins, min_r2s, distances):
+        labels, moves = reassign_primary(est.source_shares_, est.labels_, float(margin), float(est.source_purity),
+                                         min_size=int(est.min_x), distances=d, max_distance=float(distance),
+                                         lengths=X, min_r2=float(min_r2), random_state=seed)
+        memb = overlap_memberships(est.source_shares_, labels, float(est.source_purity))
+        for t in thresholds:
+            groups = overlapping_groups(memb, labels, float(t), distances=d, max_distance=float(distance),
+                                        lengths=X, min_r2=float(min_r2), random_state=seed)
+            r = all_rates(truth["groups"], [[names[i] for i in g] for g in groups], names)
+            out[_candidate(margin, t, min_r2, distance)] = {**{k: float(r[k]) for k in SCORES}, "moves": int(moves)}
     return dict(p=p, size=size, seed=seed, out=out)
 
 
@@ -105,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.first_seed < 0 or args.first_seed + args.seeds > 100:
         raise SystemExit("development seeds are 0–99: the report seeds (≥ 1000) must not choose anything")
     rows = Parallel(n_jobs=args.n_jobs)(delayed(_body)(p, size, args.first_seed + k, args.samples, args.thresholds,
-                                                       args.margins, args.min_r2s)
+                                                       args.margins, args.min_r2s, args.distances)
                                         for size in args.sizes for p in args.p for k in range(args.seeds))
     print("mean " + " / ".join(SCORES) + " per candidate and p (synthetic development bodies)")
     for name in rows[0]["out"]:

@@ -691,7 +691,7 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     partial = tmp_path / "p.partial.jsonl"
     partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "fastica"}) + "\n")
     jobs = [(0.4, 16, 1000, ("new",))]
-    old_defaults = bench._posture_setting(0.0, 0.3, float("inf"))
+    old_defaults = bench._posture_setting(0.0, 0.3, float("inf"), 3.0)
     assert list(bench._load_partial(partial, jobs, True, None, "fastica", old_defaults)) == [(0.4, 16, 1000)]
     assert bench._load_partial(partial, jobs, True, None, "picard", old_defaults) == {}
     # ... and the posture setting (a row from before it was recorded ran with its time's defaults)
@@ -702,6 +702,13 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
                                    "posture_setting": bench._posture_setting()}) + "\n")
     assert list(bench._load_partial(partial, jobs, True, None, "picard")) == [(0.4, 16, 1000)]
     assert bench._load_partial(partial, jobs, True, None, "picard", bench._posture_setting(reassign_margin=0.5)) == {}
+    # a setting recorded before the distance was part of it ran with distance 3
+    before_distance = {k: v for k, v in bench._posture_setting(overlap_distance=3.0).items() if k != "overlap_distance"}
+    partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "picard",
+                                   "posture_setting": before_distance}) + "\n")
+    assert list(bench._load_partial(partial, jobs, True, None, "picard", bench._posture_setting(overlap_distance=3.0))) \
+        == [(0.4, 16, 1000)]
+    assert bench._load_partial(partial, jobs, True, None, "picard") == {}  # the default is 4 now
 
 
 def test_body_stats_table(tmp_path):
@@ -819,3 +826,20 @@ def test_train_critic_arch_sets_the_critic_alone():
     sac = train.parse_args(["--algo", "sac", "--net-arch", "32", "--critic-arch", "256", "256"])
     assert train.net_arch_kwarg(sac) == {"pi": [32], "qf": [256, 256]}
     assert train.net_arch_kwarg(train.parse_args(["--net-arch", "48"])) == [48]
+
+
+def test_dev_membership_misses_accounts_for_every_membership(tmp_path):
+    """Every true membership is found or put down to one cause, so found / all is the body's MR,
+    and the wrong proposed memberships are what MP leaves."""
+    out = tmp_path / "misses.json"
+    stdout = _run("dev/dev_membership_misses.py", "--sizes", "40", "--p", "hand", "--seeds", "1", "--samples",
+                  "3000", "--n-jobs", "1", "--out", str(out))
+    (row,) = json.loads(out.read_text())["rows"]
+    total = row["found"] + sum(row["missed"].values())
+    assert row["found"] / total == pytest.approx(row["MR"])
+    assert row["MR"] < 1.0 and all(n > 0 for n in row["missed"].values())
+    proposed_right = row["found"]  # each found true membership is one right proposed membership
+    assert proposed_right / (proposed_right + sum(row["wrong"].values())) == pytest.approx(row["MP"])
+    assert "hand: " in stdout and "true memberships" in stdout
+    assert "0–99" in _run("dev/dev_membership_misses.py", "--first-seed", "99", "--seeds", "2", "--out", str(out),
+                          fail=True)

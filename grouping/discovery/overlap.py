@@ -39,7 +39,7 @@ another group (membership there ≥ its own + ``margin``, under the same distanc
 tests) to that group: the spectral partition sometimes puts a polyarticular muscle with joints it
 does not cross.
 
-Constants (``purity`` 0.5, ``threshold`` 0.15, ``margin`` 0.7, ``max_distance`` 3, ``min_r2``
+Constants (``purity`` 0.5, ``threshold`` 0.15, ``margin`` 0.7, ``max_distance`` 4, ``min_r2``
 0.02, 99.9 % of the variance kept, at most 20,000 samples) were chosen on development bodies only
 (see docs/grouping.md).
 """
@@ -60,9 +60,9 @@ __all__ = ["source_shares", "source_cosines", "source_linkage", "choose_n_groups
 OVERLAP_THRESHOLD = 0.15
 """A muscle joins a group besides its primary one when ≥ this part of its variance comes from it
 (0.3 until session 2026-12-24 f, chosen together with :data:`REASSIGN_MARGIN`; docs/grouping.md §4)."""
-OVERLAP_DISTANCE = 3.0
+OVERLAP_DISTANCE = 4.0
 """... and when its path centre is within this many typical within-group spacings of the group's
-nearest primary member (:func:`near_groups`)."""
+nearest primary member (:func:`near_groups`; 3 until session 2026-12-25; docs/grouping.md §4)."""
 OVERLAP_MIN_R2 = 0.02
 """... and when the group's members that do not span its primary group explain at least this part
 of its variance beyond chance (:func:`dependence_r2`)."""

@@ -47,7 +47,7 @@ import numpy as np
 
 from grouping.discovery.affinity import SOURCE_WEIGHT
 from grouping.discovery.babbling import DynamicConfig
-from grouping.discovery.overlap import ICA_SOLVER, ICA_SOLVERS, OVERLAP_THRESHOLD, REASSIGN_MARGIN
+from grouping.discovery.overlap import ICA_SOLVER, ICA_SOLVERS, OVERLAP_DISTANCE, OVERLAP_THRESHOLD, REASSIGN_MARGIN
 
 logger = logging.getLogger("bench_synthetic")
 
@@ -102,6 +102,9 @@ class Args:
     reassign_margin: float | None = None
     """new / new_auto on posture babbling: this reassign_margin instead of the default's (inf: no
     reassignment, the default before session 2026-12-24 f)."""
+    overlap_distance: float | None = None
+    """new / new_auto on posture babbling: this overlap_distance instead of the default's (3: the
+    default before session 2026-12-25)."""
     paper_max_muscles: int = 50
     """Run paper / paper_plus only on bodies with at most this many muscles."""
     paper_seeds: int = 1
@@ -322,16 +325,21 @@ def _uses_ica(methods) -> bool:
 
 
 def _posture_setting(source_weight: float = SOURCE_WEIGHT, overlap_threshold: float = OVERLAP_THRESHOLD,
-                     reassign_margin: float = REASSIGN_MARGIN) -> dict:
-    """What a posture row of new / new_auto depends on beyond its name (JSON: no margin is None)."""
+                     reassign_margin: float = REASSIGN_MARGIN, overlap_distance: float = OVERLAP_DISTANCE) -> dict:
+    """What a posture row of new / new_auto depends on beyond its name (JSON: inf is None)."""
+    def finite(v: float):
+        return None if v == float("inf") else float(v)
+
     return {"source_weight": float(source_weight), "overlap_threshold": float(overlap_threshold),
-            "reassign_margin": None if reassign_margin == float("inf") else float(reassign_margin)}
+            "reassign_margin": finite(reassign_margin), "overlap_distance": finite(overlap_distance)}
 
 
 def _row_posture_setting(row: dict) -> dict:
-    """A row's posture setting; rows written before it was recorded ran with the defaults of their
-    time: the between-source weight they name (0 before it existed), threshold 0.3, no reassignment."""
-    return row.get("posture_setting") or _posture_setting(row.get("source_weight", 0.0), 0.3, float("inf"))
+    """A row's posture setting; rows written before a part of it was recorded ran with the defaults
+    of their time: the between-source weight they name (0 before it existed), threshold 0.3, no
+    reassignment, distance 3."""
+    setting = row.get("posture_setting") or _posture_setting(row.get("source_weight", 0.0), 0.3, float("inf"), 3.0)
+    return {"overlap_distance": 3.0, **setting}
 
 
 def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None,
@@ -380,7 +388,8 @@ def main(argv: list[str] | None = None) -> int:
     solver = {"ica_solver": args.ica_solver}
     posture = {**solver, **{k: v for k, v in (("source_weight", args.source_weight),
                                               ("overlap_threshold", args.overlap_threshold),
-                                              ("reassign_margin", args.reassign_margin)) if v is not None}}
+                                              ("reassign_margin", args.reassign_margin),
+                                              ("overlap_distance", args.overlap_distance)) if v is not None}}
     dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings={**settings, **solver}, posture_settings=posture)
     start = time.perf_counter()
     out = Path(args.out)
@@ -390,7 +399,7 @@ def main(argv: list[str] | None = None) -> int:
     dynamic_setting = ({"dynamic": dataclasses.asdict(args.dynamic), **settings} if args.dynamic_samples else None)
     posture_setting = _posture_setting(*(default if v is None else v for v, default in (
         (args.source_weight, SOURCE_WEIGHT), (args.overlap_threshold, OVERLAP_THRESHOLD),
-        (args.reassign_margin, REASSIGN_MARGIN))))
+        (args.reassign_margin, REASSIGN_MARGIN), (args.overlap_distance, OVERLAP_DISTANCE))))
     done = _load_partial(partial, jobs, args.resume, dynamic_setting, args.ica_solver, posture_setting)
     if done:
         logger.info("resuming: %d of %d bodies already scored in %s", len(done), len(jobs), partial)

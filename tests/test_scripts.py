@@ -841,5 +841,24 @@ def test_dev_membership_misses_accounts_for_every_membership(tmp_path):
     proposed_right = row["found"]  # each found true membership is one right proposed membership
     assert proposed_right / (proposed_right + sum(row["wrong"].values())) == pytest.approx(row["MP"])
     assert "hand: " in stdout and "true memberships" in stdout
+    small = [k for k in row["missed"] if k.startswith("share<0.05")]
+    assert all(k.endswith(("/ joints<0.05", "/ joints>=0.05")) for k in small)
     assert "0–99" in _run("dev/dev_membership_misses.py", "--first-seed", "99", "--seeds", "2", "--out", str(out),
                           fail=True)
+
+
+def test_dev_membership_misses_joint_shares_split_a_muscles_variance_over_its_joints():
+    """A muscle's own joints explain its length; joints it does not cross explain none of it, and
+    over the groups it spans the parts add up to about 1 (independent joints)."""
+    from envs_assets.synthetic import benchmark_body
+    from musclegym.model import muscle_names
+
+    misses = load_script("dev/dev_membership_misses.py")
+    model, truth = benchmark_body("hand", 40, 10)
+    names, joints, spans = muscle_names(model), dict(truth["joints"]), dict(truth["muscles"])
+    poly = next(m for m in truth["polyarticular"] if m in spans and len(spans[m]) >= 2)
+    far = next(g for g in joints if g not in spans[poly])
+    links = spans[poly] + [far]
+    shares = misses._joint_shares(model, [names.index(poly)] * len(links), [joints[g] for g in links], seed=0)
+    assert sum(shares[:-1]) == pytest.approx(1.0, abs=0.05) and min(shares[:-1]) > 0.05
+    assert abs(shares[-1]) < 0.01

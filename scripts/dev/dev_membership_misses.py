@@ -18,7 +18,11 @@ down to the first test it fails, in the order the estimator applies them:
 * ``other``: it passes all three (the ``min_x`` guard of the reassignment, say).
 
 Each is split by whether the muscle's primary group is right (``prim_ok``: its partner holds the
-muscle) and whether the muscle is polyarticular. Wrong proposed memberships are split into
+muscle) and whether the muscle is polyarticular. A ``share<0.05`` miss is also split by what the
+body itself says (``/ joints<0.05`` or ``/ joints>=0.05``): the part of the muscle's length
+variance that G's own joint angles explain (:func:`_joint_shares`, from the generator's
+``joints`` per group, on postures drawn apart from the babbling). Below 0.05 the joint group
+hardly moves the muscle (a tiny moment arm): no method that reads lengths can list it there. Wrong proposed memberships are split into
 primary ones (the muscle's own group) and extra ones. Prints the counts per p (or preset); writes
 them to ``--out``.
 
@@ -61,6 +65,31 @@ def _cause(share: float, near: float, est) -> str | None:
     return None
 
 
+def _joint_shares(model, muscles: list[int], joints: list[list[str]], seed: int, n: int = 5000) -> list[float]:
+    """For each muscle (actuator index) and its joint names: R² of its length on a cubic in each of
+    those joints' angles plus their pairwise products, on ``n`` postures drawn independently (under
+    posture babbling the joints are independent, so this is the part of the length's variance the
+    joints explain on their own)."""
+    import mujoco
+
+    from musclegym.kinematics import muscle_lengths_at, sample_postures
+    from musclegym.model import muscle_actuator_ids
+
+    rng = np.random.default_rng(seed + 7919)  # apart from the babbling's stream
+    qpos = sample_postures(model, n, rng)
+    lengths = muscle_lengths_at(model, qpos, muscle_actuator_ids(model))
+    out = []
+    for i, names in zip(muscles, joints):
+        adr = [int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]) for j in names]
+        q = qpos[:, adr]
+        cols = [q, q ** 2, q ** 3] + [q[:, [a]] * q[:, [b]] for a in range(len(adr)) for b in range(a + 1, len(adr))]
+        A = np.column_stack([np.ones(n), *cols])
+        y = lengths[:, i] - lengths[:, i].mean()
+        resid = y - A @ np.linalg.lstsq(A, y, rcond=None)[0]
+        out.append(float(1.0 - resid.var() / max(y.var(), 1e-300)))
+    return out
+
+
 def _body(p: float | str, size: int, seed: int, samples: int, overlap_distance: float | None = None) -> dict:
     from envs_assets.synthetic import benchmark_body
     from grouping.discovery.babbling import babble
@@ -76,6 +105,7 @@ def _body(p: float | str, size: int, seed: int, samples: int, overlap_distance: 
     model, truth = benchmark_body(p, size, seed)
     true_groups = identifiable_truth(truth["groups"])[0]
     names = muscle_names(model)
+    all_names = list(names)
     X = babble(model, samples, seed=seed).lengths
     moved, _ = split_unmoved(X, names)
     X, names = X[:, moved], [names[i] for i in moved]
@@ -93,7 +123,8 @@ def _body(p: float | str, size: int, seed: int, samples: int, overlap_distance: 
             if m in index:
                 where.setdefault(m, set()).add(g)
     near = near_groups(d, labels)
-    missed, found, pending = Counter(), 0, []
+    joints_of = dict(truth.get("joints", []))
+    missed, found, pending, small = Counter(), 0, [], []
     for g, ms in true_groups.items():
         c = matched[g][0]
         for m in ms:
@@ -111,8 +142,15 @@ def _body(p: float | str, size: int, seed: int, samples: int, overlap_distance: 
             cause = _cause(float(est.memberships_[i, c]), float(near[i, c]), est)
             if cause is None:
                 pending.append((i, c, primary, poly))
+            elif cause == "share<0.05" and joints_of:
+                small.append((m, g, f"{cause} / {primary} / {'poly' if poly else 'mono'}"))
             else:
                 missed[f"{cause} / {primary} / {'poly' if poly else 'mono'}"] += 1
+    if small:
+        joints = [[j for part in g.split("+") for j in joints_of[part]] for _, g, _ in small]
+        shares = _joint_shares(model, [all_names.index(m) for m, _, _ in small], joints, seed)
+        for (_, _, key), share in zip(small, shares):
+            missed[f"{key} / {'joints<0.05' if share < 0.05 else 'joints>=0.05'}"] += 1
     if pending:
         r2 = dependence_r2(X, labels, est.memberships_, [(i, c) for i, c, _, _ in pending], random_state=seed)
         for i, c, primary, poly in pending:

@@ -272,3 +272,33 @@ def test_dependence_test_keeps_a_real_extra_membership_and_drops_a_mixed_source_
     assert dependence_r2(X, labels, memb_none, [(7, 1)])[(7, 1)] == np.inf
     with pytest.raises(ValueError, match="min_r2"):
         overlapping_groups(memb, labels, 0.3, lengths=X, min_r2=1.5)
+
+
+def test_r2_join_lists_a_muscle_the_members_explain_whatever_its_share():
+    # as above, but ICA gave muscle 6 (spans a and b) only 12 % from group 1's sources (under the
+    # threshold, over the 0.1 that marks a member spanning both), and muscle 7 (a only) nothing:
+    # the share alone misses 6; r2_join finds it from group 1's members and still leaves 7 out,
+    # and group 1's muscles out of group 0 (muscle 6, which carries b, is not a regressor there)
+    rng = np.random.default_rng(0)
+    a, b = rng.uniform(-1, 1, (2, 8000))
+    X = np.stack([np.sin(a + 0.3 * k) for k in range(3)] + [np.sin(b + 0.3 * k) for k in range(3)]
+                 + [np.sin(a) + np.sin(b), np.sin(a + 0.5)], axis=1)
+    X += 0.01 * rng.normal(size=X.shape)
+    labels = np.array([0, 0, 0, 1, 1, 1, 0, 0])
+    memb = np.array([[1, 0]] * 3 + [[0, 1]] * 3 + [[0.88, 0.12], [1, 0]], dtype=float)
+    share_only = [[0, 1, 2, 6, 7], [3, 4, 5]]
+    assert overlapping_groups(memb, labels, 0.15, lengths=X, random_state=0) == share_only
+    assert overlapping_groups(memb, labels, 0.15, lengths=X, random_state=0, r2_join=0.2) == \
+        [[0, 1, 2, 6, 7], [3, 4, 5, 6]]
+    assert overlapping_groups(memb, labels, 0.15, lengths=X, random_state=0, r2_join=0.9) == share_only  # R² ≈ 0.5
+    # the distance test still applies: muscle 6 far from group 1 is not listed there
+    far = np.zeros((8, 8))
+    far[6, 3:6] = far[3:6, 6] = 100.0
+    far[np.ix_(range(3), range(3, 6))] = far[np.ix_(range(3, 6), range(3))] = 100.0
+    far[[6, 7], :3] = far[:3, [6, 7]] = 1.0
+    far[np.ix_(range(6), range(6))] += np.where(np.add.outer(labels[:6], labels[:6]) % 2 == 0, 1.0, 0) * (1 - np.eye(6))
+    far[6, 7] = far[7, 6] = 1.0
+    assert overlapping_groups(memb, labels, 0.15, distances=far, max_distance=4, lengths=X, random_state=0,
+                              r2_join=0.2) == share_only
+    with pytest.raises(ValueError, match="r2_join"):
+        overlapping_groups(memb, labels, 0.15, lengths=X, r2_join=0.0)

@@ -28,6 +28,7 @@ from grouping.discovery.overlap import (
     ICA_SOLVERS,
     OVERLAP_DISTANCE,
     OVERLAP_MIN_R2,
+    OVERLAP_R2_JOIN,
     OVERLAP_THRESHOLD,
     REASSIGN_MARGIN,
     SOURCE_PURITY,
@@ -180,6 +181,9 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         overlap_min_r2: ... and the lengths of the group's members that do not span the
             muscle's primary group to explain at least this part of its variance beyond chance
             (:func:`grouping.discovery.overlap.dependence_r2`); 0 turns the test off.
+        overlap_r2_join: a muscle near a group whose length the group's members explain this
+            well (the dependence test's R²) is listed there whatever its share: ICA can give the
+            group's sources to another group or to none. ``inf`` (default): the share decides.
         source_purity: an independent source counts for a group only when ≥ this part of its
             loading mass lies in the group's primary members.
         reassign_margin: before the overlap, a muscle whose membership in another group
@@ -273,6 +277,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         "overlap_threshold": [Interval(Real, 0, 1, closed="right")],
         "overlap_distance": [Interval(Real, 0, None, closed="right")],  # inf turns the test off
         "overlap_min_r2": [Interval(Real, 0, 1, closed="both")],
+        "overlap_r2_join": [Interval(Real, 0, None, closed="right")],  # inf: off
         "source_purity": [Interval(Real, 0, 1, closed="both")],
         "reassign_margin": [Interval(Real, 0, None, closed="both")],  # inf turns it off
         "ica_solver": [StrOptions(set(ICA_SOLVERS))],
@@ -293,7 +298,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
                  patience: int | None = 5, max_samples: int | None = None, lr: float = 2e-3,
                  batch_size: int = 100, hidden: int = 300, overlap: str = "auto",
                  overlap_threshold: float = OVERLAP_THRESHOLD, overlap_distance: float = OVERLAP_DISTANCE,
-                 overlap_min_r2: float = OVERLAP_MIN_R2, source_purity: float = SOURCE_PURITY,
+                 overlap_min_r2: float = OVERLAP_MIN_R2, overlap_r2_join: float = OVERLAP_R2_JOIN,
+                 source_purity: float = SOURCE_PURITY,
                  reassign_margin: float = REASSIGN_MARGIN, ica_solver: str = ICA_SOLVER, progress: bool = False,
                  random_state: int | None = None):
         self.n_groups = n_groups
@@ -328,6 +334,7 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
         self.overlap_threshold = overlap_threshold
         self.overlap_distance = overlap_distance
         self.overlap_min_r2 = overlap_min_r2
+        self.overlap_r2_join = overlap_r2_join
         self.source_purity = source_purity
         self.reassign_margin = reassign_margin
         self.ica_solver = ica_solver
@@ -599,7 +606,8 @@ class MuscleGrouper(ClusterMixin, BaseEstimator):
             memb = overlap_memberships(self.source_shares_, labels, float(self.source_purity))
             over = overlapping_groups(memb, labels, float(self.overlap_threshold), distances=plain_d,
                                       max_distance=float(self.overlap_distance), lengths=X,
-                                      min_r2=float(self.overlap_min_r2), random_state=seed)
+                                      min_r2=float(self.overlap_min_r2), random_state=seed,
+                                      r2_join=float(self.overlap_r2_join))
         else:
             memb = np.eye(G)[labels]
             over = labels_to_groups(labels)

@@ -55,7 +55,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["source_shares", "source_cosines", "source_linkage", "choose_n_groups", "overlap_memberships",
            "reassign_primary", "overlapping_groups", "extra_membership_candidates", "near_groups", "dependence_r2", "OVERLAP_THRESHOLD", "OVERLAP_DISTANCE",
-           "OVERLAP_MIN_R2", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
+           "OVERLAP_MIN_R2", "OVERLAP_R2_JOIN", "SOURCE_PURITY", "EXPLAINED_VARIANCE"]
 
 OVERLAP_THRESHOLD = 0.15
 """A muscle joins a group besides its primary one when ≥ this part of its variance comes from it
@@ -66,6 +66,9 @@ nearest primary member (:func:`near_groups`; 3 until session 2026-12-25; docs/gr
 OVERLAP_MIN_R2 = 0.02
 """... and when the group's members that do not span its primary group explain at least this part
 of its variance beyond chance (:func:`dependence_r2`)."""
+OVERLAP_R2_JOIN = float("inf")
+"""... or, whatever its share, when they explain at least this much (:func:`overlapping_groups`;
+``inf``: the share decides)."""
 DEPENDENCE_SAMPLES = 5000
 """:func:`dependence_r2` regresses on a random subset of at most this many samples."""
 DEPENDENCE_MEMBERS = 30
@@ -501,9 +504,11 @@ def extra_membership_candidates(memberships: np.ndarray, labels: np.ndarray,
 def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
                        threshold: float = OVERLAP_THRESHOLD, distances: np.ndarray | None = None,
                        max_distance: float = OVERLAP_DISTANCE, lengths: np.ndarray | None = None,
-                       min_r2: float = OVERLAP_MIN_R2, random_state=None) -> list[list[int]]:
+                       min_r2: float = OVERLAP_MIN_R2, random_state=None,
+                       r2_join: float = OVERLAP_R2_JOIN) -> list[list[int]]:
     """Muscle indices per group: its primary members plus every muscle with membership ≥ threshold
-    that lies near the group and depends on its members.
+    (or, with ``r2_join``, whose length the group's members explain that well) that lies near the
+    group and depends on its members.
 
     Args:
         memberships: ``muscles × groups`` strengths (:func:`overlap_memberships`).
@@ -517,12 +522,25 @@ def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
         lengths: the babbling lengths (samples × muscles); when given, an extra membership also
             needs :func:`dependence_r2` ≥ ``min_r2`` (0 turns the test off).
         random_state: seed of :func:`dependence_r2`'s sample subset.
+        r2_join: with ``lengths``, a muscle near the group whose :func:`dependence_r2` is ≥ this
+            is a member whatever its share: the sources can be owned by another group, or by
+            none, while the group's members still explain the muscle (``inf``: the share alone).
     """
     memberships = np.asarray(memberships, dtype=np.float64)
     labels = np.asarray(labels, dtype=np.int64)
     if not 0 <= min_r2 <= 1:
         raise ValueError(f"min_r2 must be in [0, 1], got {min_r2}")
+    if not r2_join > 0:
+        raise ValueError(f"r2_join must be > 0 (inf: off), got {r2_join}")
     ok = extra_membership_candidates(memberships, labels, threshold, distances, max_distance)
+    if lengths is not None and np.isfinite(r2_join):
+        near = extra_membership_candidates(np.ones_like(memberships), labels, 1.0, distances, max_distance)
+        r2 = dependence_r2(lengths, labels, memberships, zip(*np.nonzero(near)), random_state=random_state)
+        for (i, g), value in r2.items():
+            depends = min_r2 <= 0 or value >= min_r2
+            explained = np.isfinite(value) and value >= r2_join  # inf: no evidence either way
+            ok[i, g] = depends and (ok[i, g] or explained)
+        return [np.flatnonzero((labels == g) | ok[:, g]).tolist() for g in range(memberships.shape[1])]
     if lengths is not None and min_r2 > 0:
         r2 = dependence_r2(lengths, labels, memberships, zip(*np.nonzero(ok)), random_state=random_state)
         for (i, g), value in r2.items():

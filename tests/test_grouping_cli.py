@@ -294,6 +294,7 @@ def test_group_reports_each_group_and_a_far_off_n(tmp_path, capsys):
     assert "correlate |r|" in trial["merged_groups"][0]["reason"]
     assert trial["n_groups_note"].startswith("--groups chose 1 groups, fewer than the 3")
     assert set(trial["metrics"]) >= {"MP", "MR", "polyMR"}
+    assert isinstance(trial["reassign_moves"], int) and trial["reassign_moves"] >= 0
     printed = capsys.readouterr().out
     assert "group0: " in printed and "(none): true group" in printed
     assert "merged: group0 holds" in printed and "note: --groups chose 1" in printed
@@ -321,3 +322,11 @@ def test_default_n_is_the_identifiable_one(tmp_path, capsys):
     trial = result["trials"][0]
     assert set(trial["identifiable_metrics"]) >= {"PC", "mA1", "MR", "MP"}
     assert {r["match"] for r in trial["group_table"]} <= set(result["truth"]["identifiable_groups"])
+
+
+def test_group_records_the_reassignment_moves(tmp_path):
+    """The trial says how many muscles the primary reassignment moved: none when it is off."""
+    out = tmp_path / "arm.json"
+    assert main(["group", "arm", "--reassign-margin", "inf", "--out", str(out), "--no-plot", *FAST]) == 0
+    result = json.loads(out.read_text())
+    assert result["trials"][0]["reassign_moves"] == 0 and result["config"]["reassign_margin"] == float("inf")

@@ -244,7 +244,7 @@ def run_grouping(body: str | os.PathLike, config: GroupingConfig | None = None) 
                                  for n, row in zip(names, est.memberships_)},
                  "unmoved": list(est.unmoved_), "unmoved_reasons": dict(est.unmoved_),
                  "n_groups": int(est.n_groups_), "n_groups_criterion": est.n_groups_criterion_,
-                 "metrics": metrics,
+                 "reassign_moves": int(est.reassign_moves_), "metrics": metrics,
                  "primary_metrics": all_rates(truth, primary, names) if truth else {},
                  "seconds": round(seconds, 3), "babbling_seconds": round(babble_s, 3), "score": est.score_}
         if truth:

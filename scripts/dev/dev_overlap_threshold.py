@@ -48,6 +48,8 @@ class Args:
     """Candidate ``reassign_margin`` values (inf: the spectral partition as it is)."""
     min_r2s: tuple[float, ...] = (0.02,)
     """Candidate ``overlap_min_r2`` values."""
+    purities: tuple[float, ...] = (0.5,)
+    """Candidate ``source_purity`` values (a source counts for a group holding ≥ this part of its loading mass)."""
     r2_joins: tuple[float, ...] = (float("inf"),)
     """Candidate ``overlap_r2_join`` values (inf: the share alone decides)."""
     distances: tuple[float, ...] = (3.0,)
@@ -57,13 +59,15 @@ class Args:
     out: str = "out/dev_overlap.json"
 
 
-def _candidate(margin: float, threshold: float, min_r2: float, distance: float, r2_join: float = float("inf")) -> str:
+def _candidate(margin: float, threshold: float, min_r2: float, distance: float, r2_join: float = float("inf"),
+               purity: float = 0.5) -> str:
     join = "" if r2_join == float("inf") else f" / r2_join {r2_join:g}"
-    return f"margin {margin:g} / threshold {threshold:g} / min_r2 {min_r2:g} / distance {distance:g}{join}"
+    pure = "" if purity == 0.5 else f" / purity {purity:g}"
+    return f"margin {margin:g} / threshold {threshold:g} / min_r2 {min_r2:g} / distance {distance:g}{join}{pure}"
 
 
 def _body(p: float | str, size: int, seed: int, samples: int, thresholds, margins=(float("inf"),),
-          min_r2s=(0.02,), distances=(3.0,), r2_joins=(float("inf"),)) -> dict:
+          min_r2s=(0.02,), distances=(3.0,), r2_joins=(float("inf"),), purities=(0.5,)) -> dict:
     from envs_assets.synthetic import benchmark_body
     from grouping.discovery.babbling import babble
     from grouping.discovery.estimator import MuscleGrouper
@@ -85,16 +89,16 @@ def _body(p: float | str, size: int, seed: int, samples: int, thresholds, margin
     est = MuscleGrouper(len(truth["groups"]), muscle_names=names, random_state=seed,
                         reassign_margin=float("inf")).fit(X, distances=d)
     out = {}
-    for margin, min_r2, distance in itertools.product(margins, min_r2s, distances):
-        labels, moves = reassign_primary(est.source_shares_, est.labels_, float(margin), float(est.source_purity),
+    for margin, min_r2, distance, purity in itertools.product(margins, min_r2s, distances, purities):
+        labels, moves = reassign_primary(est.source_shares_, est.labels_, float(margin), float(purity),
                                          min_size=int(est.min_x), distances=d, max_distance=float(distance),
                                          lengths=X, min_r2=float(min_r2), random_state=seed)
-        memb = overlap_memberships(est.source_shares_, labels, float(est.source_purity))
+        memb = overlap_memberships(est.source_shares_, labels, float(purity))
         for t, r2_join in itertools.product(thresholds, r2_joins):
             groups = overlapping_groups(memb, labels, float(t), distances=d, max_distance=float(distance),
                                         lengths=X, min_r2=float(min_r2), random_state=seed, r2_join=float(r2_join))
             r = all_rates(truth["groups"], [[names[i] for i in g] for g in groups], names)
-            out[_candidate(margin, t, min_r2, distance, r2_join)] = {**{k: float(r[k]) for k in SCORES},
+            out[_candidate(margin, t, min_r2, distance, r2_join, purity)] = {**{k: float(r[k]) for k in SCORES},
                                                                      "moves": int(moves)}
     return dict(p=p, size=size, seed=seed, out=out)
 
@@ -110,7 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.first_seed < 0 or args.first_seed + args.seeds > 100:
         raise SystemExit("development seeds are 0–99: the report seeds (≥ 1000) must not choose anything")
     rows = Parallel(n_jobs=args.n_jobs)(delayed(_body)(p, size, args.first_seed + k, args.samples, args.thresholds,
-                                                       args.margins, args.min_r2s, args.distances, args.r2_joins)
+                                                       args.margins, args.min_r2s, args.distances, args.r2_joins,
+                                                       args.purities)
                                         for size in args.sizes for p in args.p for k in range(args.seeds))
     print("mean " + " / ".join(SCORES) + " per candidate and p (synthetic development bodies)")
     for name in rows[0]["out"]:

@@ -691,7 +691,7 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     partial = tmp_path / "p.partial.jsonl"
     partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "fastica"}) + "\n")
     jobs = [(0.4, 16, 1000, ("new",))]
-    old_defaults = bench._posture_setting(0.0, 0.3, float("inf"), 3.0)
+    old_defaults = bench._posture_setting(0.0, 0.3, float("inf"), 3.0, 0.5)
     assert list(bench._load_partial(partial, jobs, True, None, "fastica", old_defaults)) == [(0.4, 16, 1000)]
     assert bench._load_partial(partial, jobs, True, None, "picard", old_defaults) == {}
     # ... and the posture setting (a row from before it was recorded ran with its time's defaults)
@@ -703,12 +703,13 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     assert list(bench._load_partial(partial, jobs, True, None, "picard")) == [(0.4, 16, 1000)]
     assert bench._load_partial(partial, jobs, True, None, "picard", bench._posture_setting(reassign_margin=0.5)) == {}
     # a setting recorded before the distance was part of it ran with distance 3
-    before_distance = {k: v for k, v in bench._posture_setting(overlap_distance=3.0).items() if k != "overlap_distance"}
+    # (and with purity 0.5 before that was part of it)
+    older = bench._posture_setting(overlap_distance=3.0, source_purity=0.5)
+    before_distance = {k: v for k, v in older.items() if k not in ("overlap_distance", "source_purity")}
     partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "picard",
                                    "posture_setting": before_distance}) + "\n")
-    assert list(bench._load_partial(partial, jobs, True, None, "picard", bench._posture_setting(overlap_distance=3.0))) \
-        == [(0.4, 16, 1000)]
-    assert bench._load_partial(partial, jobs, True, None, "picard") == {}  # the default is 4 now
+    assert list(bench._load_partial(partial, jobs, True, None, "picard", older)) == [(0.4, 16, 1000)]
+    assert bench._load_partial(partial, jobs, True, None, "picard") == {}  # the defaults are 4 and 0.4 now
 
 
 def test_body_stats_table(tmp_path):

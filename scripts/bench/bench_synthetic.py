@@ -47,7 +47,8 @@ import numpy as np
 
 from grouping.discovery.affinity import SOURCE_WEIGHT
 from grouping.discovery.babbling import DynamicConfig
-from grouping.discovery.overlap import ICA_SOLVER, ICA_SOLVERS, OVERLAP_DISTANCE, OVERLAP_THRESHOLD, REASSIGN_MARGIN
+from grouping.discovery.overlap import (ICA_SOLVER, ICA_SOLVERS, OVERLAP_DISTANCE, OVERLAP_THRESHOLD, REASSIGN_MARGIN,
+                                       SOURCE_PURITY)
 
 logger = logging.getLogger("bench_synthetic")
 
@@ -104,6 +105,9 @@ class Args:
     reassignment, the default before session 2026-12-24 f)."""
     overlap_distance: float | None = None
     """new / new_auto on posture babbling: this overlap_distance instead of the default's (3: the
+    default before session 2026-12-25)."""
+    source_purity: float | None = None
+    """new / new_auto on posture babbling: this source_purity instead of the default's (0.5: the
     default before session 2026-12-25)."""
     paper_max_muscles: int = 50
     """Run paper / paper_plus only on bodies with at most this many muscles."""
@@ -325,21 +329,23 @@ def _uses_ica(methods) -> bool:
 
 
 def _posture_setting(source_weight: float = SOURCE_WEIGHT, overlap_threshold: float = OVERLAP_THRESHOLD,
-                     reassign_margin: float = REASSIGN_MARGIN, overlap_distance: float = OVERLAP_DISTANCE) -> dict:
+                     reassign_margin: float = REASSIGN_MARGIN, overlap_distance: float = OVERLAP_DISTANCE,
+                     source_purity: float = SOURCE_PURITY) -> dict:
     """What a posture row of new / new_auto depends on beyond its name (JSON: inf is None)."""
     def finite(v: float):
         return None if v == float("inf") else float(v)
 
     return {"source_weight": float(source_weight), "overlap_threshold": float(overlap_threshold),
-            "reassign_margin": finite(reassign_margin), "overlap_distance": finite(overlap_distance)}
+            "reassign_margin": finite(reassign_margin), "overlap_distance": finite(overlap_distance),
+            "source_purity": float(source_purity)}
 
 
 def _row_posture_setting(row: dict) -> dict:
     """A row's posture setting; rows written before a part of it was recorded ran with the defaults
     of their time: the between-source weight they name (0 before it existed), threshold 0.3, no
-    reassignment, distance 3."""
-    setting = row.get("posture_setting") or _posture_setting(row.get("source_weight", 0.0), 0.3, float("inf"), 3.0)
-    return {"overlap_distance": 3.0, **setting}
+    reassignment, distance 3, purity 0.5."""
+    setting = row.get("posture_setting") or _posture_setting(row.get("source_weight", 0.0), 0.3, float("inf"), 3.0, 0.5)
+    return {"overlap_distance": 3.0, "source_purity": 0.5, **setting}
 
 
 def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None,
@@ -389,7 +395,8 @@ def main(argv: list[str] | None = None) -> int:
     posture = {**solver, **{k: v for k, v in (("source_weight", args.source_weight),
                                               ("overlap_threshold", args.overlap_threshold),
                                               ("reassign_margin", args.reassign_margin),
-                                              ("overlap_distance", args.overlap_distance)) if v is not None}}
+                                              ("overlap_distance", args.overlap_distance),
+                                              ("source_purity", args.source_purity)) if v is not None}}
     dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings={**settings, **solver}, posture_settings=posture)
     start = time.perf_counter()
     out = Path(args.out)
@@ -399,7 +406,8 @@ def main(argv: list[str] | None = None) -> int:
     dynamic_setting = ({"dynamic": dataclasses.asdict(args.dynamic), **settings} if args.dynamic_samples else None)
     posture_setting = _posture_setting(*(default if v is None else v for v, default in (
         (args.source_weight, SOURCE_WEIGHT), (args.overlap_threshold, OVERLAP_THRESHOLD),
-        (args.reassign_margin, REASSIGN_MARGIN), (args.overlap_distance, OVERLAP_DISTANCE))))
+        (args.reassign_margin, REASSIGN_MARGIN), (args.overlap_distance, OVERLAP_DISTANCE),
+        (args.source_purity, SOURCE_PURITY))))
     done = _load_partial(partial, jobs, args.resume, dynamic_setting, args.ica_solver, posture_setting)
     if done:
         logger.info("resuming: %d of %d bodies already scored in %s", len(done), len(jobs), partial)

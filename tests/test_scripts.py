@@ -709,7 +709,8 @@ def test_bench_synthetic_resumes_from_its_partial_rows(tmp_path):
     partial.write_text(json.dumps({**finished, "methods": ["new"], "ica_solver": "picard",
                                    "posture_setting": before_distance}) + "\n")
     assert list(bench._load_partial(partial, jobs, True, None, "picard", older)) == [(0.4, 16, 1000)]
-    assert bench._load_partial(partial, jobs, True, None, "picard") == {}  # the defaults are 4 and 0.4 now
+    assert bench._load_partial(partial, jobs, True, None, "picard") == {}  # the default distance is 4 now
+    assert bench._load_partial(partial, jobs, True, None, "picard", bench._posture_setting(source_purity=0.4)) == {}
 
 
 def test_body_stats_table(tmp_path):

@@ -39,7 +39,7 @@ another group (membership there ≥ its own + ``margin``, under the same distanc
 tests) to that group: the spectral partition sometimes puts a polyarticular muscle with joints it
 does not cross.
 
-Constants (``purity`` 0.4, ``threshold`` 0.15, ``margin`` 0.7, ``max_distance`` 4, ``min_r2``
+Constants (``purity`` 0.5, ``threshold`` 0.15, ``margin`` 0.7, ``max_distance`` 4, ``min_r2``
 0.02, 99.9 % of the variance kept, at most 20,000 samples) were chosen on development bodies only
 (see docs/grouping.md).
 """
@@ -75,9 +75,10 @@ DEPENDENCE_MEMBERS = 30
 """... on at most this many members of the group (those with the largest membership in it)."""
 DEPENDENCE_SHARED = 0.1
 """A member of the group "spans" the muscle's primary group when its membership there is ≥ this."""
-SOURCE_PURITY = 0.4
-"""A source is given to a group only when ≥ this part of its loading mass lies in that group (0.5
-until session 2026-12-25; docs/grouping.md §4, eighth round)."""
+SOURCE_PURITY = 0.5
+"""A source is given to a group only when ≥ this part of its loading mass lies in that group (0.4,
+chosen on development bodies in session 2026-12-25, broke kengoro on a held-out trial: docs/grouping.md
+§4, eighth round)."""
 REASSIGN_MARGIN = 0.7
 """A muscle moves to the group whose sources explain ≥ this much more of its variance than its
 primary group's do (:func:`reassign_primary`); ``inf``: never (the default until session 2026-12-24 f)."""

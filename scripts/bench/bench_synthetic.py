@@ -107,8 +107,7 @@ class Args:
     """new / new_auto on posture babbling: this overlap_distance instead of the default's (3: the
     default before session 2026-12-25)."""
     source_purity: float | None = None
-    """new / new_auto on posture babbling: this source_purity instead of the default's (0.5: the
-    default before session 2026-12-25)."""
+    """new / new_auto on posture babbling: this source_purity instead of the default's (0.5)."""
     paper_max_muscles: int = 50
     """Run paper / paper_plus only on bodies with at most this many muscles."""
     paper_seeds: int = 1

@@ -241,16 +241,21 @@ def test_near_groups_and_the_spatial_test_of_extra_memberships():
         near_groups(d[:5, :5], labels)
 
 
-def test_dependence_test_keeps_a_real_extra_membership_and_drops_a_mixed_source_one():
-    # joint angles a, b independent (posture babbling). Group 0: muscles 0-2 move with a; group 1:
-    # muscles 3-5 with b. Muscle 6 (primary group 0) spans both; muscle 7 (primary group 0) moves
-    # with a only, but ICA handed it 40 % from group 1's sources (a mixed source).
+def _two_joint_lengths():
+    """Joint angles a, b independent (posture babbling). Group 0: muscles 0-2 move with a; group 1:
+    muscles 3-5 with b; muscle 6 (primary group 0) spans both; muscle 7 (primary group 0) moves
+    with a only. Returns the lengths and the primary labels."""
     rng = np.random.default_rng(0)
     a, b = rng.uniform(-1, 1, (2, 8000))
     X = np.stack([np.sin(a + 0.3 * k) for k in range(3)] + [np.sin(b + 0.3 * k) for k in range(3)]
                  + [np.sin(a) + np.sin(b), np.sin(a + 0.5)], axis=1)
     X += 0.01 * rng.normal(size=X.shape)
-    labels = np.array([0, 0, 0, 1, 1, 1, 0, 0])
+    return X, np.array([0, 0, 0, 1, 1, 1, 0, 0])
+
+
+def test_dependence_test_keeps_a_real_extra_membership_and_drops_a_mixed_source_one():
+    # muscle 7 moves with a only, but ICA handed it 40 % from group 1's sources (a mixed source)
+    X, labels = _two_joint_lengths()
     memb = np.array([[1, 0]] * 3 + [[0, 1]] * 3 + [[0.5, 0.5], [0.6, 0.4]], dtype=float)
     r2 = dependence_r2(X, labels, memb, [(6, 1), (7, 1)], random_state=0)
     assert r2[(6, 1)] > 0.3 and abs(r2[(7, 1)]) < 0.01
@@ -279,12 +284,7 @@ def test_r2_join_lists_a_muscle_the_members_explain_whatever_its_share():
     # threshold, over the 0.1 that marks a member spanning both), and muscle 7 (a only) nothing:
     # the share alone misses 6; r2_join finds it from group 1's members and still leaves 7 out,
     # and group 1's muscles out of group 0 (muscle 6, which carries b, is not a regressor there)
-    rng = np.random.default_rng(0)
-    a, b = rng.uniform(-1, 1, (2, 8000))
-    X = np.stack([np.sin(a + 0.3 * k) for k in range(3)] + [np.sin(b + 0.3 * k) for k in range(3)]
-                 + [np.sin(a) + np.sin(b), np.sin(a + 0.5)], axis=1)
-    X += 0.01 * rng.normal(size=X.shape)
-    labels = np.array([0, 0, 0, 1, 1, 1, 0, 0])
+    X, labels = _two_joint_lengths()
     memb = np.array([[1, 0]] * 3 + [[0, 1]] * 3 + [[0.88, 0.12], [1, 0]], dtype=float)
     share_only = [[0, 1, 2, 6, 7], [3, 4, 5]]
     assert overlapping_groups(memb, labels, 0.15, lengths=X, random_state=0) == share_only

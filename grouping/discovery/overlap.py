@@ -77,8 +77,8 @@ DEPENDENCE_SHARED = 0.1
 """A member of the group "spans" the muscle's primary group when its membership there is ≥ this."""
 SOURCE_PURITY = 0.5
 """A source is given to a group only when ≥ this part of its loading mass lies in that group (0.4,
-chosen on development bodies in session 2026-12-25, broke kengoro on a held-out trial: docs/grouping.md
-§4, eighth round)."""
+the development rule's choice in session 2026-12-25, was not adopted: it put kengoro at 9/10;
+docs/grouping.md §4, eighth round)."""
 REASSIGN_MARGIN = 0.7
 """A muscle moves to the group whose sources explain ≥ this much more of its variance than its
 primary group's do (:func:`reassign_primary`); ``inf``: never (the default until session 2026-12-24 f)."""

@@ -291,10 +291,10 @@ def _figure(table: dict, methods, path: Path) -> None:
     from musclegym.io import atomic_write_bytes
     import io
 
-    fig = Figure(figsize=(10, 4))
-    axes = fig.subplots(1, 2)
+    fig = Figure(figsize=(10, 7.5))
+    axes = fig.subplots(2, 2).ravel()
     kinds = sorted({p for _, p in table if isinstance(p, str)})
-    for ax, key in zip(axes, ("PC", "mA1")):
+    for ax, key in zip(axes, ("PC", "mA1", "MR", "MP")):  # the partition's scores, then the memberships
         for k, method in enumerate(methods):
             ps = sorted(p for m, p in table if m == method and not isinstance(p, str))
             if ps:  # the p grid: one line per method

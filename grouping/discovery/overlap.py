@@ -535,16 +535,14 @@ def overlapping_groups(memberships: np.ndarray, labels: np.ndarray,
     if not r2_join > 0:
         raise ValueError(f"r2_join must be > 0 (inf: off), got {r2_join}")
     ok = extra_membership_candidates(memberships, labels, threshold, distances, max_distance)
-    if lengths is not None and np.isfinite(r2_join):
-        near = extra_membership_candidates(np.ones_like(memberships), labels, 1.0, distances, max_distance)
-        r2 = dependence_r2(lengths, labels, memberships, zip(*np.nonzero(near)), random_state=random_state)
+    joins = lengths is not None and np.isfinite(r2_join)
+    if lengths is not None and (min_r2 > 0 or joins):
+        # with r2_join every near group is a candidate, whatever the share
+        tested = extra_membership_candidates(np.ones_like(memberships), labels, 1.0, distances, max_distance) \
+            if joins else ok
+        r2 = dependence_r2(lengths, labels, memberships, zip(*np.nonzero(tested)), random_state=random_state)
         for (i, g), value in r2.items():
             depends = min_r2 <= 0 or value >= min_r2
-            explained = np.isfinite(value) and value >= r2_join  # inf: no evidence either way
+            explained = joins and np.isfinite(value) and value >= r2_join  # inf: no evidence either way
             ok[i, g] = depends and (ok[i, g] or explained)
-        return [np.flatnonzero((labels == g) | ok[:, g]).tolist() for g in range(memberships.shape[1])]
-    if lengths is not None and min_r2 > 0:
-        r2 = dependence_r2(lengths, labels, memberships, zip(*np.nonzero(ok)), random_state=random_state)
-        for (i, g), value in r2.items():
-            ok[i, g] = value >= min_r2
     return [np.flatnonzero((labels == g) | ok[:, g]).tolist() for g in range(memberships.shape[1])]

@@ -327,24 +327,29 @@ def _uses_ica(methods) -> bool:
     return any(_method_mode(m)[0].startswith("new") for m in methods)
 
 
+#: The grouper's posture constants that ``--<name>`` can override (Args), with today's defaults ...
+POSTURE_DEFAULTS = {"source_weight": SOURCE_WEIGHT, "overlap_threshold": OVERLAP_THRESHOLD,
+                    "reassign_margin": REASSIGN_MARGIN, "overlap_distance": OVERLAP_DISTANCE,
+                    "source_purity": SOURCE_PURITY}
+#: ... and the values rows ran with before each was recorded (the between-source weight: 0 before it existed)
+POSTURE_UNRECORDED = {"source_weight": 0.0, "overlap_threshold": 0.3, "reassign_margin": float("inf"),
+                      "overlap_distance": 3.0, "source_purity": 0.5}
+
+
 def _posture_setting(source_weight: float = SOURCE_WEIGHT, overlap_threshold: float = OVERLAP_THRESHOLD,
                      reassign_margin: float = REASSIGN_MARGIN, overlap_distance: float = OVERLAP_DISTANCE,
                      source_purity: float = SOURCE_PURITY) -> dict:
     """What a posture row of new / new_auto depends on beyond its name (JSON: inf is None)."""
-    def finite(v: float):
-        return None if v == float("inf") else float(v)
-
-    return {"source_weight": float(source_weight), "overlap_threshold": float(overlap_threshold),
-            "reassign_margin": finite(reassign_margin), "overlap_distance": finite(overlap_distance),
-            "source_purity": float(source_purity)}
+    values = dict(source_weight=source_weight, overlap_threshold=overlap_threshold, reassign_margin=reassign_margin,
+                  overlap_distance=overlap_distance, source_purity=source_purity)
+    return {k: None if v == float("inf") else float(v) for k, v in values.items()}
 
 
 def _row_posture_setting(row: dict) -> dict:
-    """A row's posture setting; rows written before a part of it was recorded ran with the defaults
-    of their time: the between-source weight they name (0 before it existed), threshold 0.3, no
-    reassignment, distance 3, purity 0.5."""
-    setting = row.get("posture_setting") or _posture_setting(row.get("source_weight", 0.0), 0.3, float("inf"), 3.0, 0.5)
-    return {"overlap_distance": 3.0, "source_purity": 0.5, **setting}
+    """A row's posture setting; what a row did not record it ran with as :data:`POSTURE_UNRECORDED`
+    says (the between-source weight as the row names it, where it does)."""
+    unrecorded = _posture_setting(**{**POSTURE_UNRECORDED, "source_weight": row.get("source_weight", 0.0)})
+    return {**unrecorded, **row.get("posture_setting", {})}
 
 
 def _load_partial(path: Path, jobs: list[tuple], resume: bool, dynamic_setting: dict | None = None,
@@ -391,11 +396,8 @@ def main(argv: list[str] | None = None) -> int:
     settings = {k: v for k, v in (("combine", args.dynamic_combine), ("overlap", args.dynamic_overlap),
                                   ("source_weight", args.dynamic_source_weight)) if v is not None}
     solver = {"ica_solver": args.ica_solver}
-    posture = {**solver, **{k: v for k, v in (("source_weight", args.source_weight),
-                                              ("overlap_threshold", args.overlap_threshold),
-                                              ("reassign_margin", args.reassign_margin),
-                                              ("overlap_distance", args.overlap_distance),
-                                              ("source_purity", args.source_purity)) if v is not None}}
+    overrides = {k: getattr(args, k) for k in POSTURE_DEFAULTS if getattr(args, k) is not None}
+    posture = {**solver, **overrides}
     dynamic_kwargs = dict(dynamic=args.dynamic, dynamic_settings={**settings, **solver}, posture_settings=posture)
     start = time.perf_counter()
     out = Path(args.out)
@@ -403,10 +405,7 @@ def main(argv: list[str] | None = None) -> int:
     partial = out.with_suffix(".partial.jsonl")
     # what the dynamic rows depend on beyond their names (None without dynamic babbling)
     dynamic_setting = ({"dynamic": dataclasses.asdict(args.dynamic), **settings} if args.dynamic_samples else None)
-    posture_setting = _posture_setting(*(default if v is None else v for v, default in (
-        (args.source_weight, SOURCE_WEIGHT), (args.overlap_threshold, OVERLAP_THRESHOLD),
-        (args.reassign_margin, REASSIGN_MARGIN), (args.overlap_distance, OVERLAP_DISTANCE),
-        (args.source_purity, SOURCE_PURITY))))
+    posture_setting = _posture_setting(**overrides)
     done = _load_partial(partial, jobs, args.resume, dynamic_setting, args.ica_solver, posture_setting)
     if done:
         logger.info("resuming: %d of %d bodies already scored in %s", len(done), len(jobs), partial)

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grouping.discovery.overlap import SOURCE_PURITY
+
 THRESHOLDS = (0.05, 0.1, 0.15, 0.2, 0.3)
 SCORES = ("MR", "polyMR", "MP", "PC", "mA1")
 
@@ -48,7 +50,7 @@ class Args:
     """Candidate ``reassign_margin`` values (inf: the spectral partition as it is)."""
     min_r2s: tuple[float, ...] = (0.02,)
     """Candidate ``overlap_min_r2`` values."""
-    purities: tuple[float, ...] = (0.5,)
+    purities: tuple[float, ...] = (SOURCE_PURITY,)
     """Candidate ``source_purity`` values (a source counts for a group holding ≥ this part of its loading mass)."""
     r2_joins: tuple[float, ...] = (float("inf"),)
     """Candidate ``overlap_r2_join`` values (inf: the share alone decides)."""
@@ -60,14 +62,14 @@ class Args:
 
 
 def _candidate(margin: float, threshold: float, min_r2: float, distance: float, r2_join: float = float("inf"),
-               purity: float = 0.5) -> str:
+               purity: float = SOURCE_PURITY) -> str:
     join = "" if r2_join == float("inf") else f" / r2_join {r2_join:g}"
-    pure = "" if purity == 0.5 else f" / purity {purity:g}"
+    pure = "" if purity == SOURCE_PURITY else f" / purity {purity:g}"  # the default's names stay short
     return f"margin {margin:g} / threshold {threshold:g} / min_r2 {min_r2:g} / distance {distance:g}{join}{pure}"
 
 
 def _body(p: float | str, size: int, seed: int, samples: int, thresholds, margins=(float("inf"),),
-          min_r2s=(0.02,), distances=(3.0,), r2_joins=(float("inf"),), purities=(0.5,)) -> dict:
+          min_r2s=(0.02,), distances=(3.0,), r2_joins=(float("inf"),), purities=(SOURCE_PURITY,)) -> dict:
     from envs_assets.synthetic import benchmark_body
     from grouping.discovery.babbling import babble
     from grouping.discovery.estimator import MuscleGrouper
